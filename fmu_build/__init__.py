@@ -1,0 +1,1 @@
+"""Building FMI 2.0 co-simulation FMUs (pythonfmu runtime) of plants and surrogates."""

@@ -1,0 +1,55 @@
+"""The FMU variable table of a plant: declared once, read by the slave and by the XML writer.
+
+Order matters: the value reference of a variable is its index in :func:`plant_variables`, both in
+``modelDescription.xml`` and in the running slave. This module is copied into every plant FMU, so
+it uses the standard library only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+MAX_STEP_NAME = "max_integration_step"
+DEFAULT_MAX_STEP = 0.1
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI 2.0 scalar Real variable.
+
+    ``role`` tells the slave where the value lives: "input", "parameter" (a plant parameter
+    field), "initial" (an initial condition), "setting" (an integration setting), "state" or
+    "derived" (outputs).
+    """
+
+    name: str
+    causality: str
+    variability: str
+    unit: str
+    description: str
+    role: str
+    start: float | None = None
+    initial: str | None = None
+
+
+def plant_variables(plant, params) -> list[Variable]:
+    """Inputs, parameters, then outputs of the FMU of ``plant`` with parameter defaults ``params``."""
+    variables = [Variable(s.name, "input", "continuous", s.unit, s.description, "input", s.start)
+                 for s in plant.inputs]
+    for f in dataclasses.fields(params):
+        if f.metadata.get("exposed"):
+            variables.append(Variable(f.name, "parameter", "fixed", f.metadata["unit"],
+                                      f.metadata["description"], "parameter",
+                                      float(getattr(params, f.name)), "exact"))
+    variables += [Variable(s.name, "parameter", "fixed", s.unit, s.description, "initial", s.start,
+                           "exact") for s in plant.initial_conditions]
+    variables.append(Variable(
+        MAX_STEP_NAME, "parameter", "fixed", "s",
+        "largest internal integration step; longer communication steps are split into equal "
+        "RK4 sub-steps", "setting", DEFAULT_MAX_STEP, "exact"))
+    variables += [Variable(s.name, "output", "continuous", s.unit, s.description, "state")
+                  for s in plant.states]
+    variables += [Variable(s.name, "output", "continuous", s.unit, s.description, "derived")
+                  for s in plant.derived]
+    return variables

@@ -1,0 +1,101 @@
+"""FMI 2.0 co-simulation modelDescription.xml written from a variable table.
+
+Every Real carries a unit (declared in UnitDefinitions with its SI base-unit exponents, angles
+with a deg display unit); outputs are listed in ModelStructure/Outputs (no direct feedthrough:
+they change only in doStep) and in InitialUnknowns (computed when initialisation ends, from the
+parameters and inputs).
+"""
+
+from __future__ import annotations
+
+import math
+from xml.dom import minidom
+from xml.etree.ElementTree import Element, SubElement, tostring
+
+# unit name -> (SI base-unit exponents, factor to SI, display units {name: factor})
+UNITS: dict[str, tuple[dict[str, int], float, dict[str, float]]] = {
+    "1": ({}, 1.0, {}),
+    "s": ({"s": 1}, 1.0, {}),
+    "m": ({"m": 1}, 1.0, {}),
+    "m/s": ({"m": 1, "s": -1}, 1.0, {"kn": 3600.0 / 1852.0}),
+    "m/s2": ({"m": 1, "s": -2}, 1.0, {}),
+    "rad": ({"rad": 1}, 1.0, {"deg": 180.0 / math.pi}),
+    "rad/s": ({"rad": 1, "s": -1}, 1.0, {"deg/s": 180.0 / math.pi}),
+    "rad/s2": ({"rad": 1, "s": -2}, 1.0, {"deg/s2": 180.0 / math.pi}),
+    "rpm": ({"rad": 1, "s": -1}, 2.0 * math.pi / 60.0, {}),
+    "rpm/s": ({"rad": 1, "s": -2}, 2.0 * math.pi / 60.0, {}),
+    "kg": ({"kg": 1}, 1.0, {"t": 1e-3}),
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0, {"kN": 1e-3}),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0, {"kN.m": 1e-3}),
+}
+PREFERRED_DISPLAY = {"rad": "deg", "rad/s": "deg/s", "rad/s2": "deg/s2"}
+
+
+def _number(value: float) -> str:
+    return repr(float(value))
+
+
+def model_description_xml(*, model_identifier: str, model_name: str, description: str,
+                          guid: str, version: str, variables, step_size: float,
+                          stop_time: float, can_get_and_set_state: bool = True) -> bytes:
+    """The modelDescription.xml document (UTF-8 bytes) for a pythonfmu-runtime FMU."""
+    unknown = sorted({v.unit for v in variables} - set(UNITS))
+    if unknown:
+        raise ValueError(f"no unit definition for {unknown}; known: {sorted(UNITS)}")
+    root = Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": model_name, "guid": guid, "description": description,
+        "generationTool": f"vesselfmu {version}", "version": version,
+        "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
+    SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_identifier, "needsExecutionTool": "true",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": str(can_get_and_set_state).lower(),
+        "canSerializeFMUstate": str(can_get_and_set_state).lower(),
+        "providesDirectionalDerivative": "false"})
+    units = SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for v in variables}):
+        exponents, factor, displays = UNITS[name]
+        unit = SubElement(units, "Unit", {"name": name})
+        base = {k: str(e) for k, e in exponents.items()}
+        if factor != 1.0:
+            base["factor"] = _number(factor)
+        SubElement(unit, "BaseUnit", base)
+        for display, display_factor in displays.items():
+            SubElement(unit, "DisplayUnit", {"name": display, "factor": _number(display_factor)})
+    categories = SubElement(root, "LogCategories")
+    for category, text in (("logStatusWarning", "messages with fmi2Warning status"),
+                           ("logStatusDiscard", "messages with fmi2Discard status"),
+                           ("logStatusError", "messages with fmi2Error status"),
+                           ("logStatusFatal", "messages with fmi2Fatal status"),
+                           ("logAll", "all messages")):
+        SubElement(categories, "Category", {"name": category, "description": text})
+    SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": _number(stop_time),
+                                           "stepSize": _number(step_size)})
+    model_variables = SubElement(root, "ModelVariables")
+    outputs = []
+    for reference, variable in enumerate(variables):
+        attributes = {"name": variable.name, "valueReference": str(reference),
+                      "description": variable.description, "causality": variable.causality,
+                      "variability": variable.variability}
+        if variable.initial:
+            attributes["initial"] = variable.initial
+        scalar = SubElement(model_variables, "ScalarVariable", attributes)
+        real = {"unit": variable.unit}
+        if variable.unit in PREFERRED_DISPLAY:
+            real["displayUnit"] = PREFERRED_DISPLAY[variable.unit]
+        if variable.start is not None:
+            real["start"] = _number(variable.start)
+        SubElement(scalar, "Real", real)
+        if variable.causality == "output":
+            outputs.append(reference + 1)
+    structure = SubElement(root, "ModelStructure")
+    outputs_node = SubElement(structure, "Outputs")
+    for index in outputs:
+        SubElement(outputs_node, "Unknown", {"index": str(index), "dependencies": ""})
+    initial_node = SubElement(structure, "InitialUnknowns")
+    for index in outputs:
+        SubElement(initial_node, "Unknown", {"index": str(index)})
+    return minidom.parseString(tostring(root, "utf-8")).toprettyxml(indent="  ", encoding="UTF-8")

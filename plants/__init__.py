@@ -1,0 +1,24 @@
+"""Reference vessel plants: physics as pure functions, interfaces as data.
+
+``get_plant(name)`` returns a :class:`plants.base.Plant`; ``PLANTS`` lists what is available.
+This package depends on numpy only (see :mod:`plants.base`), because every plant FMU carries a
+copy of it in its resources.
+"""
+
+from . import base, integrators
+from .base import ConfigurationError, Plant, PlantDomainError, Signal
+from .tanker import TANKER
+
+PLANTS: dict[str, Plant] = {TANKER.name: TANKER}
+
+
+def get_plant(name: str) -> Plant:
+    """The plant called ``name``; a :class:`ConfigurationError` lists the allowed names."""
+    try:
+        return PLANTS[name]
+    except KeyError:
+        raise ConfigurationError(f"unknown plant '{name}'; allowed: {', '.join(sorted(PLANTS))}") \
+            from None
+
+
+__all__ = ["PLANTS", "base", "integrators", "ConfigurationError", "Plant", "PlantDomainError", "Signal", "get_plant"]

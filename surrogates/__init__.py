@@ -1,0 +1,1 @@
+"""Trained surrogates of the plants: datasets, identifiers and ONNX export."""

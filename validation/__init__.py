@@ -1,0 +1,1 @@
+"""Validation harness: scenarios flown on FMUs through fmpy, manoeuvre metrics, IMO criteria, reports."""

@@ -1,0 +1,109 @@
+"""A manoeuvring campaign: a set of scenarios flown on one plant FMU, measured and judged.
+
+The standard campaign flies the 35 deg turning circle and the 10/10 and 20/20 zig-zags to both
+sides, each in deep water and at the given depth-to-draft ratios, from the straight-line
+equilibrium at the approach shaft speed.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+from . import criteria, metrics
+from .cosim import FmuRunner, Run
+from .scenarios import DEEP_WATER, SIDES, Approach, TurningCircle, ZigZag
+
+STANDARD_DEPTH_RATIOS = (None, 2.0, 1.2)  # None: deep water
+
+
+@dataclass
+class Result:
+    """One run with its metrics and IMO checks."""
+
+    run: Run
+    depth_ratio: float | None
+    metrics: dict
+    criteria: list
+
+    @property
+    def scenario(self):
+        return self.run.scenario
+
+    @property
+    def series(self):
+        return self.run.series
+
+    @property
+    def depth_label(self) -> str:
+        return "deep" if self.depth_ratio is None else f"h/T={self.depth_ratio:g}"
+
+    def as_dict(self) -> dict:
+        scenario = self.scenario
+        return {
+            "scenario": scenario.name, "kind": scenario.kind,
+            "side": getattr(scenario, "side", getattr(scenario, "first_side", None)),
+            "rudder_deg": getattr(scenario, "rudder", None),
+            "heading_deg": getattr(scenario, "heading", None),
+            "water_depth_m": scenario.approach.water_depth, "depth_ratio": self.depth_ratio,
+            "shaft_speed_rpm": scenario.approach.shaft_speed,
+            "approach_speed_m_s": self.run.approach_speed,
+            "duration_s": float(self.run.series["time"][-1]),
+            "communication_step_s": self.run.step,
+            "metrics": self.metrics,
+            "imo_criteria": [c.as_dict() for c in self.criteria],
+        }
+
+
+def standard_scenarios(draft: float, shaft_speed: float = 80.0,
+                       depth_ratios=STANDARD_DEPTH_RATIOS):
+    """(depth ratio, scenario) pairs of the standard campaign."""
+    pairs = []
+    for ratio in depth_ratios:
+        approach = Approach(shaft_speed=shaft_speed,
+                            water_depth=DEEP_WATER if ratio is None else ratio * draft)
+        for side in SIDES:
+            pairs.append((ratio, TurningCircle(rudder=35.0, side=side, approach=approach)))
+            pairs.append((ratio, ZigZag(rudder=10.0, heading=10.0, first_side=side,
+                                        approach=approach)))
+            pairs.append((ratio, ZigZag(rudder=20.0, heading=20.0, first_side=side,
+                                        approach=approach)))
+    return pairs
+
+
+def measure(run: Run, length: float, depth_ratio: float | None) -> Result:
+    """Metrics and IMO checks of one run."""
+    scenario = run.scenario
+    deep = depth_ratio is None or depth_ratio > criteria.DEEP_WATER_DEPTH_RATIO
+    speed = run.approach_speed
+    if scenario.kind == "turning_circle":
+        sign = 1.0 if scenario.side == "starboard" else -1.0
+        values = metrics.turning_circle_metrics(run.series, length, sign)
+        checks = criteria.evaluate("turning_circle", values, length, speed, deep)
+    elif scenario.kind == "zigzag":
+        sign = 1.0 if scenario.first_side == "starboard" else -1.0
+        values = metrics.zigzag_metrics(run.series, run.executes, scenario.heading, sign)
+        name = {(10.0, 10.0): "zigzag10", (20.0, 20.0): "zigzag20"}.get(
+            (scenario.rudder, scenario.heading))
+        checks = criteria.evaluate(name, values, length, speed, deep) if name else []
+    else:
+        values, checks = {}, []
+    return Result(run=run, depth_ratio=depth_ratio, metrics=values, criteria=checks)
+
+
+def fly(fmu_path, pairs, length: float, step: float = 0.1, progress=None) -> list[Result]:
+    """Fly (depth ratio, scenario) pairs on the FMU, printing one progress line per run."""
+    progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
+    results = []
+    with FmuRunner(fmu_path, step=step) as runner:
+        for index, (ratio, scenario) in enumerate(pairs, start=1):
+            started = time.perf_counter()
+            run = runner.run(scenario)
+            result = measure(run, length, ratio)
+            results.append(result)
+            steps = len(run.series) - 1
+            progress(f"[{index}/{len(pairs)}] {scenario.name:<26} {result.depth_label:<8} "
+                     f"{steps:6d} steps of {step:g} s in {time.perf_counter() - started:5.1f} s")
+    return results
+

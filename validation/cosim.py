@@ -1,0 +1,125 @@
+"""Fly scenarios on FMUs through fmpy's FMI 2.0 co-simulation binding.
+
+:class:`FmuRunner` extracts and parses an FMU once and runs each scenario on a fresh instance:
+set the approach (parameters and inputs) during initialisation, then step with a fixed
+communication step, the scenario's controller choosing the rudder command between steps from the
+FMU's outputs. Results are numpy structured arrays indexed by variable name, like fmpy's own
+(``run.series["psi"]``); row k holds the outputs at t_k and the inputs held over [t_k, t_k+1).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from plants import ConfigurationError
+
+SURFACE_VESSEL_OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
+SURFACE_VESSEL_INPUTS = ("rudder_command", "shaft_speed_command", "water_depth")
+
+
+class SimulationError(RuntimeError):
+    """An FMU refused a call (an error status) during a scenario."""
+
+
+@dataclass
+class Run:
+    """One scenario flown on one FMU."""
+
+    scenario: object
+    series: np.ndarray
+    executes: list[tuple[float, float]]
+    step: float
+
+    @property
+    def approach_speed(self) -> float:
+        """Speed at time zero (the rudder order) [m/s]."""
+        return float(self.series["speed"][0])
+
+
+class FmuRunner:
+    """An FMU with the surface-vessel interface, loaded once, flying scenarios on new instances."""
+
+    def __init__(self, fmu_path, step: float = 0.1, parameters: dict | None = None):
+        if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
+            raise ConfigurationError(f"communication step must be a finite number > 0 s, got {step!r}")
+        self.fmu_path = str(fmu_path)
+        self.step = float(step)
+        self.parameters = dict(parameters or {})
+        try:
+            self.model_description = read_model_description(self.fmu_path)
+        except Exception as error:  # fmpy raises bare exceptions for unreadable archives
+            raise ConfigurationError(f"cannot read FMU {self.fmu_path}: {error}") from error
+        self.references = {v.name: v.valueReference for v in self.model_description.modelVariables}
+        missing = [n for n in SURFACE_VESSEL_INPUTS + SURFACE_VESSEL_OUTPUTS
+                   if n not in self.references]
+        if missing:
+            raise ConfigurationError(f"FMU {self.fmu_path} lacks the surface-vessel variables "
+                                     f"{', '.join(missing)}")
+        unknown = sorted(set(self.parameters) - set(self.references))
+        if unknown:
+            raise ConfigurationError(f"FMU {self.fmu_path} has no variable(s) {', '.join(unknown)}")
+        self._unzipdir = extract(self.fmu_path, tempfile.mkdtemp(prefix="vesselfmu-fmu-"))
+        self._instances = 0
+
+    def close(self) -> None:
+        shutil.rmtree(self._unzipdir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def run(self, scenario) -> Run:
+        """Fly ``scenario`` from its approach until its controller is finished or time runs out."""
+        controller = scenario.controller()
+        approach = scenario.approach
+        self._instances += 1
+        fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
+                        modelIdentifier=self.model_description.coSimulation.modelIdentifier,
+                        instanceName=f"{scenario.name}_{self._instances}")
+        outputs = [self.references[n] for n in SURFACE_VESSEL_OUTPUTS]
+        rudder_reference = self.references["rudder_command"]
+        settings = {**self.parameters, "initial_surge_speed": approach.initial_surge_speed,
+                    "shaft_speed_command": approach.shaft_speed,
+                    "water_depth": approach.water_depth, "rudder_command": 0.0}
+        steps = int(math.ceil(scenario.max_duration / self.step - 1e-9))
+        rows = np.zeros((steps + 1, 1 + len(SURFACE_VESSEL_OUTPUTS) + 3))
+        try:
+            fmu.instantiate()
+            try:
+                fmu.setupExperiment(startTime=0.0)
+                fmu.enterInitializationMode()
+                fmu.setReal([self.references[n] for n in settings], list(settings.values()))
+                fmu.exitInitializationMode()
+                values = fmu.getReal(outputs)
+                heading0 = values[SURFACE_VESSEL_OUTPUTS.index("psi")]
+                k = 0
+                while True:
+                    time = k * self.step
+                    psi = values[SURFACE_VESSEL_OUTPUTS.index("psi")]
+                    yaw_rate = values[SURFACE_VESSEL_OUTPUTS.index("r")]
+                    rudder = controller.command(time, psi - heading0, yaw_rate)
+                    rows[k] = (time, *values, rudder, approach.shaft_speed, approach.water_depth)
+                    if controller.finished or k == steps:
+                        break
+                    fmu.setReal([rudder_reference], [rudder])
+                    fmu.doStep(currentCommunicationPoint=time, communicationStepSize=self.step)
+                    values = fmu.getReal(outputs)
+                    k += 1
+                fmu.terminate()
+            finally:
+                fmu.freeInstance()
+        except Exception as error:  # fmpy raises FMICallException (an Exception) on bad status
+            raise SimulationError(f"{scenario.name} on {self.fmu_path} failed: {error}") from error
+        names = ("time",) + SURFACE_VESSEL_OUTPUTS + SURFACE_VESSEL_INPUTS
+        series = np.rec.fromarrays(rows[:k + 1].T, names=",".join(names))
+        return Run(scenario=scenario, series=np.asarray(series), executes=controller.executes,
+                   step=self.step)

@@ -1,0 +1,174 @@
+"""The campaign report: JSON of every metric, a Markdown summary, PNG plots.
+
+Writers take a folder (the caller makes it atomic) and a list of :class:`campaign.Result`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+
+SIDE_STYLE = {"starboard": "tab:green", "port": "tab:red"}
+
+
+def _side(result) -> str:
+    scenario = result.scenario
+    return getattr(scenario, "side", getattr(scenario, "first_side", ""))
+
+
+def _fmt(value, digits: int = 2) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "pass" if value else "FAIL"
+    return f"{value:.{digits}f}"
+
+
+def write_json(results, path: Path, header: dict) -> None:
+    document = {**header, "runs": [r.as_dict() for r in results]}
+    path.write_text(json.dumps(document, indent=2, allow_nan=False))
+
+
+def _depth_labels(results) -> list[str]:
+    labels = []
+    for result in results:
+        if result.depth_label not in labels:
+            labels.append(result.depth_label)
+    return labels
+
+
+def markdown(results, header: dict) -> str:
+    """The Markdown report: particulars, turning and zig-zag tables, IMO criteria."""
+    length = header["length_m"]
+    lines = [f"# Manoeuvring report: {header['title']}", "",
+             f"FMU `{header['fmu']}`; communication step {header['communication_step_s']:g} s; "
+             f"L = {length:g} m, T = {header['draft_m']:g} m; approach at "
+             f"{header['shaft_speed_rpm']:g} rpm from the straight-line equilibrium. "
+             "Rudder sign: positive turns to starboard. Time zero is the rudder order; positions "
+             "are midship; crossings are interpolated.", ""]
+    turns = [r for r in results if r.scenario.kind == "turning_circle"]
+    if turns:
+        lines += ["## Turning circles", "",
+                  "| water | side | rudder [deg] | U0 [m/s] | advance [L] | transfer [L] | "
+                  "tactical diameter [L] | steady diameter [L] | U/U0 steady | "
+                  "steady r [deg/s] | time to 90 deg [s] |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in turns:
+            m = r.metrics
+            lines.append(f"| {r.depth_label} | {_side(r)} | {r.scenario.rudder:g} | "
+                         f"{r.run.approach_speed:.3f} | {_fmt(m['advance_per_length'])} | "
+                         f"{_fmt(m['transfer_per_length'])} | "
+                         f"{_fmt(m['tactical_diameter_per_length'])} | "
+                         f"{_fmt(m['steady_turning_diameter_per_length'])} | "
+                         f"{_fmt(m['steady_speed_ratio'], 3)} | {_fmt(m['steady_yaw_rate'], 3)} | "
+                         f"{_fmt(m['time_to_90'], 1)} |")
+        lines.append("")
+    zigzags = [r for r in results if r.scenario.kind == "zigzag"]
+    if zigzags:
+        lines += ["## Zig-zags", "",
+                  "| water | test | first execute | U0 [m/s] | 1st overshoot [deg] | "
+                  "2nd overshoot [deg] | initial turning time [s] | initial turning track [L] | "
+                  "time to check yaw [s] | period [s] |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in zigzags:
+            m = r.metrics
+            track = m["initial_turning_distance"]
+            lines.append(f"| {r.depth_label} | {r.scenario.rudder:g}/{r.scenario.heading:g} | "
+                         f"{_side(r)} | {r.run.approach_speed:.3f} | "
+                         f"{_fmt(m['first_overshoot'])} | {_fmt(m['second_overshoot'])} | "
+                         f"{_fmt(m['initial_turning_time'], 1)} | "
+                         f"{_fmt(None if track is None else track / length)} | "
+                         f"{_fmt(m['time_to_check_yaw'], 1)} | {_fmt(m['period'], 1)} |")
+        lines.append("")
+    lines += ["## IMO MSC.137(76) criteria", "",
+              "Deep water only; shallow-water rows are for information.", "",
+              "| water | run | criterion | value | limit | result |", "|---|---|---|---|---|---|"]
+    for r in results:
+        for c in r.criteria:
+            verdict = _fmt(c.passed) if c.applies else f"({_fmt(c.passed)}, info)"
+            lines.append(f"| {r.depth_label} | {r.scenario.name} | {c.name} | "
+                         f"{_fmt(c.value)} {c.unit} | {c.limit:.2f} {c.unit} | {verdict} |")
+    lines += ["", "## Plots", ""]
+    lines += [f"![{name}]({name})" for name in header.get("plots", [])]
+    lines.append("")
+    return "\n".join(lines)
+
+
+def plot_turning_tracks(results, path: Path, length: float) -> bool:
+    """Midship tracks of the turning circles in ship lengths, one panel per water depth."""
+    turns = [r for r in results if r.scenario.kind == "turning_circle"]
+    if not turns:
+        return False
+    labels = _depth_labels(turns)
+    figure, axes = plt.subplots(1, len(labels), figsize=(5 * len(labels), 5), squeeze=False)
+    for axis, label in zip(axes[0], labels):
+        for r in (r for r in turns if r.depth_label == label):
+            s = r.series
+            axis.plot(s["y"] / length, s["x"] / length, color=SIDE_STYLE.get(_side(r)),
+                      label=f"{r.scenario.rudder:g} deg {_side(r)}")
+            tactical = r.metrics["tactical_diameter_per_length"]
+            if tactical is not None:
+                axis.axvline(math.copysign(tactical, 1 if _side(r) == "starboard" else -1),
+                             color=SIDE_STYLE.get(_side(r)), linestyle=":", linewidth=0.8)
+        axis.set_title(f"turning circles, {label}")
+        axis.set_xlabel("east / L")
+        axis.set_ylabel("north / L")
+        axis.set_aspect("equal", adjustable="datalim")
+        axis.grid(True, alpha=0.3)
+        axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return True
+
+
+def plot_zigzags(results, path: Path, rudder: float, heading: float) -> bool:
+    """Heading change and rudder angle against time for one zig-zag type, a panel per depth."""
+    runs = [r for r in results if r.scenario.kind == "zigzag" and r.scenario.rudder == rudder
+            and r.scenario.heading == heading]
+    if not runs:
+        return False
+    labels = _depth_labels(runs)
+    figure, axes = plt.subplots(len(labels), 1, figsize=(10, 3.2 * len(labels)), squeeze=False)
+    for axis, label in zip(axes[:, 0], labels):
+        for r in (r for r in runs if r.depth_label == label):
+            s = r.series
+            colour = SIDE_STYLE.get(_side(r))
+            axis.plot(s["time"], [math.degrees(p - s["psi"][0]) for p in s["psi"]], color=colour,
+                      label=f"heading change, first {_side(r)}")
+            axis.plot(s["time"], [math.degrees(a) for a in s["rudder_angle"]], color=colour,
+                      linestyle="--", linewidth=0.9, label=f"rudder angle, first {_side(r)}")
+        for level in (heading, -heading):
+            axis.axhline(level, color="grey", linewidth=0.6, linestyle=":")
+        axis.set_title(f"zig-zag {rudder:g}/{heading:g}, {label}")
+        axis.set_xlabel("time since first execute [s]")
+        axis.set_ylabel("[deg]")
+        axis.grid(True, alpha=0.3)
+        axis.legend(fontsize=7, ncol=2)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return True
+
+
+def write_report(results, folder: Path, header: dict) -> dict:
+    """Write report.json, report.md and the plots into ``folder``; return the header used."""
+    length = header["length_m"]
+    plots = []
+    if plot_turning_tracks(results, folder / "turning_tracks.png", length):
+        plots.append("turning_tracks.png")
+    for rudder, heading in sorted({(r.scenario.rudder, r.scenario.heading) for r in results
+                                   if r.scenario.kind == "zigzag"}):
+        name = f"zigzag_{rudder:g}_{heading:g}.png"
+        if plot_zigzags(results, folder / name, rudder, heading):
+            plots.append(name)
+    header = {**header, "plots": plots}
+    write_json(results, folder / "report.json", header)
+    (folder / "report.md").write_text(markdown(results, header))
+    return header

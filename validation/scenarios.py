@@ -1,0 +1,194 @@
+"""Standard manoeuvres as data, and the small controllers that fly them (IMO MSC.137(76), ITTC).
+
+A scenario states the approach (shaft speed, water depth, initial speed: 0 means the plant's
+straight-line equilibrium) and what the rudder does. Angles are in degrees here, because these are
+user-facing; the controllers emit rudder commands in rad with the project sign (positive turns to
+starboard). Controllers run in the harness between communication steps: they see the FMU's
+outputs after each step and set the rudder command for the next one.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+from plants import ConfigurationError
+
+SIDES = ("starboard", "port")
+DEEP_WATER = 1000.0
+
+
+def _side_sign(side: str) -> float:
+    if side not in SIDES:
+        raise ConfigurationError(f"unknown side '{side}'; allowed: {', '.join(SIDES)}")
+    return 1.0 if side == "starboard" else -1.0
+
+
+def _positive(name: str, value: float, unit: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ConfigurationError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Approach:
+    """Steady straight approach: shaft speed [rpm], water depth [m], initial surge speed [m/s]."""
+
+    shaft_speed: float = 80.0
+    water_depth: float = DEEP_WATER
+    initial_surge_speed: float = 0.0
+
+    def __post_init__(self):
+        _positive("water_depth", self.water_depth, "m")
+        if not (math.isfinite(self.shaft_speed) and self.shaft_speed >= 0):
+            raise ConfigurationError(f"shaft_speed must be a finite number >= 0 rpm, got "
+                                     f"{self.shaft_speed!r}")
+        if not (math.isfinite(self.initial_surge_speed) and self.initial_surge_speed >= 0):
+            raise ConfigurationError("initial_surge_speed must be >= 0 m/s (0: equilibrium), got "
+                                     f"{self.initial_surge_speed!r}")
+
+
+@dataclass(frozen=True)
+class TurningCircle:
+    """Constant rudder to one side until the heading has changed by ``heading_change`` [deg].
+
+    540 deg by default: the last full circle then lies in the steady turn.
+    """
+
+    rudder: float = 35.0
+    side: str = "starboard"
+    heading_change: float = 540.0
+    max_duration: float = 4000.0
+    approach: Approach = field(default_factory=Approach)
+
+    kind = "turning_circle"
+
+    def __post_init__(self):
+        _side_sign(self.side)
+        _positive("rudder", self.rudder, "deg")
+        _positive("max_duration", self.max_duration, "s")
+        if not self.heading_change >= 360.0:
+            raise ConfigurationError("heading_change must be at least 360 deg (steady turn "
+                                     f"measured over a full circle), got {self.heading_change}")
+
+    @property
+    def name(self) -> str:
+        return f"turn{self.rudder:g}_{self.side}"
+
+    def controller(self) -> "RudderController":
+        return ConstantRudder(_side_sign(self.side) * math.radians(self.rudder),
+                              math.radians(self.heading_change))
+
+
+@dataclass(frozen=True)
+class ZigZag:
+    """Zig-zag ``rudder``/``heading`` [deg/deg] with ``executes`` rudder orders.
+
+    First execute (time zero): rudder to ``first_side``; each time the heading deviation reaches
+    ``heading`` on the side the ship is turning to, the rudder is reversed.
+    """
+
+    rudder: float = 10.0
+    heading: float = 10.0
+    first_side: str = "starboard"
+    executes: int = 5
+    max_duration: float = 4000.0
+    approach: Approach = field(default_factory=Approach)
+
+    kind = "zigzag"
+
+    def __post_init__(self):
+        _side_sign(self.first_side)
+        _positive("rudder", self.rudder, "deg")
+        _positive("heading", self.heading, "deg")
+        _positive("max_duration", self.max_duration, "s")
+        if not (isinstance(self.executes, int) and self.executes >= 3):
+            raise ConfigurationError(f"executes must be an integer >= 3 (first and second "
+                                     f"overshoot need three), got {self.executes!r}")
+
+    @property
+    def name(self) -> str:
+        return f"zigzag{self.rudder:g}_{self.heading:g}_{self.first_side}"
+
+    def controller(self) -> "RudderController":
+        return ZigZagRudder(math.radians(self.rudder), math.radians(self.heading),
+                            _side_sign(self.first_side), self.executes)
+
+
+@dataclass(frozen=True)
+class StraightRun:
+    """Rudder amidships for ``duration`` seconds."""
+
+    duration: float = 600.0
+    approach: Approach = field(default_factory=Approach)
+
+    kind = "straight"
+
+    def __post_init__(self):
+        _positive("duration", self.duration, "s")
+
+    @property
+    def max_duration(self) -> float:
+        return self.duration
+
+    @property
+    def name(self) -> str:
+        return "straight"
+
+    def controller(self) -> "RudderController":
+        return ConstantRudder(0.0, math.inf)
+
+
+class RudderController(ABC):
+    """Gives the rudder command [rad] for the next step from the time and the outputs so far.
+
+    ``executes`` records (time [s], rudder command [rad]) of every rudder order; ``finished``
+    tells the harness that the manoeuvre is complete.
+    """
+
+    def __init__(self):
+        self.executes: list[tuple[float, float]] = []
+        self.finished = False
+
+    @abstractmethod
+    def command(self, time: float, heading_change: float, yaw_rate: float) -> float:
+        """Rudder command [rad] given time [s], heading change [rad] and yaw rate [rad/s]."""
+
+
+class ConstantRudder(RudderController):
+    """One rudder order at time zero; finished once |heading change| reaches ``stop_change``."""
+
+    def __init__(self, rudder: float, stop_change: float):
+        super().__init__()
+        self.rudder = rudder
+        self.stop_change = stop_change
+
+    def command(self, time, heading_change, yaw_rate):
+        if not self.executes:
+            self.executes.append((time, self.rudder))
+        if abs(heading_change) >= self.stop_change:
+            self.finished = True
+        return self.rudder
+
+
+class ZigZagRudder(RudderController):
+    """Heading-triggered rudder reversals; finished at the heading extremum after the last order."""
+
+    def __init__(self, rudder: float, trigger: float, first_sign: float, executes: int):
+        super().__init__()
+        self.rudder = rudder
+        self.trigger = trigger
+        self.sign = first_sign
+        self.total = executes
+
+    def command(self, time, heading_change, yaw_rate):
+        if not self.executes:
+            self.executes.append((time, self.sign * self.rudder))
+        elif len(self.executes) < self.total:
+            if self.sign * heading_change >= self.trigger:
+                self.sign = -self.sign
+                self.executes.append((time, self.sign * self.rudder))
+        elif self.sign * yaw_rate > 0.0:
+            # After the last order the heading extremum is where yaw rate turns to the rudder side.
+            self.finished = True
+        return self.sign * self.rudder

@@ -1,0 +1,53 @@
+"""The vesselfmu command line: exit codes, messages, and nothing half-written on bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+
+def vesselfmu(*arguments, cwd):
+    return subprocess.run([sys.executable, "-m", "validation.cli", *map(str, arguments)],
+                          cwd=cwd, capture_output=True, text=True, timeout=600)
+
+
+def test_build_plant_writes_a_valid_fmu(tmp_path):
+    done = vesselfmu("build-plant", "tanker", "-o", tmp_path / "t.fmu", "--set",
+                     "rudder_limit=0.5", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "t.fmu").stat().st_size > 10_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.fmu"]
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (("build-plant", "supertanker", "-o", "x.fmu"), "unknown plant 'supertanker'; allowed: tanker"),
+    (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_limit=0"), "rudder_limit must be"),
+    (("build-plant", "tanker", "-o", "x.fmu", "--set", "minimum_water_depth=10"),
+     "must exceed the draft"),
+    (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_lim=1"), "allowed:"),
+    (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_limit"), "NAME=NUMBER"),
+    (("build-plant", "tanker", "-o", "no/such/folder/x.fmu"), "does not exist"),
+    (("run", "--plant", "supertanker", "-o", "out"), "allowed: tanker"),
+    (("run", "--step", "0", "-o", "out"), "communication step"),
+    (("run", "--step", "-0.1", "-o", "out"), "communication step"),
+    (("frobnicate",), "invalid choice"),
+])
+def test_bad_input_exits_2_with_a_clear_message_and_leaves_nothing(tmp_path, arguments, message):
+    done = vesselfmu(*arguments, cwd=tmp_path)
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_output_folder_that_is_a_file_is_refused(tmp_path):
+    (tmp_path / "out").write_text("not a folder")
+    done = vesselfmu("run", "-o", "out", cwd=tmp_path)
+    assert done.returncode == 2 and "a file of that name exists" in done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_plants_lists_the_tanker(tmp_path):
+    done = vesselfmu("plants", cwd=tmp_path)
+    assert done.returncode == 0 and "tanker" in done.stdout

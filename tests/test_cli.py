@@ -32,6 +32,9 @@ def test_build_plant_writes_a_valid_fmu(tmp_path):
     (("run", "--plant", "supertanker", "-o", "out"), "allowed: tanker"),
     (("run", "--step", "0", "-o", "out"), "communication step"),
     (("run", "--step", "-0.1", "-o", "out"), "communication step"),
+    (("run", "--manoeuvre", "zigzag", "-o", "out"), "unknown manoeuvre 'zigzag'; allowed:"),
+    (("run", "--depth-ratio", "1.001", "-o", "out"), "at or below the shallowest water"),
+    (("run", "--depth-ratio", "0.8", "-o", "out"), "h/T > 1"),
     (("frobnicate",), "invalid choice"),
 ])
 def test_bad_input_exits_2_with_a_clear_message_and_leaves_nothing(tmp_path, arguments, message):

@@ -7,9 +7,12 @@ equilibrium at the approach shaft speed.
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from dataclasses import dataclass
+
+from plants import ConfigurationError
 
 from . import criteria, metrics
 from .cosim import FmuRunner, Run
@@ -56,19 +59,41 @@ class Result:
         }
 
 
-def standard_scenarios(draft: float, shaft_speed: float = 80.0,
-                       depth_ratios=STANDARD_DEPTH_RATIOS):
-    """(depth ratio, scenario) pairs of the standard campaign."""
+STANDARD_MANOEUVRES = ("turn35", "zigzag10_10", "zigzag20_20")
+_MANOEUVRE_PATTERN = re.compile(r"^(?:turn(?P<turn>\d+(?:\.\d+)?)|"
+                                r"zigzag(?P<rudder>\d+(?:\.\d+)?)_(?P<heading>\d+(?:\.\d+)?))$")
+
+
+def manoeuvre(name: str, side: str, approach: Approach):
+    """The scenario called ``name`` ("turn<rudder deg>" or "zigzag<rudder>_<heading>") to ``side``."""
+    match = _MANOEUVRE_PATTERN.match(name)
+    if not match:
+        raise ConfigurationError(f"unknown manoeuvre '{name}'; allowed: turn<rudder deg> (e.g. "
+                                 "turn35) or zigzag<rudder deg>_<heading deg> (e.g. zigzag20_20)")
+    if match["turn"]:
+        return TurningCircle(rudder=float(match["turn"]), side=side, approach=approach)
+    return ZigZag(rudder=float(match["rudder"]), heading=float(match["heading"]), first_side=side,
+                  approach=approach)
+
+
+def standard_scenarios(params, shaft_speed: float = 80.0, depth_ratios=STANDARD_DEPTH_RATIOS,
+                       manoeuvres=STANDARD_MANOEUVRES):
+    """(depth ratio, scenario) pairs: each manoeuvre to both sides at each depth.
+
+    A depth ratio h/T (None: deep water, 1000 m) must leave the depth above the plant's
+    ``minimum_water_depth``.
+    """
     pairs = []
     for ratio in depth_ratios:
-        approach = Approach(shaft_speed=shaft_speed,
-                            water_depth=DEEP_WATER if ratio is None else ratio * draft)
+        depth = DEEP_WATER if ratio is None else ratio * params.draft
+        if ratio is not None and not depth > params.minimum_water_depth:
+            raise ConfigurationError(
+                f"depth ratio h/T = {ratio:g} gives {depth:g} m, at or below the shallowest water "
+                f"the plant accepts ({params.minimum_water_depth:g} m, h/T = "
+                f"{params.minimum_water_depth / params.draft:.4f}); use a larger ratio")
+        approach = Approach(shaft_speed=shaft_speed, water_depth=depth)
         for side in SIDES:
-            pairs.append((ratio, TurningCircle(rudder=35.0, side=side, approach=approach)))
-            pairs.append((ratio, ZigZag(rudder=10.0, heading=10.0, first_side=side,
-                                        approach=approach)))
-            pairs.append((ratio, ZigZag(rudder=20.0, heading=20.0, first_side=side,
-                                        approach=approach)))
+            pairs += [(ratio, manoeuvre(name, side, approach)) for name in manoeuvres]
     return pairs
 
 

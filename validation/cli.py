@@ -1,6 +1,7 @@
 """The ``vesselfmu`` command line.
 
-  vesselfmu run [--plant tanker] [-o vesselfmu-out]   build the FMU, fly the campaign, report
+  vesselfmu run [--plant tanker] [-o vesselfmu-out] [--manoeuvre zigzag20_20 ...]
+                [--depth-ratio deep ...]                 build the FMU, fly the campaign, report
   vesselfmu build-plant tanker -o tanker.fmu          build a plant FMU
   vesselfmu plants                                    list the plants
 
@@ -17,6 +18,7 @@ import sys
 import plants
 from fmu_build.builder import build_plant_fmu
 
+from .campaign import STANDARD_DEPTH_RATIOS, STANDARD_MANOEUVRES
 from .cosim import SimulationError
 from .main_job import DEFAULT_OUTPUT, DEFAULT_PLANT, run_main_job
 
@@ -44,6 +46,19 @@ def _step(text: str) -> float:
     return value
 
 
+def _depth_ratio(text: str) -> float | None:
+    if text == "deep":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 1.0):
+        raise argparse.ArgumentTypeError(f"depth ratio must be 'deep' or a number h/T > 1, got "
+                                         f"'{text}'")
+    return value
+
+
 def parser() -> argparse.ArgumentParser:
     main = argparse.ArgumentParser(prog="vesselfmu", description=__doc__.split("\n\n")[0])
     commands = main.add_subparsers(dest="command", required=True)
@@ -52,6 +67,12 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("-o", "--output", default=DEFAULT_OUTPUT,
                      help=f"output folder (default ./{DEFAULT_OUTPUT})")
     run.add_argument("--step", type=_step, default=0.1, help="communication step [s] (0.1)")
+    run.add_argument("--manoeuvre", dest="manoeuvres", action="append", metavar="NAME",
+                     help="turn<rudder deg> or zigzag<rudder>_<heading>, each flown to both "
+                          f"sides; repeatable (default: {' '.join(STANDARD_MANOEUVRES)})")
+    run.add_argument("--depth-ratio", dest="depth_ratios", action="append", type=_depth_ratio,
+                     metavar="H/T", help="'deep' (1000 m) or water depth / draft; repeatable "
+                                         "(default: deep 2.0 1.2)")
     build = commands.add_parser("build-plant", help="build a plant FMU")
     build.add_argument("plant", help="plant name (see 'vesselfmu plants')")
     build.add_argument("-o", "--output", required=True, help="FMU file to write")
@@ -65,7 +86,9 @@ def main(argv=None) -> int:
     arguments = parser().parse_args(argv)
     try:
         if arguments.command == "run":
-            run_main_job(arguments.plant, arguments.output, step=arguments.step)
+            run_main_job(arguments.plant, arguments.output, step=arguments.step,
+                         manoeuvres=arguments.manoeuvres or STANDARD_MANOEUVRES,
+                         depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS)
         elif arguments.command == "build-plant":
             path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters))
             print(path)

@@ -20,18 +20,23 @@ DEFAULT_OUTPUT = "vesselfmu-out"
 
 
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
-                 step: float = 0.1, progress=None) -> dict:
-    """Build, fly and report; returns the report header (with the wall time in seconds)."""
+                 step: float = 0.1, manoeuvres=campaign.STANDARD_MANOEUVRES,
+                 depth_ratios=campaign.STANDARD_DEPTH_RATIOS, progress=None) -> dict:
+    """Build, fly and report; returns the report header (with the wall time in seconds).
+
+    ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides);
+    ``depth_ratios`` are h/T values, None meaning deep water.
+    """
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     plant = plants.get_plant(plant_name)
     params = plant.default_parameters
+    pairs = campaign.standard_scenarios(params, depth_ratios=depth_ratios, manoeuvres=manoeuvres)
     started = time.perf_counter()
     output = Path(output)
     with atomic_directory(output) as folder:
         fmu_name = f"{plant.name}.fmu"
         progress(f"building {fmu_name}")
         fmu_path = build_plant_fmu(plant.name, folder / fmu_name)
-        pairs = campaign.standard_scenarios(params.draft)
         progress(f"flying {len(pairs)} scenarios on {fmu_name} through fmpy")
         results = campaign.fly(fmu_path, pairs, params.length, step=step, progress=progress)
         header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,

@@ -46,7 +46,7 @@ class Result:
         scenario = self.scenario
         return {
             "scenario": scenario.name, "kind": scenario.kind,
-            "side": getattr(scenario, "side", getattr(scenario, "first_side", None)),
+            "side": getattr(scenario, "side", None),
             "rudder_deg": getattr(scenario, "rudder", None),
             "heading_deg": getattr(scenario, "heading", None),
             "water_depth_m": scenario.approach.water_depth, "depth_ratio": self.depth_ratio,
@@ -72,7 +72,7 @@ def manoeuvre(name: str, side: str, approach: Approach):
                                  "turn35) or zigzag<rudder deg>_<heading deg> (e.g. zigzag20_20)")
     if match["turn"]:
         return TurningCircle(rudder=float(match["turn"]), side=side, approach=approach)
-    return ZigZag(rudder=float(match["rudder"]), heading=float(match["heading"]), first_side=side,
+    return ZigZag(rudder=float(match["rudder"]), heading=float(match["heading"]), side=side,
                   approach=approach)
 
 
@@ -103,12 +103,11 @@ def measure(run: Run, length: float, depth_ratio: float | None) -> Result:
     deep = depth_ratio is None or depth_ratio > criteria.DEEP_WATER_DEPTH_RATIO
     speed = run.approach_speed
     if scenario.kind == "turning_circle":
-        sign = 1.0 if scenario.side == "starboard" else -1.0
-        values = metrics.turning_circle_metrics(run.series, length, sign)
+        values = metrics.turning_circle_metrics(run.series, length, scenario.side_sign)
         checks = criteria.evaluate("turning_circle", values, length, speed, deep)
     elif scenario.kind == "zigzag":
-        sign = 1.0 if scenario.first_side == "starboard" else -1.0
-        values = metrics.zigzag_metrics(run.series, run.executes, scenario.heading, sign)
+        values = metrics.zigzag_metrics(run.series, run.executes, scenario.heading,
+                                        scenario.side_sign)
         name = {(10.0, 10.0): "zigzag10", (20.0, 20.0): "zigzag20"}.get(
             (scenario.rudder, scenario.heading))
         checks = criteria.evaluate(name, values, length, speed, deep) if name else []

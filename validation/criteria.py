@@ -13,24 +13,25 @@ from dataclasses import asdict, dataclass
 DEEP_WATER_DEPTH_RATIO = 4.0
 
 
-def zigzag_10_first_overshoot_limit(length: float, speed: float) -> float:
-    """10/10 first overshoot limit [deg]: 10 if L/V < 10 s, 20 if L/V >= 30 s, else 5 + L/(2V)."""
+def _by_length_over_speed(length: float, speed: float, fast: float, slow: float,
+                          intercept: float, slope: float) -> float:
+    """IMO's overshoot limits: ``fast`` if L/V < 10 s, ``slow`` if L/V >= 30 s, linear between."""
     ratio = length / speed
     if ratio < 10.0:
-        return 10.0
+        return fast
     if ratio >= 30.0:
-        return 20.0
-    return 5.0 + 0.5 * ratio
+        return slow
+    return intercept + slope * ratio
+
+
+def zigzag_10_first_overshoot_limit(length: float, speed: float) -> float:
+    """10/10 first overshoot limit [deg]: 10 if L/V < 10 s, 20 if L/V >= 30 s, else 5 + L/(2V)."""
+    return _by_length_over_speed(length, speed, 10.0, 20.0, 5.0, 0.5)
 
 
 def zigzag_10_second_overshoot_limit(length: float, speed: float) -> float:
     """10/10 second overshoot limit [deg]: 25 if L/V < 10 s, 40 if L/V >= 30 s, else 17.5 + 0.75 L/V."""
-    ratio = length / speed
-    if ratio < 10.0:
-        return 25.0
-    if ratio >= 30.0:
-        return 40.0
-    return 17.5 + 0.75 * ratio
+    return _by_length_over_speed(length, speed, 25.0, 40.0, 17.5, 0.75)
 
 
 @dataclass(frozen=True)

@@ -6,10 +6,10 @@ Writers take a folder (the caller makes it atomic) and a list of :class:`campaig
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
@@ -18,8 +18,7 @@ SIDE_STYLE = {"starboard": "tab:green", "port": "tab:red"}
 
 
 def _side(result) -> str:
-    scenario = result.scenario
-    return getattr(scenario, "side", getattr(scenario, "first_side", ""))
+    return getattr(result.scenario, "side", "")
 
 
 def _fmt(value, digits: int = 2) -> str:
@@ -114,7 +113,7 @@ def plot_turning_tracks(results, path: Path, length: float) -> bool:
                       label=f"{r.scenario.rudder:g} deg {_side(r)}")
             tactical = r.metrics["tactical_diameter_per_length"]
             if tactical is not None:
-                axis.axvline(math.copysign(tactical, 1 if _side(r) == "starboard" else -1),
+                axis.axvline(tactical * r.scenario.side_sign,
                              color=SIDE_STYLE.get(_side(r)), linestyle=":", linewidth=0.8)
         axis.set_title(f"turning circles, {label}")
         axis.set_xlabel("east / L")
@@ -140,9 +139,9 @@ def plot_zigzags(results, path: Path, rudder: float, heading: float) -> bool:
         for r in (r for r in runs if r.depth_label == label):
             s = r.series
             colour = SIDE_STYLE.get(_side(r))
-            axis.plot(s["time"], [math.degrees(p - s["psi"][0]) for p in s["psi"]], color=colour,
+            axis.plot(s["time"], np.degrees(s["psi"] - s["psi"][0]), color=colour,
                       label=f"heading change, first {_side(r)}")
-            axis.plot(s["time"], [math.degrees(a) for a in s["rudder_angle"]], color=colour,
+            axis.plot(s["time"], np.degrees(s["rudder_angle"]), color=colour,
                       linestyle="--", linewidth=0.9, label=f"rudder angle, first {_side(r)}")
         for level in (heading, -heading):
             axis.axhline(level, color="grey", linewidth=0.6, linestyle=":")

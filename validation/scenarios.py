@@ -72,11 +72,16 @@ class TurningCircle:
                                      f"measured over a full circle), got {self.heading_change}")
 
     @property
+    def side_sign(self) -> float:
+        """+1 for a turn to starboard, -1 to port."""
+        return _side_sign(self.side)
+
+    @property
     def name(self) -> str:
         return f"turn{self.rudder:g}_{self.side}"
 
     def controller(self) -> "RudderController":
-        return ConstantRudder(_side_sign(self.side) * math.radians(self.rudder),
+        return ConstantRudder(self.side_sign * math.radians(self.rudder),
                               math.radians(self.heading_change))
 
 
@@ -84,13 +89,13 @@ class TurningCircle:
 class ZigZag:
     """Zig-zag ``rudder``/``heading`` [deg/deg] with ``executes`` rudder orders.
 
-    First execute (time zero): rudder to ``first_side``; each time the heading deviation reaches
+    First execute (time zero): rudder to ``side``; each time the heading deviation reaches
     ``heading`` on the side the ship is turning to, the rudder is reversed.
     """
 
     rudder: float = 10.0
     heading: float = 10.0
-    first_side: str = "starboard"
+    side: str = "starboard"
     executes: int = 5
     max_duration: float = 4000.0
     approach: Approach = field(default_factory=Approach)
@@ -98,7 +103,7 @@ class ZigZag:
     kind = "zigzag"
 
     def __post_init__(self):
-        _side_sign(self.first_side)
+        _side_sign(self.side)
         _positive("rudder", self.rudder, "deg")
         _positive("heading", self.heading, "deg")
         _positive("max_duration", self.max_duration, "s")
@@ -107,12 +112,17 @@ class ZigZag:
                                      f"overshoot need three), got {self.executes!r}")
 
     @property
+    def side_sign(self) -> float:
+        """+1 when the first execute is to starboard, -1 to port."""
+        return _side_sign(self.side)
+
+    @property
     def name(self) -> str:
-        return f"zigzag{self.rudder:g}_{self.heading:g}_{self.first_side}"
+        return f"zigzag{self.rudder:g}_{self.heading:g}_{self.side}"
 
     def controller(self) -> "RudderController":
         return ZigZagRudder(math.radians(self.rudder), math.radians(self.heading),
-                            _side_sign(self.first_side), self.executes)
+                            self.side_sign, self.executes)
 
 
 @dataclass(frozen=True)

@@ -91,7 +91,7 @@ class PlantSlave(Fmi2Slave):
             self.params = plants.base.replace_parameters(self.base_parameters, changes)
             conditions = {s.name: self.values[s.name] for s in self.plant.initial_conditions}
             self.state = self.plant.initial_state(self._input_vector(), self.params, conditions)
-            plants.integrators.substeps(1.0, self.values[MAX_STEP_NAME])
+            plants.integrators.check_step(MAX_STEP_NAME, self.values[MAX_STEP_NAME])
         except ValueError as error:
             if log_failure:
                 self._report(f"initialisation failed: {error}")

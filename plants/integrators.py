@@ -27,12 +27,16 @@ def rk4_step(derivatives, state: np.ndarray, inputs: np.ndarray, params, h: floa
     return state + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def check_step(name: str, step: float) -> None:
+    """Raise :class:`ConfigurationError` unless ``step`` is a finite number of seconds > 0."""
+    if not (step > 0.0 and math.isfinite(step)):
+        raise ConfigurationError(f"{name} must be a finite number > 0 s, got {step}")
+
+
 def substeps(step: float, max_step: float) -> int:
     """Number of equal RK4 sub-steps for a communication step of ``step`` seconds."""
-    if not (max_step > 0.0 and math.isfinite(max_step)):
-        raise ConfigurationError(f"max integration step must be a finite number > 0 s, got {max_step}")
-    if not (step > 0.0 and math.isfinite(step)):
-        raise ConfigurationError(f"communication step must be a finite number > 0 s, got {step}")
+    check_step("max integration step", max_step)
+    check_step("communication step", step)
     return max(1, math.ceil(step / max_step * (1.0 - _STEP_SLACK)))
 
 

@@ -179,9 +179,11 @@ def test_bad_inputs_and_settings_get_a_discard_not_a_crash(tanker_fmu):
             fmu.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.1)
         with pytest.raises(FMICallException, match="discard"):
             fmu.doStep(currentCommunicationPoint=0.1, communicationStepSize=-1.0)
-    with open_fmu(tanker_fmu, {"rudder_limit": 0.0}) as (fmu, refs):
-        with pytest.raises(FMICallException, match="discard"):
-            fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    for setting in ({"rudder_limit": 0.0}, {"max_integration_step": 0.0},
+                    {"initial_surge_speed": -1.0}, {"water_depth": 18.0}):
+        with open_fmu(tanker_fmu, setting) as (fmu, refs):
+            with pytest.raises(FMICallException, match="discard"):
+                fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
 
 
 def test_fmus_of_different_settings_run_side_by_side_in_one_process(tanker_fmu, tmp_path):

@@ -30,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import (ConfigurationError, Plant, PlantDomainError, Signal, parameter)
+from .actuators import rudder_rate, shaft_acceleration
+from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter
 
 DEG = math.pi / 180.0
 
@@ -169,20 +170,12 @@ def _generalised_forces(u: float, v: float, r: float, rudder_angle: float, shaft
     return g_x, g_y, g_ln, m11, m22, m33
 
 
-def _clip(value: float, limit: float) -> float:
-    return min(max(value, -limit), limit)
-
-
 def derivatives(state: np.ndarray, inputs: np.ndarray, p: TankerParameters) -> np.ndarray:
     """Rate of [u, v, r, x, y, psi, rudder_angle, shaft_speed] for held inputs (SI, rpm/s)."""
     u, v, r, _x, _y, psi, rudder_angle, shaft_speed = (float(s) for s in state)
     rudder_command, shaft_speed_command, water_depth = (float(i) for i in inputs)
     g_x, g_y, g_ln, m11, m22, m33 = _generalised_forces(u, v, r, rudder_angle, shaft_speed,
                                                         water_depth, p)
-    rudder_target = _clip(rudder_command, p.rudder_limit)
-    rudder_rate = _clip((rudder_target - rudder_angle) / p.rudder_time_constant,
-                        p.rudder_rate_limit)
-    shaft_target = min(max(shaft_speed_command, 0.0), p.shaft_speed_limit)
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)
     return np.array([
         g_x / m11,
@@ -191,8 +184,10 @@ def derivatives(state: np.ndarray, inputs: np.ndarray, p: TankerParameters) -> n
         u * cos_psi - v * sin_psi,
         u * sin_psi + v * cos_psi,
         r,
-        rudder_rate,
-        (shaft_target - shaft_speed) / p.shaft_time_constant,
+        rudder_rate(rudder_command, rudder_angle, p.rudder_limit, p.rudder_rate_limit,
+                    p.rudder_time_constant),
+        shaft_acceleration(shaft_speed_command, shaft_speed, p.shaft_speed_limit,
+                           p.shaft_time_constant),
     ])
 
 

@@ -24,13 +24,13 @@ import plants
 from plants.base import parameter_table, replace_parameters
 
 from . import interface, plant_slave
-from .atomic import write_bytes
+from plants.atomic import write_bytes
 from .model_description import model_description_xml
 
 PLANTS_DIR = Path(plants.__file__).parent
 PYTHONFMU_DIR = Path(pythonfmu.__file__).parent
-# plants/ modules the FMU does not run (they need scipy).
-NOT_VENDORED = {"reference.py"}
+# plants/ modules the FMU does not run (the scipy reference, file output).
+NOT_VENDORED = {"reference.py", "atomic.py"}
 # The fixed zip timestamp keeps builds byte-for-byte reproducible.
 ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 DEFAULT_STOP_TIME = 1000.0

@@ -2,7 +2,9 @@
 
 ``get_plant(name)`` returns a :class:`plants.base.Plant`; ``PLANTS`` lists what is available.
 This package depends on numpy only (see :mod:`plants.base`), because every plant FMU carries a
-copy of it in its resources.
+copy of it in its resources; the two modules FMUs leave out are :mod:`plants.reference` (a scipy
+check of the integrator) and :mod:`plants.atomic` (atomic file output, used by every package
+downstream).
 """
 
 from . import base, integrators

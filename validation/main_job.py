@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import plants
-from fmu_build.atomic import atomic_directory
+from plants.atomic import atomic_directory
 from fmu_build.builder import build_plant_fmu, package_version
 
 from . import campaign, report

@@ -13,7 +13,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from plants import ConfigurationError
+from .base import ConfigurationError
 
 
 def _writable_parent(path: Path) -> Path:

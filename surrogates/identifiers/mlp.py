@@ -1,0 +1,170 @@
+"""Multi-layer perceptrons in torch (float64): the network, early stopping and the shared loop.
+
+A network is ``hidden`` layers of ``activation`` units ("sigmoid" or "relu") and a linear output
+layer. Trainers (Levenberg-Marquardt, Rprop, momentum back-propagation, the wide ReLU network)
+subclass :class:`TorchMLP` and implement ``_train(network, data, stopper, progress)``. After
+training the weights are kept as numpy arrays (``coefs_``, ``intercepts_``, like scikit-learn's
+MLP), so ``predict`` and the ONNX export need no torch.
+
+Model selection: every epoch scores the validation set (one-step MSE, scaled); every
+``monitor_every`` epochs, when the surrogate layer provides a monitor, the free-run error on the
+validation segments. The weights kept are those with the best free-run score (else the best
+validation MSE); training stops when the validation MSE has not improved for ``patience``
+epochs.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from abc import ABC, abstractmethod
+
+import numpy as np
+import torch
+
+from plants import ConfigurationError
+
+from .base import Identifier, check_positive
+
+ACTIVATIONS = {"sigmoid": torch.nn.Sigmoid, "relu": torch.nn.ReLU}
+
+
+def build_network(n_in: int, hidden, n_out: int, activation: str, seed: int) -> torch.nn.Module:
+    torch.manual_seed(seed)
+    layers, width = [], n_in
+    for size in hidden:
+        layers += [torch.nn.Linear(width, size), ACTIVATIONS[activation]()]
+        width = size
+    layers.append(torch.nn.Linear(width, n_out))
+    return torch.nn.Sequential(*layers).double()
+
+
+class EarlyStopping:
+    """Tracks the best weights by validation MSE and by free-run score, and the patience."""
+
+    def __init__(self, patience: int, monitor, monitor_every: int):
+        self.patience, self.monitor, self.monitor_every = patience, monitor, monitor_every
+        self.best_loss, self.best_score = math.inf, math.inf
+        self.best_epoch, self.stale = 0, 0
+        self.best_by_loss = self.best_by_score = None
+        self.history = []
+
+    def update(self, epoch: int, network, validation_loss: float, predict) -> bool:
+        """Record an epoch; False when training should stop."""
+        entry = {"epoch": epoch, "validation_mse": validation_loss}
+        if validation_loss < self.best_loss:
+            self.best_loss, self.stale = validation_loss, 0
+            self.best_by_loss = copy.deepcopy(network.state_dict())
+            if self.monitor is None:
+                self.best_epoch = epoch
+        else:
+            self.stale += 1
+        if self.monitor is not None and (epoch % self.monitor_every == 0 or self.stale == 0):
+            score = self.monitor(predict)
+            entry["free_run_error"] = score
+            if score < self.best_score:
+                self.best_score, self.best_epoch = score, epoch
+                self.best_by_score = copy.deepcopy(network.state_dict())
+        self.history.append(entry)
+        return self.stale < self.patience
+
+    def restart(self, network) -> None:
+        """Continue from the best weights so far with fresh patience (a second phase)."""
+        self.restore(network)
+        self.stale = 0
+
+    def restore(self, network) -> None:
+        best = self.best_by_score if self.best_by_score is not None else self.best_by_loss
+        if best is not None:
+            network.load_state_dict(best)
+
+
+class TorchMLP(Identifier, ABC):
+    """Shared parts of the torch-trained MLP identifiers."""
+
+    activation = "sigmoid"
+
+    def _check_common(self):
+        if not (len(self.hidden) > 0 and all(isinstance(h, int) and h > 0 for h in self.hidden)):
+            raise ConfigurationError(f"hidden must be a non-empty list of layer sizes > 0, got "
+                                     f"{self.hidden!r}")
+        check_positive("max_epochs", self.max_epochs, integer=True)
+        check_positive("patience", self.patience, integer=True)
+        check_positive("monitor_every", self.monitor_every, integer=True)
+        if not isinstance(self.random_state, int):
+            raise ConfigurationError(f"random_state must be an integer, got {self.random_state!r}")
+
+    def _check_hyper_parameters(self):
+        """Trainer-specific checks (override)."""
+
+    def fit(self, x, y, validation=None, monitor=None, progress=None):
+        self._check_common()
+        self._check_hyper_parameters()
+        x, y = self._check_training_data(x, y)
+        self.n_features_in_ = x.shape[1]
+        network = build_network(x.shape[1], tuple(self.hidden), y.shape[1], self.activation,
+                                self.random_state)
+        xt, yt = torch.from_numpy(x), torch.from_numpy(y)
+        if validation is None:
+            validation = (x, y)
+        xv, yv = torch.from_numpy(validation[0]), torch.from_numpy(validation[1])
+        stopper = EarlyStopping(self.patience, monitor, self.monitor_every)
+        started = time.perf_counter()
+
+        def validation_loss() -> float:
+            with torch.no_grad():
+                return float(torch.mean((network(xv) - yv) ** 2))
+
+        def predict(values):
+            with torch.no_grad():
+                return network(torch.from_numpy(np.asarray(values, float))).numpy()
+
+        def end_epoch(epoch: int, train_loss: float) -> bool:
+            loss = validation_loss()
+            carry_on = stopper.update(epoch, network, loss, predict)
+            stopper.history[-1]["train_mse"] = train_loss
+            if progress:
+                progress(epoch / self.max_epochs, f"epoch {epoch}/{self.max_epochs} train "
+                         f"{train_loss:.3g} validation {loss:.3g}")
+            return carry_on
+
+        epochs = self._train(network, xt, yt, end_epoch, stopper)
+        stopper.restore(network)
+        self._keep_weights(network)
+        with torch.no_grad():
+            train_mse = float(torch.mean((network(xt) - yt) ** 2))
+        self.summary_ = {"epochs": epochs, "best_epoch": stopper.best_epoch,
+                         "train_mse": train_mse, "validation_mse": validation_loss(),
+                         "best_free_run_error": (None if math.isinf(stopper.best_score)
+                                                 else stopper.best_score),
+                         "parameters": int(sum(p.numel() for p in network.parameters())),
+                         "seconds": time.perf_counter() - started}
+        return self
+
+    @abstractmethod
+    def _train(self, network, x, y, end_epoch, stopper: EarlyStopping) -> int:
+        """Run the trainer; call ``end_epoch(epoch, train_mse)`` after each epoch and stop when
+        it returns False or after ``max_epochs``; return the number of epochs run."""
+
+    def _keep_weights(self, network) -> None:
+        linears = [m for m in network if isinstance(m, torch.nn.Linear)]
+        self.coefs_ = [m.weight.detach().numpy().T.copy() for m in linears]
+        self.intercepts_ = [m.bias.detach().numpy().copy() for m in linears]
+
+    def predict(self, x):
+        values = self._check_predict_input(x)
+        for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_)):
+            values = values @ w + b
+            if i + 1 < len(self.coefs_):
+                values = (1.0 / (1.0 + np.exp(-values)) if self.activation == "sigmoid"
+                          else np.maximum(values, 0.0))
+        return values
+
+    def onnx_forward(self, graph, x: str) -> str:
+        values = x
+        for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_)):
+            values = graph.add(graph.matmul(values, w), b)
+            if i + 1 < len(self.coefs_):
+                values = graph.op("Sigmoid" if self.activation == "sigmoid" else "Relu", values)
+        return values

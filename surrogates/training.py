@@ -1,0 +1,78 @@
+"""From a plant (or a plant FMU, or a recorded trial) to a trained surrogate and its ONNX file.
+
+plant -> dataset (recipe) -> contiguous 80/10/10 split -> identifier fitted on the training
+segments (early stopping and model selection on the validation segments) -> metrics on the
+validation and test segments -> ONNX bytes with metadata.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from plants import get_plant
+from plants.atomic import write_bytes
+
+from . import datasets
+from .dynamics import Actuators, DynamicSurrogate, free_run_error, training_arrays
+from .identifiers import make_identifier
+from .onnx_export import export_model
+
+
+@dataclass
+class TrainingResult:
+    """A fitted surrogate with its data, metrics and serialized ONNX model."""
+
+    name: str
+    surrogate: DynamicSurrogate
+    dataset: datasets.Dataset
+    parts: dict
+    metrics: dict
+    seconds: float
+    onnx: bytes
+
+
+def split_metrics(surrogate: DynamicSurrogate, segments) -> dict:
+    """Free-run error (mean NRMSE of u, v, r, x, y, psi) and one-step NMSE of accelerations."""
+    x, y = training_arrays(segments, surrogate.draft)
+    residual = surrogate.predict(x) - y
+    return {"free_run_nrmse": free_run_error(surrogate.predict, segments, surrogate.draft),
+            "one_step_nmse": [float(v) for v in np.mean(residual ** 2, axis=0) / np.var(y, axis=0)],
+            "samples": int(len(x))}
+
+
+def load_data(recipe: str, plant: str = "tanker", fmu=None, trial=None, water_depth=None,
+              **settings) -> datasets.Dataset:
+    """The identification dataset: a recipe run on the Python plant or an FMU, or a CSV trial."""
+    if trial is not None:
+        return datasets.load_trial_csv(trial, water_depth=water_depth)
+    return datasets.make_dataset(recipe, plant=plant, fmu=fmu, **settings)
+
+
+def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: str = "tanker",
+                    hyper_parameters: dict | None = None, draft: float | None = None,
+                    actuators: Actuators | None = None, progress=None) -> TrainingResult:
+    """Fit identifier ``identifier`` on ``dataset``; the actuators and draft default to ``plant``'s."""
+    params = get_plant(plant).default_parameters
+    estimator = make_identifier(identifier, **(hyper_parameters or {}))
+    surrogate = DynamicSurrogate(estimator, actuators or Actuators.of_plant(plant),
+                                 draft if draft is not None else params.draft)
+    parts = datasets.split(dataset)
+    started = time.perf_counter()
+    surrogate.fit(parts["train"], parts["validation"], progress=progress)
+    seconds = time.perf_counter() - started
+    metrics = {"validation": split_metrics(surrogate, parts["validation"]),
+               "test": split_metrics(surrogate, parts["test"]), "training_seconds": seconds}
+    model = export_model(surrogate, identifier_name=identifier, recipe=dataset.recipe,
+                         dataset_sha256=dataset.sha256(), sample_time=dataset.sample_time,
+                         metrics=metrics, plant=plant)
+    return TrainingResult(name=identifier, surrogate=surrogate, dataset=dataset, parts=parts,
+                          metrics=metrics, seconds=seconds, onnx=model)
+
+
+def save(result: TrainingResult, path) -> None:
+    """Write the ONNX model atomically."""
+    write_bytes(path, result.onnx)
+

@@ -12,11 +12,11 @@ Recipes (all start from the straight-line equilibrium of their first commands):
 * ``seed000``: seed 000's experiment: rudder command A sin(omega t), A = 35 deg,
   omega = 9 deg/s, through the plant's servo (rate limit 2.33 deg/s, limit 35 deg), constant
   80 rpm, deep water (1000 m), 3000 samples at 1 s.
-* ``random``: multi-level random rudder (amidships one level in five, else 0-35 deg alternately
-  to port and starboard; holds 15-150 s), shaft speed (80 rpm one level in two, else 30-80 rpm,
+* ``random``: multi-level random rudder (0-35 deg alternately to port and starboard, holds
+  15-150 s, interrupted by straight runs of 200-700 s for 30 percent of the time), shaft speed (80 rpm one level in two, else 30-80 rpm,
   about 6-16 kn in deep water) and water depth (deep or h/T 1.2-4, changed over 120 s ramps).
-* ``prbs``: a maximum-length pseudo-random binary rudder sequence (+-amplitude, clock period),
-  constant shaft speed and depth.
+* ``prbs``: a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
+  127 clocks), constant shaft speed and depth.
 """
 
 from __future__ import annotations
@@ -166,7 +166,7 @@ def seed000_commands(samples: int = 3000, sample_time: float = 1.0, amplitude_de
 def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
                     rudder_max_deg: float = 35.0, shaft_speed_range=(30.0, 80.0),
                     depth_ratio_range=(1.2, 4.0), deep_fraction: float = 0.3,
-                    amidships_fraction: float = 0.2, full_fraction: float = 0.5,
+                    straight_fraction: float = 0.3, full_fraction: float = 0.5,
                     draft: float = 18.46) -> np.ndarray:
     """Multi-level random rudder, shaft speed and depth (see the module docstring)."""
     rng = np.random.default_rng(seed)
@@ -174,8 +174,6 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
     side = [1.0]
 
     def rudder_level():  # alternating sides, so the ship zig-zags rather than spirals down
-        if rng.random() < amidships_fraction:
-            return 0.0
         side[0] = -side[0]
         return side[0] * rng.uniform(0.0, rudder_max_deg) * DEG
 
@@ -184,6 +182,9 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
             *shaft_speed_range)
 
     rudder = _hold_levels(rng, samples, rudder_level, int(15 * per_second), int(150 * per_second))
+    # Straight runs (rudder amidships for 200-700 s), so the ship regains its approach speed.
+    rudder *= _hold_levels(rng, samples, lambda: float(rng.random() >= straight_fraction),
+                           int(200 * per_second), int(700 * per_second))
     shaft = _hold_levels(rng, samples, shaft_level, int(200 * per_second), int(600 * per_second))
     depth = _hold_levels(
         rng, samples, lambda: DEEP_WATER if rng.random() < deep_fraction
@@ -191,19 +192,21 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
     return np.column_stack([rudder, shaft, _ramped(depth, max(1, int(120 * per_second)))])
 
 
-def prbs_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 1,
-                  amplitude_deg: float = 20.0, clock_period: float = 40.0,
+def prbs_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
+                  amplitude_deg: float = 20.0, clock_period: float = 20.0,
                   shaft_speed: float = 80.0, water_depth: float = DEEP_WATER) -> np.ndarray:
-    """Maximum-length PRBS rudder from a 9-bit LFSR (x^9 + x^5 + 1), started at ``seed``."""
-    register = (seed % 511) + 1
-    bits = []
-    for _ in range(511):
+    """Maximum-length PRBS rudder (7-bit LFSR, x^7 + x^6 + 1, period 127 clocks), +-amplitude.
+
+    One clock is ``clock_period`` seconds; ``seed`` shifts the phase of the sequence.
+    """
+    register, bits = 1, []
+    for _ in range(127):
         bits.append(register & 1)
-        feedback = ((register >> 0) ^ (register >> 4)) & 1
-        register = (register >> 1) | (feedback << 8)
+        feedback = ((register >> 6) ^ (register >> 5)) & 1
+        register = ((register << 1) | feedback) & 0x7F
+    bits = np.roll(np.array(bits), -(seed * 37) % 127)
     clock = max(1, int(round(clock_period / sample_time)))
-    sequence = np.repeat(np.array(bits) * 2.0 - 1.0, clock)
-    sequence = np.resize(sequence, samples)
+    sequence = np.resize(np.repeat(bits * 2.0 - 1.0, clock), samples)
     return np.column_stack([amplitude_deg * DEG * sequence, np.full(samples, shaft_speed),
                             np.full(samples, water_depth)])
 

@@ -12,6 +12,12 @@ does within a step; any integration step works (fixed-step RK4, as for the plant
 Training targets: mean accelerations between successive samples of each contiguous segment,
 attached to the midpoint state (:func:`midpoint_pairs`); no pair crosses a segment boundary.
 
+The network works in the prime system of ship manoeuvring (dimensional analysis, not fitted
+coefficients): inputs v/U, r L/U, rudder angle, n L/U (shaft revolutions per ship length
+travelled), z and the Froude number U/sqrt(g L); outputs u_dot L/U^2, v_dot L/U^2,
+r_dot L^2/U^2 (U = sqrt(u^2 + v^2), at least 0.1 m/s; L the ship length). Hydrodynamic forces
+scale with U^2, so the map it learns hardly changes with speed.
+
 Depth enters as the shallow-water parameter z = T / (h - T) (T the draft, h the depth): 0 in
 deep water, 1 at h/T = 2, 5 at h/T = 1.2. It spreads the shallow range where the hydrodynamics
 change fast, which 1/h or h would crowd into a corner.
@@ -68,6 +74,31 @@ def features(states: np.ndarray, z: np.ndarray) -> np.ndarray:
     states = np.atleast_2d(states)
     return np.column_stack([states[:, 0], states[:, 1], states[:, 2], states[:, 6], states[:, 7],
                             np.asarray(z, dtype=float)])
+
+
+GRAVITY = 9.81
+MINIMUM_SPEED = 0.1  # m/s; keeps the prime system finite at (near) standstill
+NETWORK_INPUT_NAMES = ("v_over_U", "r_L_over_U", "rudder_angle", "n_L_over_U", "depth_parameter",
+                       "froude_number")
+NETWORK_OUTPUT_NAMES = ("u_dot_L_over_U2", "v_dot_L_over_U2", "r_dot_L2_over_U2")
+
+
+def _speed(x: np.ndarray) -> np.ndarray:
+    return np.maximum(np.hypot(x[:, 0], x[:, 1]), MINIMUM_SPEED)
+
+
+def network_inputs(x: np.ndarray, length: float) -> np.ndarray:
+    """Prime-system network inputs (N, 6) from features (N, 6)."""
+    speed = _speed(x)
+    return np.column_stack([x[:, 1] / speed, x[:, 2] * length / speed, x[:, 3],
+                            x[:, 4] / 60.0 * length / speed, x[:, 5],
+                            speed / math.sqrt(GRAVITY * length)])
+
+
+def acceleration_scale(x: np.ndarray, length: float) -> np.ndarray:
+    """(N, 3) factors turning prime-system outputs into accelerations [m/s2, m/s2, rad/s2]."""
+    dynamic = _speed(x) ** 2 / length
+    return np.column_stack([dynamic, dynamic, dynamic / length])
 
 
 def midpoint_pairs(segment: Dataset, draft: float) -> tuple[np.ndarray, np.ndarray]:
@@ -130,29 +161,34 @@ class DynamicSurrogate:
     the validation segments (for early stopping and model selection on free-run error).
     """
 
-    def __init__(self, identifier, actuators: Actuators, draft: float,
+    def __init__(self, identifier, actuators: Actuators, draft: float, length: float,
                  scaling: str | None = None):
-        if not (math.isfinite(draft) and draft > 0):
-            raise ConfigurationError(f"draft must be a finite number > 0 m, got {draft!r}")
+        for name, value in (("draft", draft), ("length", length)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigurationError(f"{name} must be a finite number > 0 m, got {value!r}")
         self.identifier = identifier
         self.actuators = actuators
         self.draft = float(draft)
+        self.length = float(length)
         self.scaling = scaling or getattr(identifier, "preferred_scaling", "standard")
 
     # ---------------------------------------------------------------- learning
     def fit(self, train, validation=None, progress=None) -> "DynamicSurrogate":
         x, y = training_arrays(train, self.draft)
-        self.input_scaler_ = Scaler(self.scaling).fit(x)
-        self.output_scaler_ = Scaler("standard").fit(y)
         self.envelope_ = {name: [float(lo), float(hi)] for name, lo, hi in
                           zip(FEATURE_NAMES, x.min(axis=0), x.max(axis=0))}
-        xs, ys = self.input_scaler_.transform(x), self.output_scaler_.transform(y)
+        inputs = network_inputs(x, self.length)
+        outputs = y / acceleration_scale(x, self.length)
+        self.input_scaler_ = Scaler(self.scaling).fit(inputs)
+        self.output_scaler_ = Scaler("standard").fit(outputs)
+        xs, ys = self.input_scaler_.transform(inputs), self.output_scaler_.transform(outputs)
         validation = list(validation or [])
         monitor = None
         held_out = None
         if validation:
             xv, yv = training_arrays(validation, self.draft)
-            held_out = (self.input_scaler_.transform(xv), self.output_scaler_.transform(yv))
+            held_out = (self.input_scaler_.transform(network_inputs(xv, self.length)),
+                        self.output_scaler_.transform(yv / acceleration_scale(xv, self.length)))
             monitor = lambda predict_scaled: free_run_error(  # noqa: E731
                 self._predictor(predict_scaled), validation, self.draft)
         self.identifier.fit(xs, ys, validation=held_out, monitor=monitor, progress=progress)
@@ -160,7 +196,9 @@ class DynamicSurrogate:
 
     def _predictor(self, predict_scaled):
         def predict(x):
-            return self.output_scaler_.inverse(predict_scaled(self.input_scaler_.transform(x)))
+            scaled = self.input_scaler_.transform(network_inputs(x, self.length))
+            return (self.output_scaler_.inverse(predict_scaled(scaled))
+                    * acceleration_scale(x, self.length))
         return predict
 
     def predict(self, x: np.ndarray) -> np.ndarray:

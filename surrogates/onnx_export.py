@@ -19,13 +19,15 @@ actuator dynamics, exactly as :class:`surrogates.dynamics.DynamicSurrogate`. Met
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from .datasets import COMMAND_NAMES, COMMAND_UNITS, STATE_NAMES, STATE_UNITS
-from .dynamics import FEATURE_NAMES, FEATURE_UNITS, TARGET_NAMES, TARGET_UNITS
+from .dynamics import (FEATURE_NAMES, FEATURE_UNITS, GRAVITY, MINIMUM_SPEED, TARGET_NAMES,
+                       TARGET_UNITS)
 
 OPSET = 20
 ACTUATOR_NAMES = ("rudder_limit", "rudder_rate_limit", "rudder_time_constant",
@@ -77,23 +79,34 @@ def _selection(picks: dict[int, int], sign: float = 1.0) -> np.ndarray:
 
 def _state_rate(graph: Graph, surrogate, state: str, command: str, actuator: str) -> str:
     """Nodes computing the (N, 8) state rate; mirrors DynamicSurrogate.derivatives."""
-    body = graph.columns(state, 0, 3)
     actuators = graph.columns(state, 6, 8)
     depth = graph.columns(command, 2, 3)
     draft = np.full((1, 1), surrogate.draft)
     z = graph.op("Div", draft, graph.op("Sub", depth, draft))
-    feature = graph.op("Concat", body, actuators, z, axis=1)
-    scaled = graph.op("Div", graph.op("Sub", feature, surrogate.input_scaler_.offset_),
+    u, v = graph.columns(state, 0, 1), graph.columns(state, 1, 2)
+    yaw_rate = graph.columns(state, 2, 3)
+    speed = graph.op("Max", graph.op("Sqrt", graph.add(graph.op("Mul", u, u), graph.op("Mul", v, v))),
+                     np.full((1, 1), MINIMUM_SPEED))
+    length = surrogate.length
+    prime = graph.op(
+        "Concat", graph.op("Div", v, speed),
+        graph.op("Div", graph.op("Mul", yaw_rate, np.full((1, 1), length)), speed),
+        graph.columns(state, 6, 7),
+        graph.op("Div", graph.op("Mul", graph.columns(state, 7, 8),
+                                 np.full((1, 1), length / 60.0)), speed),
+        z, graph.op("Mul", speed, np.full((1, 1), 1.0 / math.sqrt(GRAVITY * length))), axis=1)
+    scaled = graph.op("Div", graph.op("Sub", prime, surrogate.input_scaler_.offset_),
                       surrogate.input_scaler_.scale_)
     network = surrogate.identifier.onnx_forward(graph, scaled)
-    acceleration = graph.add(graph.op("Mul", network, surrogate.output_scaler_.scale_),
-                             surrogate.output_scaler_.offset_)
+    dynamic = graph.op("Div", graph.op("Mul", speed, speed), np.full((1, 1), length))
+    factor = graph.op("Mul", dynamic, np.array([[1.0, 1.0, 1.0 / length]]))
+    acceleration = graph.op("Mul", graph.add(graph.op("Mul", network,
+                                                      surrogate.output_scaler_.scale_),
+                                             surrogate.output_scaler_.offset_), factor)
     psi = graph.columns(state, 5, 6)
     cos_psi, sin_psi = graph.op("Cos", psi), graph.op("Sin", psi)
-    u, v = graph.columns(state, 0, 1), graph.columns(state, 1, 2)
     north = graph.op("Sub", graph.op("Mul", u, cos_psi), graph.op("Mul", v, sin_psi))
     east = graph.op("Add", graph.op("Mul", u, sin_psi), graph.op("Mul", v, cos_psi))
-    yaw_rate = graph.columns(state, 2, 3)
     # Actuators, both columns at once: [rudder, shaft]; bounds picked from the actuator input
     # by selection matrices (exact in float64).
     upper = graph.matmul(actuator, _selection({0: 0, 3: 1}))
@@ -162,6 +175,7 @@ def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha25
         "vesselfmu.plant": plant,
         "vesselfmu.actuators": surrogate.actuators.as_dict(),
         "vesselfmu.draft": surrogate.draft,
+        "vesselfmu.length": surrogate.length,
     }
     helper.set_model_props(model, {k: json.dumps(v, default=_jsonable) for k, v in
                                    metadata.items()})

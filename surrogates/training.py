@@ -53,12 +53,15 @@ def load_data(recipe: str, plant: str = "tanker", fmu=None, trial=None, water_de
 
 def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: str = "tanker",
                     hyper_parameters: dict | None = None, draft: float | None = None,
+                    length: float | None = None,
                     actuators: Actuators | None = None, progress=None) -> TrainingResult:
-    """Fit identifier ``identifier`` on ``dataset``; the actuators and draft default to ``plant``'s."""
+    """Fit identifier ``identifier`` on ``dataset``; actuators, draft and length default to
+    ``plant``'s (give them for a trial of another vessel)."""
     params = get_plant(plant).default_parameters
     estimator = make_identifier(identifier, **(hyper_parameters or {}))
     surrogate = DynamicSurrogate(estimator, actuators or Actuators.of_plant(plant),
-                                 draft if draft is not None else params.draft)
+                                 draft if draft is not None else params.draft,
+                                 length if length is not None else params.length)
     parts = datasets.split(dataset)
     started = time.perf_counter()
     surrogate.fit(parts["train"], parts["validation"], progress=progress)

@@ -3,6 +3,8 @@
   vesselfmu run [--plant tanker] [-o vesselfmu-out] [--manoeuvre zigzag20_20 ...]
                 [--depth-ratio deep ...]                 build the FMU, fly the campaign, report
   vesselfmu build-plant tanker -o tanker.fmu          build a plant FMU
+  vesselfmu train --identifier mdrbfn --recipe seed000 -o model.onnx
+                                                      identify a surrogate, export ONNX
   vesselfmu plants                                    list the plants
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (unknown name, impossible parameter,
@@ -12,11 +14,15 @@ unwritable path); the message names the problem and what is allowed.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 
 import plants
 from fmu_build.builder import build_plant_fmu
+from surrogates.datasets import RECIPES
+from surrogates.identifiers import IDENTIFIERS, make_identifier
+from surrogates.training import load_data, save, train_surrogate
 
 from .campaign import STANDARD_DEPTH_RATIOS, STANDARD_MANOEUVRES
 from .cosim import SimulationError
@@ -34,6 +40,17 @@ def _parameter(text: str) -> tuple[str, float]:
     if not sep or not name or not math.isfinite(number):
         raise argparse.ArgumentTypeError(f"expected NAME=NUMBER, got '{text}'")
     return name, number
+
+
+def _hyper_parameter(text: str) -> tuple[str, object]:
+    name, sep, value = text.partition("=")
+    try:
+        parsed = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = None
+    if not sep or not name or parsed is None:
+        raise argparse.ArgumentTypeError(f"expected NAME=JSON (e.g. hidden=[10,8,5]), got '{text}'")
+    return name, tuple(parsed) if isinstance(parsed, list) else parsed
 
 
 def _step(text: str) -> float:
@@ -78,8 +95,73 @@ def parser() -> argparse.ArgumentParser:
     build.add_argument("-o", "--output", required=True, help="FMU file to write")
     build.add_argument("--set", dest="parameters", type=_parameter, action="append", default=[],
                        metavar="NAME=VALUE", help="override a plant parameter (SI units)")
+    train = commands.add_parser("train", help="identify a surrogate and export it to ONNX")
+    train.add_argument("--plant", default=DEFAULT_PLANT,
+                       help="plant simulated by the recipe (and whose actuators and draft the "
+                            "surrogate takes)")
+    train.add_argument("--identifier", required=True, help="one of: " + ", ".join(IDENTIFIERS))
+    train.add_argument("--recipe", default="seed000", help="one of: " + ", ".join(RECIPES))
+    train.add_argument("-o", "--output", required=True, help="ONNX file to write")
+    train.add_argument("--samples", type=int, help="samples in the dataset (recipe default)")
+    train.add_argument("--seed", type=int, help="random seed of the recipe (random, prbs)")
+    train.add_argument("--fmu", help="run the recipe on this plant FMU instead of the Python plant")
+    train.add_argument("--trial", help="identify from this recorded trial CSV instead of a recipe")
+    train.add_argument("--water-depth", type=float, help="depth [m] for a trial without one")
+    train.add_argument("--set", dest="hyper_parameters", type=_hyper_parameter, action="append",
+                       default=[], metavar="NAME=JSON", help="identifier hyper-parameter")
     commands.add_parser("plants", help="list the plants")
     return main
+
+
+class ProgressBar:
+    """A one-line progress bar on standard error (a line per tenth when not a terminal)."""
+
+    def __init__(self, label: str, width: int = 30):
+        self.label, self.width, self.shown = label, width, -1
+        self.interactive = sys.stderr.isatty()
+
+    def __call__(self, fraction: float, message: str) -> None:
+        fraction = min(max(fraction, 0.0), 1.0)
+        if self.interactive:
+            filled = int(round(fraction * self.width))
+            sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
+                             f"{100 * fraction:5.1f}% {message[:60]:<60}")
+            sys.stderr.flush()
+        elif int(fraction * 10) > self.shown:
+            self.shown = int(fraction * 10)
+            print(f"{self.label} [{100 * fraction:5.1f}%] {message}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.interactive:
+            sys.stderr.write("\n")
+
+
+def _train(arguments) -> None:
+    make_identifier(arguments.identifier, **dict(arguments.hyper_parameters))  # fail fast
+    settings = {k: v for k, v in (("samples", arguments.samples), ("seed", arguments.seed))
+                if v is not None}
+    print(f"simulating recipe {arguments.recipe} on "
+          f"{arguments.fmu or arguments.trial or arguments.plant}", file=sys.stderr)
+    dataset = load_data(arguments.recipe, plant=arguments.plant, fmu=arguments.fmu,
+                        trial=arguments.trial, water_depth=arguments.water_depth, **settings)
+    bar = ProgressBar(f"training {arguments.identifier}")
+    try:
+        result = train_surrogate(arguments.identifier, dataset, plant=arguments.plant,
+                                 hyper_parameters=dict(arguments.hyper_parameters), progress=bar)
+    finally:
+        bar.close()
+    save(result, arguments.output)
+    summary = result.surrogate.identifier.summary_
+    print(f"identifier      {arguments.identifier} {result.surrogate.identifier.get_params()}")
+    print(f"dataset         {dataset.recipe.get('name')}: {len(dataset)} samples at "
+          f"{dataset.sample_time:g} s, sha256 {dataset.sha256()[:16]}")
+    print(f"training        {result.seconds:.1f} s; " + ", ".join(
+        f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()))
+    for part in ("validation", "test"):
+        m = result.metrics[part]
+        print(f"{part:<15} free-run NRMSE {m['free_run_nrmse']:.4g}; one-step NMSE u, v, r "
+              + ", ".join(f"{v:.3g}" for v in m["one_step_nmse"]))
+    print(f"written         {arguments.output}")
 
 
 def main(argv=None) -> int:
@@ -89,6 +171,8 @@ def main(argv=None) -> int:
             run_main_job(arguments.plant, arguments.output, step=arguments.step,
                          manoeuvres=arguments.manoeuvres or STANDARD_MANOEUVRES,
                          depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS)
+        elif arguments.command == "train":
+            _train(arguments)
         elif arguments.command == "build-plant":
             path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters))
             print(path)

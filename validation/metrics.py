@@ -144,3 +144,31 @@ def zigzag_metrics(series, executes, heading: float, first_sign: float) -> dict:
         "execute_times": [when for when, _ in executes],
     }
 
+
+
+def error_metrics(reference: np.ndarray, prediction: np.ndarray) -> dict:
+    """How far ``prediction`` is from ``reference`` over a run (one channel).
+
+    rmse; nrmse = rmse / (max - min of the reference); fit = 100 (1 - ||e|| / ||y - mean y||)
+    [percent]; max_abs_error; max_relative_error = max|e| / max|y| [percent] (our reading of
+    seed 000's "maximal relative error"); correlation = Pearson r.
+    """
+    reference = np.asarray(reference, dtype=float)
+    prediction = np.asarray(prediction, dtype=float)
+    if not np.all(np.isfinite(prediction)):
+        return {"rmse": math.inf, "nrmse": math.inf, "fit": -math.inf,
+                "max_abs_error": math.inf, "max_relative_error": math.inf, "correlation": 0.0}
+    error = prediction - reference
+    spread = float(np.ptp(reference))
+    deviation = np.linalg.norm(reference - reference.mean())
+    peak = float(np.max(np.abs(reference)))
+    rmse = float(np.sqrt(np.mean(error ** 2)))
+    correlation = (float(np.corrcoef(reference, prediction)[0, 1])
+                   if np.std(reference) > 0 and np.std(prediction) > 0 else 0.0)
+    return {"rmse": rmse, "nrmse": rmse / spread if spread > 0 else math.inf,
+            "fit": float(100.0 * (1.0 - np.linalg.norm(error) / deviation)) if deviation > 0
+            else -math.inf,
+            "max_abs_error": float(np.max(np.abs(error))),
+            "max_relative_error": 100.0 * float(np.max(np.abs(error))) / peak if peak > 0
+            else math.inf,
+            "correlation": correlation}

@@ -54,7 +54,7 @@ class ReluMLP(TorchMLP):
                     loss = torch.mean((network(x[batch]) - y[batch]) ** 2)
                     loss.backward()
                     optimiser.step()
-                    total += float(loss) * len(batch)
+                    total += loss.item() * len(batch)
                 schedule.step()
                 epoch += 1
                 if not end_epoch(epoch, total / len(x)):

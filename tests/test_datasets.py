@@ -1,0 +1,125 @@
+"""Identification datasets: recipes, alignment, FMU equality, splits, recorded trials."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from plants import ConfigurationError, get_plant
+from plants.integrators import advance
+from surrogates import datasets
+from surrogates.datasets import load_trial_csv, make_dataset, split_segments, write_trial_csv
+
+DEG = math.pi / 180
+TANKER = get_plant("tanker")
+
+
+def test_seed000_recipe_is_seed_000s_experiment():
+    data = make_dataset("seed000")
+    assert len(data) == 3000 and data.sample_time == 1.0
+    t = data.time
+    np.testing.assert_allclose(data.commands[:, 0], 35 * DEG * np.sin(9 * DEG * t))
+    rudder = data.column("rudder_angle")
+    assert np.max(np.abs(rudder)) <= 35 * DEG
+    assert np.max(np.abs(np.diff(rudder))) <= 2.33 * DEG * 1.0 + 1e-12  # rate-limited
+    assert np.max(np.abs(np.diff(rudder))) > 2.3 * DEG  # and the limit is reached
+    assert np.all(data.column("shaft_speed") == 80.0) and np.all(data.water_depth == 1000.0)
+    assert data.states[0, 0] == pytest.approx(8.2, rel=0.01)
+
+
+def test_row_k_plus_1_is_row_k_advanced_under_command_k():
+    data = make_dataset("random", samples=400, seed=5)
+    params = TANKER.default_parameters
+    for k in (0, 17, 250, 398):
+        nxt = advance(TANKER, params, data.states[k], data.commands[k], 1.0, 0.1)
+        np.testing.assert_allclose(nxt, data.states[k + 1], rtol=1e-12)
+    assert "held over [t_k, t_k+1)" in data.alignment
+
+
+def test_random_recipe_spans_speeds_depths_and_both_rudder_sides():
+    data = make_dataset("random", samples=12000, seed=0)
+    depth_ratio = data.water_depth / TANKER.default_parameters.draft
+    assert depth_ratio.min() < 1.6 and depth_ratio.max() > 50
+    rudder = data.column("rudder_angle")
+    assert rudder.min() < -25 * DEG and rudder.max() > 25 * DEG
+    assert data.column("u").max() > 7.0 and data.column("u").min() < 4.0
+    assert make_dataset("random", samples=300, seed=1).sha256() != \
+        make_dataset("random", samples=300, seed=2).sha256()
+    assert make_dataset("random", samples=300, seed=1).sha256() == \
+        make_dataset("random", samples=300, seed=1).sha256()
+
+
+def test_prbs_rudder_is_binary():
+    data = make_dataset("prbs", samples=1000)
+    assert set(np.round(np.abs(data.commands[:, 0]) / DEG, 9)) == {20.0}
+    assert 0.3 < np.mean(data.commands[:, 0] > 0) < 0.7
+
+
+def test_recipe_on_a_plant_fmu_equals_the_python_plant(tanker_fmu):
+    on_fmu = make_dataset("prbs", samples=300, fmu=tanker_fmu)
+    on_python = make_dataset("prbs", samples=300)
+    np.testing.assert_allclose(on_fmu.states, on_python.states, rtol=1e-9, atol=1e-12)
+
+
+def test_unknown_recipe_and_bad_settings_are_refused():
+    with pytest.raises(ConfigurationError, match="unknown recipe 'sine'; allowed: seed000"):
+        make_dataset("sine")
+    with pytest.raises(ConfigurationError, match="bad settings"):
+        make_dataset("prbs", amplitude=3)
+
+
+def test_splits_are_contiguous_80_10_10_with_gaps():
+    ranges = split_segments(3000, segments=20, gap=10)
+    taken = {role: sum(b - a for a, b in pieces) for role, pieces in ranges.items()}
+    total = sum(taken.values())
+    assert taken["train"] / total == pytest.approx(0.8, abs=0.02)
+    assert taken["validation"] / total == pytest.approx(0.1, abs=0.01)
+    intervals = sorted((a, b, role) for role, pieces in ranges.items() for a, b in pieces)
+    for (a0, b0, r0), (a1, b1, r1) in zip(intervals, intervals[1:]):
+        assert b0 <= a1  # no overlap
+        if r0 != r1:
+            assert a1 - b0 >= 20  # a gap of at least 2 x 10 samples between splits
+    with pytest.raises(ConfigurationError, match="too few"):
+        split_segments(100)
+
+
+def test_trial_csv_round_trip_and_schema_errors(tmp_path):
+    data = make_dataset("prbs", samples=200)
+    path = write_trial_csv(data, tmp_path / "trial.csv")
+    loaded = load_trial_csv(path)
+    np.testing.assert_array_equal(loaded.states, data.states)
+    assert loaded.sample_time == 1.0 and loaded.commands is None
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+
+    def write(text):
+        target = tmp_path / "bad.csv"
+        target.write_text(text)
+        return target
+
+    no_r = [",".join(v for i, v in enumerate(line.split(",")) if header[i] != "r")
+            for line in lines]
+    with pytest.raises(ConfigurationError, match=r"lacks column\(s\) r; required"):
+        load_trial_csv(write("\n".join(no_r)))
+    swapped = [lines[0], lines[1], lines[3], lines[2]] + lines[4:]
+    with pytest.raises(ConfigurationError, match="line 4: time does not increase"):
+        load_trial_csv(write("\n".join(swapped)))
+    with_nan = lines[:5] + [lines[5].replace(lines[5].split(",")[2], "nan", 1)] + lines[6:]
+    with pytest.raises(ConfigurationError, match="line 6: v is NaN"):
+        load_trial_csv(write("\n".join(with_nan)))
+    no_depth = [",".join(line.split(",")[:-1]) for line in lines]
+    with pytest.raises(ConfigurationError, match="give water_depth"):
+        load_trial_csv(write("\n".join(no_depth)))
+    assert np.all(load_trial_csv(write("\n".join(no_depth)), water_depth=50.0).water_depth == 50)
+
+
+def test_dataset_rejects_nan_and_wrong_shapes():
+    good = make_dataset("prbs", samples=50)
+    states = good.states.copy()
+    states[3, 2] = np.nan
+    with pytest.raises(ConfigurationError, match="NaN"):
+        datasets.Dataset(good.time, states, good.water_depth, 1.0, {})
+    with pytest.raises(ConfigurationError, match="shape"):
+        datasets.Dataset(good.time, good.states[:, :5], good.water_depth, 1.0, {})

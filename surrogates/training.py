@@ -67,7 +67,7 @@ def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: str = "ta
     surrogate.fit(parts["train"], parts["validation"], progress=progress)
     seconds = time.perf_counter() - started
     metrics = {"validation": split_metrics(surrogate, parts["validation"]),
-               "test": split_metrics(surrogate, parts["test"]), "training_seconds": seconds}
+               "test": split_metrics(surrogate, parts["test"])}
     model = export_model(surrogate, identifier_name=identifier, recipe=dataset.recipe,
                          dataset_sha256=dataset.sha256(), sample_time=dataset.sample_time,
                          metrics=metrics, plant=plant)

@@ -54,3 +54,29 @@ def test_output_folder_that_is_a_file_is_refused(tmp_path):
 def test_plants_lists_the_tanker(tmp_path):
     done = vesselfmu("plants", cwd=tmp_path)
     assert done.returncode == 0 and "tanker" in done.stdout
+
+
+def test_train_writes_an_onnx_model_with_metadata(tmp_path):
+    done = vesselfmu("train", "--identifier", "mdrbfn", "--recipe", "prbs", "--samples", "600",
+                     "-o", tmp_path / "m.onnx", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "units" in done.stdout and "free-run NRMSE" in done.stdout
+    assert "training mdrbfn [100.0%]" in done.stderr
+    import onnx
+
+    model = onnx.load(tmp_path / "m.onnx")
+    keys = {p.key for p in model.metadata_props}
+    assert {"vesselfmu.identifier", "vesselfmu.recipe", "vesselfmu.envelope"} <= keys
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.onnx"]
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (("--identifier", "svm", "--recipe", "seed000"), "unknown identifier 'svm'"),
+    (("--identifier", "mdrbfn", "--recipe", "sine"), "unknown recipe 'sine'"),
+    (("--identifier", "mlp-lm", "--set", "hiden=[3]"), "unknown hyper-parameter"),
+    (("--identifier", "mlp-lm", "--set", "hidden"), "NAME=JSON"),
+])
+def test_train_refuses_unknown_names_with_exit_2_and_no_file(tmp_path, arguments, message):
+    done = vesselfmu("train", *arguments, "-o", tmp_path / "m.onnx", cwd=tmp_path)
+    assert done.returncode == 2 and message in done.stderr
+    assert list(tmp_path.iterdir()) == []

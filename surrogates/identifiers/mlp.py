@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import copy
 import math
-import time
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -110,7 +109,6 @@ class TorchMLP(Identifier, ABC):
             validation = (x, y)
         xv, yv = torch.from_numpy(validation[0]), torch.from_numpy(validation[1])
         stopper = EarlyStopping(self.patience, monitor, self.monitor_every)
-        started = time.perf_counter()
 
         def validation_loss() -> float:
             with torch.no_grad():
@@ -138,8 +136,7 @@ class TorchMLP(Identifier, ABC):
                          "train_mse": train_mse, "validation_mse": validation_loss(),
                          "best_free_run_error": (None if math.isinf(stopper.best_score)
                                                  else stopper.best_score),
-                         "parameters": int(sum(p.numel() for p in network.parameters())),
-                         "seconds": time.perf_counter() - started}
+                         "parameters": int(sum(p.numel() for p in network.parameters()))}
         return self
 
     @abstractmethod

@@ -1,0 +1,121 @@
+"""Identifiers: estimator shape, ONNX parity, determinism, errors, and that they learn."""
+
+from __future__ import annotations
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+
+from plants import ConfigurationError
+from plants.integrators import rk4_step
+from surrogates.datasets import make_dataset
+from surrogates.dynamics import depth_parameter, features, training_arrays
+from surrogates.identifiers import IDENTIFIERS, make_identifier
+from surrogates.onnx_export import metadata
+from surrogates.training import train_surrogate
+
+QUICK = {"mdrbfn": {}, "mlp-lm": {"max_epochs": 40}, "mlp-rprop": {"max_epochs": 60},
+         "mlp-momentum": {"max_epochs": 60}, "mlp-bp": {"max_epochs": 60},
+         "mlp-relu": {"hidden": (128,), "max_epochs": 6}, "linear": {}}
+METADATA_KEYS = {"vesselfmu.inputs", "vesselfmu.outputs", "vesselfmu.units",
+                 "vesselfmu.sample_time", "vesselfmu.envelope", "vesselfmu.identifier",
+                 "vesselfmu.recipe", "vesselfmu.dataset_sha256", "vesselfmu.metrics"}
+
+
+@pytest.fixture(scope="module")
+def data():
+    return make_dataset("random", samples=1200, seed=11)
+
+
+@pytest.fixture(scope="module")
+def trained(data):
+    return {name: train_surrogate(name, data, hyper_parameters=hp) for name, hp in QUICK.items()}
+
+
+def test_every_identifier_is_registered_and_quick_settings_cover_them():
+    assert set(QUICK) == set(IDENTIFIERS)
+
+
+@pytest.mark.parametrize("name", sorted(QUICK))
+def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(trained, name):
+    result = trained[name]
+    model = onnx.load_from_string(result.onnx)
+    onnx.checker.check_model(model, full_check=True)
+    assert model.opset_import[0].version >= 17
+    meta = metadata(result.onnx)
+    assert METADATA_KEYS <= set(meta)
+    assert meta["vesselfmu.identifier"]["name"] == name
+    assert meta["vesselfmu.dataset_sha256"] == result.dataset.sha256()
+    assert meta["vesselfmu.envelope"]["u"][0] < meta["vesselfmu.envelope"]["u"][1]
+    session = ort.InferenceSession(result.onnx, providers=["CPUExecutionProvider"])
+    surrogate = result.surrogate
+    plant = surrogate.as_plant()
+    for segment in result.parts["test"]:
+        n = len(segment)
+        inputs = {"state": segment.states, "command": segment.commands,
+                  "dt": np.full((n, 1), 0.25),
+                  "actuator": np.tile(surrogate.actuators.vector(), (n, 1))}
+        next_state, derivative = session.run(None, inputs)
+        predicted = surrogate.predict(features(segment.states, depth_parameter(
+            segment.water_depth, surrogate.draft)))
+        _, targets = training_arrays([segment], surrogate.draft)
+        scale = np.std(targets, axis=0)
+        assert np.max(np.abs(derivative[:, :3] - predicted) / scale) < 1e-5
+        stepped = np.array([rk4_step(plant.derivatives, s, c, surrogate.actuators, 0.25)
+                            for s, c in zip(segment.states, segment.commands)])
+        assert np.max(np.abs(next_state - stepped) / (np.abs(stepped) + 1e-6)) < 1e-9
+    one = session.run(None, {k: v[:1] for k, v in inputs.items()})[0]  # dynamic batch
+    np.testing.assert_allclose(one, next_state[:1], rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["mdrbfn", "mlp-lm", "mlp-relu"])
+def test_same_random_state_gives_identical_results(data, trained, name):
+    again = train_surrogate(name, data, hyper_parameters=QUICK[name])
+    x = features(data.states[:50], depth_parameter(data.water_depth[:50], again.surrogate.draft))
+    np.testing.assert_array_equal(again.surrogate.predict(x), trained[name].surrogate.predict(x))
+    assert again.onnx == trained[name].onnx
+
+
+def test_nonlinear_identifiers_predict_better_than_the_linear_baseline(trained):
+    def one_step(name):
+        return np.mean(trained[name].metrics["test"]["one_step_nmse"])
+
+    for name in ("mdrbfn", "mlp-lm", "mlp-rprop"):
+        assert one_step(name) < 0.5 * one_step("linear"), name
+    _, v_nmse, r_nmse = trained["mlp-lm"].metrics["test"]["one_step_nmse"]
+    assert v_nmse < 0.1 and r_nmse < 0.1
+
+
+def test_mdrbfn_grows_and_prunes(trained):
+    summary = trained["mdrbfn"].surrogate.identifier.summary_
+    assert 3 <= summary["units"] <= 100
+    assert summary["peak_units"] >= summary["units"]
+    assert trained["mdrbfn"].surrogate.identifier.centers_.shape == (summary["units"], 6)
+
+
+def test_mdrbfn_on_seed000_reproduces_its_own_held_out_data():
+    result = train_surrogate("mdrbfn", make_dataset("seed000"))
+    assert result.metrics["test"]["free_run_nrmse"] < 0.05
+    assert result.surrogate.identifier.summary_["units"] < 60
+
+
+def test_bad_names_hyper_parameters_and_data_are_refused():
+    with pytest.raises(ConfigurationError, match="unknown identifier 'svm'; allowed: mdrbfn"):
+        make_identifier("svm")
+    with pytest.raises(ConfigurationError, match="unknown hyper-parameter.*allowed: hidden"):
+        make_identifier("mlp-lm", hiden=(3,))
+    with pytest.raises(ConfigurationError, match="beta must lie in"):
+        make_identifier("mdrbfn", beta=1.5).fit(np.zeros((5, 6)), np.zeros((5, 3)))
+    with pytest.raises(ConfigurationError, match="hidden must be"):
+        make_identifier("mlp-rprop", hidden=(0,)).fit(np.zeros((5, 6)), np.zeros((5, 3)))
+    estimator = make_identifier("linear")
+    with pytest.raises(ConfigurationError, match="empty"):
+        estimator.fit(np.zeros((0, 6)), np.zeros((0, 3)))
+    with pytest.raises(ConfigurationError, match="as many rows"):
+        estimator.fit(np.zeros((5, 6)), np.zeros((4, 3)))
+    with pytest.raises(ConfigurationError, match="NaN"):
+        estimator.fit(np.full((5, 6), np.nan), np.zeros((5, 3)))
+    estimator.fit(np.random.default_rng(0).normal(size=(20, 6)), np.zeros((20, 3)))
+    with pytest.raises(ConfigurationError, match="must have 6 columns"):
+        estimator.predict(np.zeros((3, 4)))

@@ -32,7 +32,7 @@ from surrogates.identifiers import IDENTIFIERS
 from surrogates.training import train_surrogate
 from validation.accuracy import CHANNELS, channel_errors, reference_runs
 
-BEST = (("mlp-lm", "random", 30000, {"hidden": (10, 8, 5), "patience": 25}),)
+BEST = (("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}),)
 
 
 def onnx_microseconds(model: bytes, surrogate, repeats: int = 2000) -> float:

@@ -1,14 +1,14 @@
-"""The FMU variable table of a plant: declared once, read by the slave and by the XML writer.
+"""The FMU variable tables: declared once, written to modelDescription.xml and to the
+config.json the running slave registers its variables from.
 
-Order matters: the value reference of a variable is its index in :func:`plant_variables`, both in
-``modelDescription.xml`` and in the running slave. This module is copied into every plant FMU, so
-it uses the standard library only.
+Order matters: the value reference of a variable is its index in the table, both in
+``modelDescription.xml`` and in the running slave.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 MAX_STEP_NAME = "max_integration_step"
 DEFAULT_MAX_STEP = 0.1
@@ -32,6 +32,9 @@ class Variable:
     start: float | None = None
     initial: str | None = None
 
+    def as_dict(self) -> dict:
+        return asdict(self)
+
 
 def plant_variables(plant, params) -> list[Variable]:
     """Inputs, parameters, then outputs of the FMU of ``plant`` with parameter defaults ``params``."""
@@ -53,3 +56,13 @@ def plant_variables(plant, params) -> list[Variable]:
     variables += [Variable(s.name, "output", "continuous", s.unit, s.description, "derived")
                   for s in plant.derived]
     return variables
+
+
+ENVELOPE_NAME = "in_envelope"
+
+
+def surrogate_variables(plant, params) -> list[Variable]:
+    """The imitated plant's table plus the ``in_envelope`` output (1 inside the training data)."""
+    return plant_variables(plant, params) + [Variable(
+        ENVELOPE_NAME, "output", "discrete", "1", "1 while the state and inputs lie inside the "
+        "ranges seen in training, 0 outside (a warning is logged on leaving)", "envelope")]

@@ -5,6 +5,8 @@
   vesselfmu build-plant tanker -o tanker.fmu          build a plant FMU
   vesselfmu train --identifier mdrbfn --recipe seed000 -o model.onnx
                                                       identify a surrogate, export ONNX
+  vesselfmu build-surrogate model.onnx -o tanker_mdrbfn.fmu
+                                                      build a surrogate FMU
   vesselfmu plants                                    list the plants
 
 Exit codes: 0 success, 1 a simulation failed, 2 bad input (unknown name, impossible parameter,
@@ -19,7 +21,7 @@ import math
 import sys
 
 import plants
-from fmu_build.builder import build_plant_fmu
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from surrogates.datasets import RECIPES
 from surrogates.identifiers import IDENTIFIERS, make_identifier
 from surrogates.training import load_data, save, train_surrogate
@@ -95,6 +97,9 @@ def parser() -> argparse.ArgumentParser:
     build.add_argument("-o", "--output", required=True, help="FMU file to write")
     build.add_argument("--set", dest="parameters", type=_parameter, action="append", default=[],
                        metavar="NAME=VALUE", help="override a plant parameter (SI units)")
+    surrogate = commands.add_parser("build-surrogate", help="build a surrogate FMU from ONNX")
+    surrogate.add_argument("model", help="ONNX file written by 'vesselfmu train'")
+    surrogate.add_argument("-o", "--output", required=True, help="FMU file to write")
     train = commands.add_parser("train", help="identify a surrogate and export it to ONNX")
     train.add_argument("--plant", default=DEFAULT_PLANT,
                        help="plant simulated by the recipe (and whose actuators and draft the "
@@ -173,6 +178,8 @@ def main(argv=None) -> int:
                          depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS)
         elif arguments.command == "train":
             _train(arguments)
+        elif arguments.command == "build-surrogate":
+            print(build_surrogate_fmu(arguments.model, arguments.output))
         elif arguments.command == "build-plant":
             path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters))
             print(path)

@@ -1,0 +1,146 @@
+"""What every vesselfmu co-simulation slave shares (FMI 2.0 on the pythonfmu runtime).
+
+The variable table comes from ``resources/config.json`` (written by the builder from
+:mod:`interface`, the same table the modelDescription.xml was written from), so value references
+match by construction. A slave holds inputs and parameters in ``values``, its state vector in
+``state`` and its outputs in ``outputs``. Subclasses implement ``_start`` (the initial state
+from the values; raises ValueError on impossible settings), ``_advance`` (the state after one
+communication step with held inputs) and ``_publish`` (outputs from the state).
+
+Errors never escape to the host: impossible settings are logged when initialisation ends and
+every later doStep answers fmi2Discard; a failing step (NaN input, depth below the limit,
+non-positive step) is logged and answered with fmi2Discard, leaving the state as it was. Log
+text never contains a raw '%' (C hosts pass it to printf). get/setFMUstate and serialisation
+cover the whole hidden state.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from abc import ABC, abstractmethod
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+CONFIG_FILE = "config.json"
+
+
+def printf_safe(text: str) -> str:
+    """Log text reaches C hosts through printf-style formatting: no raw '%' may pass."""
+    return text.replace("%", " percent")
+
+
+class VesselSlave(Fmi2Slave, ABC):
+    """Variable registration, FMI life cycle, error handling and FMU state for vessel slaves."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        with open(os.path.join(self.resources, CONFIG_FILE), encoding="utf-8") as handle:
+            self.config = json.load(handle)
+        self.variables = self.config["variables"]
+        self.values = {v["name"]: v["start"] for v in self.variables if v["start"] is not None}
+        self.outputs = {v["name"]: 0.0 for v in self.variables if v["causality"] == "output"}
+        self.time = 0.0
+        self.failed = False
+        for variable in self.variables:
+            self.register_variable(self._scalar(variable))
+
+    def _scalar(self, variable: dict) -> Real:
+        name = variable["name"]
+        if variable["causality"] == "output":
+            getter, setter = (lambda: self.outputs[name]), None
+        else:
+            def getter():
+                return self.values[name]
+
+            def setter(value):
+                self.values[name] = float(value)
+        initial = variable["initial"]
+        return Real(name, causality=Fmi2Causality[variable["causality"]],
+                    variability=Fmi2Variability[variable["variability"]],
+                    initial=Fmi2Initial[initial] if initial else None,
+                    description=variable["description"], start=variable["start"],
+                    getter=getter, setter=setter)
+
+    def report(self, message: str, status: Fmi2Status = Fmi2Status.error) -> None:
+        self.log(printf_safe(message), status)
+
+    def values_of(self, role: str) -> dict:
+        return {v["name"]: self.values[v["name"]] for v in self.variables if v["role"] == role}
+
+    def input_vector(self) -> np.ndarray:
+        return np.array([self.values[v["name"]] for v in self.variables if v["role"] == "input"])
+
+    @abstractmethod
+    def _start(self) -> np.ndarray:
+        """The initial state from the current values (ValueError for impossible settings)."""
+
+    @abstractmethod
+    def _advance(self, state: np.ndarray, step: float) -> np.ndarray:
+        """The state after ``step`` seconds with the current inputs held (ValueError if not)."""
+
+    @abstractmethod
+    def _publish(self) -> None:
+        """Set ``outputs`` from ``state``."""
+
+    def _initialise(self, log_failure: bool) -> bool:
+        try:
+            self.state = self._start()
+        except ValueError as error:
+            if log_failure:
+                self.report(f"initialisation failed: {error}")
+            return False
+        self._publish()
+        return True
+
+    # ---------------------------------------------------------------- FMI hooks
+    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
+        self.time = float(start_time)
+
+    def enter_initialization_mode(self):
+        self._initialise(log_failure=False)
+
+    def exit_initialization_mode(self):
+        self.failed = not self._initialise(log_failure=True)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self.failed:
+            self.report("do_step refused: the FMU is in an error state (see earlier messages)")
+            return False
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            self.report(f"do_step refused: communication step {step_size} s must be finite and > 0")
+            return False
+        try:
+            state = self._advance(self.state, step_size)
+            if not np.all(np.isfinite(state)):
+                raise ValueError("the state became non-finite")
+        except ValueError as error:
+            self.report(f"do_step at t = {current_time} s (step {step_size} s) failed: {error}")
+            return False
+        self.state = state
+        self.time = current_time + step_size
+        self._publish()
+        return True
+
+    # ---------------------------------------------------------------- FMU state
+    def _extra_state(self) -> dict:
+        """Further hidden state of a subclass (JSON-serialisable)."""
+        return {}
+
+    def _restore_extra_state(self, saved: dict) -> None:
+        """Restore what ``_extra_state`` saved."""
+
+    def _get_fmu_state(self):
+        return {"values": dict(self.values), "state": [float(s) for s in self.state],
+                "time": self.time, "failed": self.failed, "extra": self._extra_state()}
+
+    def _set_fmu_state(self, saved):
+        self.values = dict(saved["values"])
+        self.time = float(saved["time"])
+        self.failed = bool(saved["failed"])
+        self.state = np.array(saved["state"], dtype=float)
+        self._restore_extra_state(saved["extra"])
+        self._publish()

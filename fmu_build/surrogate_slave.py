@@ -1,0 +1,147 @@
+"""The one generic co-simulation slave for every trained surrogate (ONNX step graph).
+
+``resources/config.json`` holds the variable table (the imitated plant's interface plus
+``in_envelope``), the ONNX file name, the actuator settings, draft and training envelope. One
+onnxruntime session per instance is created at instantiation. Each communication step is split
+into equal sub-steps of at most ``max_integration_step`` seconds, one call of the graph each
+(the graph holds the whole RK4 step: scaling, network, kinematics and actuators).
+``initial_surge_speed`` = 0 starts on the surrogate's own straight-line equilibrium (bisection
+on its surge acceleration) for the shaft speed command and depth set before initialisation ends.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import onnxruntime
+from pythonfmu.enums import Fmi2Status
+
+from .interface import MAX_STEP_NAME
+from .slave_base import VesselSlave
+
+FEATURES = ("u", "v", "r", "rudder_angle", "shaft_speed", "depth_parameter")
+# Slack on the training ranges before a state counts as outside the envelope (of each range).
+ENVELOPE_SLACK = 0.02
+MINIMUM_SPEED = 0.1  # m/s: the slowest straight-line speed searched
+
+
+class SurrogateSlave(VesselSlave):
+    """Generic surrogate slave driven by the ONNX step graph in resources/."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = 1
+        options.inter_op_num_threads = 1
+        self.session = onnxruntime.InferenceSession(
+            os.path.join(self.resources, self.config["model"]), options,
+            providers=["CPUExecutionProvider"])
+        self.draft = float(self.config["draft"])
+        self.envelope = [self.config["envelope"][name] for name in FEATURES]
+        self.inside = True
+        self._initialise(log_failure=False)
+
+    # ---------------------------------------------------------------- helpers
+    def _actuators(self) -> np.ndarray:
+        settings = {**self.config["actuators"], **self.values_of("parameter")}
+        for name, value in settings.items():
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value}")
+        return np.array([[settings[name] for name in self.config["actuator_names"]]])
+
+    def _commands(self) -> np.ndarray:
+        commands = self.input_vector()
+        if not np.all(np.isfinite(commands)):
+            raise ValueError(f"inputs must be finite numbers, got {commands.tolist()}")
+        if not commands[2] > self.draft:
+            raise ValueError(f"water_depth = {commands[2]} m must exceed the draft "
+                             f"({self.draft} m)")
+        return commands[None, :]
+
+    def _run(self, state: np.ndarray, commands: np.ndarray, dt: float):
+        return self.session.run(None, {"state": state[None, :], "command": commands,
+                                       "dt": np.array([[dt]]), "actuator": self.actuators})
+
+    def _straight_line_speed(self, shaft_speed: float, commands: np.ndarray) -> float:
+        def surge_acceleration(u):
+            state = np.array([u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, shaft_speed])
+            return self._run(state, commands, 1e-3)[1][0, 0]
+
+        # The first crossing from accelerating to decelerating on a grid over the speeds seen in
+        # training (and half again), refined by bisection: the stable straight-line speed.
+        grid = np.linspace(MINIMUM_SPEED, 1.5 * self.envelope[0][1], 61)
+        signs = [surge_acceleration(u) > 0.0 for u in grid]
+        crossings = [i for i in range(60) if signs[i] and not signs[i + 1]]
+        if not crossings:
+            raise ValueError(f"the surrogate has no straight-line equilibrium between "
+                             f"{grid[0]:g} and {grid[-1]:.3g} m/s at {shaft_speed} rpm; set "
+                             "initial_surge_speed > 0")
+        low, high = grid[crossings[0]], grid[crossings[0] + 1]
+        while high - low > 1e-10:
+            middle = 0.5 * (low + high)
+            if surge_acceleration(middle) > 0.0:
+                low = middle
+            else:
+                high = middle
+        return 0.5 * (low + high)
+
+    def _check_envelope(self, state: np.ndarray, commands: np.ndarray) -> None:
+        depth = commands[0, 2]
+        point = (state[0], state[1], state[2], state[6], state[7],
+                 self.draft / (depth - self.draft))
+        outside = [(name, value, low, high) for name, value, (low, high) in
+                   zip(FEATURES, point, self.envelope)
+                   if not (low - ENVELOPE_SLACK * (high - low) <= value
+                           <= high + ENVELOPE_SLACK * (high - low))]
+        if outside and self.inside:
+            name, value, low, high = outside[0]
+            self.report(f"at t = {self.time:g} s the surrogate left its training envelope: "
+                        f"{name} = {value:.6g} outside [{low:.6g}, {high:.6g}]",
+                        Fmi2Status.warning)
+        self.inside = not outside
+
+    # ---------------------------------------------------------------- VesselSlave
+    def _start(self):
+        if not (math.isfinite(self.values[MAX_STEP_NAME]) and self.values[MAX_STEP_NAME] > 0):
+            raise ValueError(f"{MAX_STEP_NAME} must be a finite number > 0 s, got "
+                             f"{self.values[MAX_STEP_NAME]}")
+        self.actuators = self._actuators()
+        commands = self._commands()
+        initial = self.values_of("initial")
+        limit = self.actuators[0, self.config["actuator_names"].index("shaft_speed_limit")]
+        shaft = min(max(commands[0, 1], 0.0), limit)
+        surge = initial["initial_surge_speed"]
+        if not (math.isfinite(surge) and surge >= 0.0):
+            raise ValueError(f"initial_surge_speed must be >= 0 m/s (0: equilibrium), got {surge}")
+        if surge == 0.0:
+            surge = self._straight_line_speed(shaft, commands)
+        state = np.array([surge, 0.0, 0.0, initial["initial_x"], initial["initial_y"],
+                          initial["initial_heading"], 0.0, shaft])
+        self.inside = True
+        self._check_envelope(state, commands)
+        return state
+
+    def _advance(self, state, step):
+        commands = self._commands()
+        count = max(1, math.ceil(step / self.values[MAX_STEP_NAME] * (1.0 - 1e-9)))
+        dt = step / count
+        for _ in range(count):
+            state = self._run(state, commands, dt)[0][0]
+        self._check_envelope(state, commands)
+        return state
+
+    def _publish(self):
+        for name, value in zip(("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed"),
+                               self.state):
+            self.outputs[name] = float(value)
+        self.outputs["speed"] = math.hypot(self.state[0], self.state[1])
+        self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
+
+    def _extra_state(self):
+        return {"inside": self.inside}
+
+    def _restore_extra_state(self, saved):
+        self.inside = bool(saved["inside"])
+        self.actuators = self._actuators()

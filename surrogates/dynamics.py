@@ -32,7 +32,7 @@ import numpy as np
 
 from plants import ConfigurationError, Plant, get_plant
 from plants.actuators import rudder_rate, shaft_acceleration
-from plants.integrators import simulate
+from plants.integrators import advance
 
 from .datasets import Dataset
 
@@ -245,10 +245,23 @@ def free_run(surrogate: DynamicSurrogate, initial_state, commands, step: float,
 
     The surrogate is fed back its own state for the whole run (what a bridge simulator does);
     commands are held over each step of ``step`` seconds, integrated by RK4 sub-steps of at
-    most ``max_step`` (the same integrator as the plants and the FMUs).
+    most ``max_step`` (the same integrator as the plants and the FMUs). A run that diverges
+    (non-finite state) is NaN from there on.
     """
-    return simulate(surrogate.as_plant(), surrogate.actuators, np.asarray(initial_state, float),
-                    commands, step, max_step)
+    plant = surrogate.as_plant()
+    commands = np.atleast_2d(np.asarray(commands, dtype=float))
+    trajectory = np.full((len(commands) + 1, len(plant.states)), np.nan)
+    state = trajectory[0] = np.asarray(initial_state, dtype=float)
+    with np.errstate(all="ignore"):
+        for k, row in enumerate(commands):
+            try:
+                state = advance(plant, surrogate.actuators, state, row, step, max_step)
+            except ValueError:  # math domain errors of a diverged state
+                break
+            if not np.all(np.isfinite(state)):
+                break
+            trajectory[k + 1] = state
+    return trajectory
 
 
 def _prescribed_free_run(predict, segment: Dataset, draft: float) -> np.ndarray:

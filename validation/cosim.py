@@ -16,12 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from plants import ConfigurationError
 
 SURFACE_VESSEL_OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 SURFACE_VESSEL_INPUTS = ("rudder_command", "shaft_speed_command", "water_depth")
+OPTIONAL_OUTPUTS = ("in_envelope",)  # recorded when the FMU has them (surrogates)
 
 
 class SimulationError(RuntimeError):
@@ -36,6 +38,7 @@ class Run:
     series: np.ndarray
     executes: list[tuple[float, float]]
     step: float
+    failure: str | None = None  # why the run stopped early (a refused step), if it did
 
     @property
     def approach_speed(self) -> float:
@@ -65,6 +68,8 @@ class FmuRunner:
         unknown = sorted(set(self.parameters) - set(self.references))
         if unknown:
             raise ConfigurationError(f"FMU {self.fmu_path} has no variable(s) {', '.join(unknown)}")
+        self.outputs = SURFACE_VESSEL_OUTPUTS + tuple(n for n in OPTIONAL_OUTPUTS
+                                                      if n in self.references)
         self._unzipdir = extract(self.fmu_path, tempfile.mkdtemp(prefix="vesselfmu-fmu-"))
         self._instances = 0
 
@@ -77,21 +82,26 @@ class FmuRunner:
     def __exit__(self, *exc):
         self.close()
 
-    def run(self, scenario) -> Run:
-        """Fly ``scenario`` from its approach until its controller is finished or time runs out."""
+    def run(self, scenario, tolerate_failure: bool = False) -> Run:
+        """Fly ``scenario`` from its approach until its controller is finished or time runs out.
+
+        A refused step raises :class:`SimulationError`, or with ``tolerate_failure`` ends the
+        run there (``Run.failure`` says why): a diverging surrogate is a result, not a crash.
+        """
         controller = scenario.controller()
         approach = scenario.approach
         self._instances += 1
         fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
                         modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                         instanceName=f"{scenario.name}_{self._instances}")
-        outputs = [self.references[n] for n in SURFACE_VESSEL_OUTPUTS]
+        outputs = [self.references[n] for n in self.outputs]
         rudder_reference = self.references["rudder_command"]
         settings = {**self.parameters, "initial_surge_speed": approach.initial_surge_speed,
                     "shaft_speed_command": approach.shaft_speed,
                     "water_depth": approach.water_depth, "rudder_command": 0.0}
         steps = int(math.ceil(scenario.max_duration / self.step - 1e-9))
-        rows = np.zeros((steps + 1, 1 + len(SURFACE_VESSEL_OUTPUTS) + 3))
+        rows = np.zeros((steps + 1, 1 + len(self.outputs) + 3))
+        failure = None
         try:
             fmu.instantiate()
             try:
@@ -111,7 +121,13 @@ class FmuRunner:
                     if controller.finished or k == steps:
                         break
                     fmu.setReal([rudder_reference], [rudder])
-                    fmu.doStep(currentCommunicationPoint=time, communicationStepSize=self.step)
+                    try:
+                        fmu.doStep(currentCommunicationPoint=time, communicationStepSize=self.step)
+                    except FMICallException as error:
+                        if not tolerate_failure:
+                            raise
+                        failure = f"step at t = {time:g} s refused: {error}"
+                        break
                     values = fmu.getReal(outputs)
                     k += 1
                 fmu.terminate()
@@ -119,7 +135,7 @@ class FmuRunner:
                 fmu.freeInstance()
         except Exception as error:  # fmpy raises FMICallException (an Exception) on bad status
             raise SimulationError(f"{scenario.name} on {self.fmu_path} failed: {error}") from error
-        names = ("time",) + SURFACE_VESSEL_OUTPUTS + SURFACE_VESSEL_INPUTS
+        names = ("time",) + self.outputs + SURFACE_VESSEL_INPUTS
         series = np.rec.fromarrays(rows[:k + 1].T, names=",".join(names))
         return Run(scenario=scenario, series=np.asarray(series), executes=controller.executes,
-                   step=self.step)
+                   step=self.step, failure=failure)

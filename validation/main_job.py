@@ -1,27 +1,53 @@
-"""The main job: build a plant's FMU and fly the standard campaign on it through fmpy.
+"""The main job: build a plant's FMU, fly the standard campaign on it through fmpy, train the
+default surrogates, build their FMUs and co-simulate each against the plant FMU.
 
-Output folder (written atomically): the FMU, report.md, report.json and PNG plots.
+Output folder (written atomically): the FMUs and ONNX files, report.md, report.json and PNGs.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
 
 import plants
 from plants.atomic import atomic_directory
-from fmu_build.builder import build_plant_fmu, package_version
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu, package_version
 
-from . import campaign, report
+from surrogates.datasets import make_dataset
+from surrogates.training import save, train_surrogate
+
+from . import campaign, comparison, report
+
+# (identifier, recipe, recipe settings, hyper-parameters) trained by the main job.
+DEFAULT_SURROGATES = (
+    ("mdrbfn", "seed000", {}, {}),
+    ("mlp-lm", "random", {"samples": 12000}, {"hidden": (24,), "max_epochs": 150}),
+)
 
 DEFAULT_PLANT = "tanker"
 DEFAULT_OUTPUT = "vesselfmu-out"
 
 
+def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
+                       step: float = 0.1, progress=None) -> tuple[list, str, list]:
+    """Compare one surrogate FMU with the plant FMU; write its plots into ``folder``.
+
+    Returns (comparisons, Markdown section, plot file names).
+    """
+    comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
+                                     progress=progress)
+    plots = report.plot_comparison(name, comparisons, folder, length)
+    section = report.comparison_markdown(name, comparisons)
+    section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
+    return comparisons, section, plots
+
+
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
                  step: float = 0.1, manoeuvres=campaign.STANDARD_MANOEUVRES,
-                 depth_ratios=campaign.STANDARD_DEPTH_RATIOS, progress=None) -> dict:
+                 depth_ratios=campaign.STANDARD_DEPTH_RATIOS, surrogates=DEFAULT_SURROGATES,
+                 progress=None) -> dict:
     """Build, fly and report; returns the report header (with the wall time in seconds).
 
     ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides);
@@ -44,6 +70,29 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
                   "draft_m": params.draft, "shaft_speed_rpm": pairs[0][1].approach.shaft_speed,
                   "communication_step_s": step}
         header = report.write_report(results, folder, header)
+        sections, documents = [], {}
+        for identifier, recipe, settings, hyper in surrogates:
+            name = f"{plant.name}_{identifier.replace('-', '_')}"
+            progress(f"training {identifier} on recipe {recipe}")
+            trained = train_surrogate(identifier, make_dataset(recipe, plant=plant.name,
+                                                               **settings),
+                                      plant=plant.name, hyper_parameters=hyper)
+            save(trained, folder / f"{name}.onnx")
+            surrogate_fmu = build_surrogate_fmu(folder / f"{name}.onnx", folder / f"{name}.fmu")
+            progress(f"co-simulating {name}.fmu against {fmu_name}")
+            comparisons, section, _ = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
+                                                         params.length, folder, step, progress)
+            sections.append(section)
+            documents[name] = {"identifier": identifier, "recipe": recipe,
+                               "training_seconds": trained.seconds,
+                               "summary": trained.surrogate.identifier.summary_,
+                               "comparisons": report.comparison_json(comparisons)}
+        if sections:
+            with open(folder / "report.md", "a") as handle:
+                handle.write("\n" + "\n".join(sections))
+            document = json.loads((folder / "report.json").read_text())
+            document["surrogates"] = documents
+            (folder / "report.json").write_text(json.dumps(document, indent=2, default=float))
         header["wall_time_s"] = time.perf_counter() - started
     progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
     return header

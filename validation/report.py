@@ -171,3 +171,121 @@ def write_report(results, folder: Path, header: dict) -> dict:
     write_json(results, folder / "report.json", header)
     (folder / "report.md").write_text(markdown(results, header))
     return header
+
+
+# --------------------------------------------------------------------------- plant vs surrogate
+COMPARED = ("u", "v", "r", "x", "y", "psi", "speed")
+
+
+def comparison_json(comparisons) -> list[dict]:
+    """The JSON-able part of :func:`validation.comparison.compare` results."""
+    document = []
+    for c in comparisons:
+        document.append({
+            "scenario": c["scenario"], "depth_ratio": c["depth_ratio"],
+            "series_errors": c["series_errors"], "index_errors": c["index_errors"],
+            "plant_metrics": c["plant"].metrics, "surrogate_metrics": c["surrogate"].metrics,
+            "criteria": [{"name": p.name, "limit": p.limit, "unit": p.unit, "applies": p.applies,
+                          "plant": p.value, "plant_passed": p.passed,
+                          "surrogate": None if s is None else s.value,
+                          "surrogate_passed": None if s is None else s.passed}
+                         for p, s in c["criteria"]],
+            "fraction_in_envelope": c["fraction_in_envelope"], "failures": c["failures"]})
+    return document
+
+
+def comparison_markdown(name: str, comparisons) -> str:
+    """Markdown section for one surrogate against the plant."""
+    lines = [f"## Surrogate `{name}` against the plant", "",
+             "Replay (surrogate fed the plant's commands from the plant's initial state): "
+             "max|e|/max|y| [percent] per channel; NRMSE by range in brackets.", "",
+             "| water | run | in envelope | " + " | ".join(COMPARED) + " |",
+             "|---|---|---|" + "---|" * len(COMPARED)]
+    for c in comparisons:
+        errors = c["series_errors"]
+        cells = [f"{_fmt(errors[ch]['max_relative_error'])} ({_fmt(errors[ch]['nrmse'], 3)})"
+                 for ch in COMPARED]
+        fraction = c["fraction_in_envelope"]
+        if c["failures"]["replay"]:
+            cells = [f"diverged ({c['failures']['replay']})"] + [""] * (len(COMPARED) - 1)
+        lines.append(f"| {c['depth_label']} | {c['scenario']} | "
+                     f"{'n/a' if fraction is None else f'{100 * fraction:.0f} %'} | "
+                     + " | ".join(cells) + " |")
+    lines += ["", "Closed loop (each FMU with its own controller): IMO indices and criteria.", "",
+              "| water | run | index | plant | surrogate | error | relative error [%] |",
+              "|---|---|---|---|---|---|---|"]
+    for c in comparisons:
+        for index, e in c["index_errors"].items():
+            lines.append(f"| {c['depth_label']} | {c['scenario']} | {index} | "
+                         f"{_fmt(e['plant'], 3)} | {_fmt(e['surrogate'], 3)} | "
+                         f"{_fmt(e['error'], 3)} | {_fmt(e['relative_error_percent'])} |")
+    lines += ["", "| water | run | criterion | limit | plant | surrogate |",
+              "|---|---|---|---|---|---|"]
+    for c in comparisons:
+        if c["failures"]["closed_loop"]:
+            lines.append(f"| {c['depth_label']} | {c['scenario']} | all | | | diverged: "
+                         f"{c['failures']['closed_loop']} |")
+            continue
+        for p, s in c["criteria"]:
+            lines.append(f"| {c['depth_label']} | {c['scenario']} | {p.name} | {p.limit:.2f} "
+                         f"{p.unit} | {_fmt(p.value)} ({_fmt(p.passed)}) | {_fmt(s.value)} "
+                         f"({_fmt(s.passed)}) |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def plot_comparison(name: str, comparisons, folder: Path, length: float) -> list[str]:
+    """Track overlays, heading time series and error box plots; returns the file names."""
+    files = []
+    turns = [c for c in comparisons if c["plant"].scenario.kind == "turning_circle"]
+    if turns:
+        figure, axis = plt.subplots(figsize=(7, 6))
+        for c in turns:
+            p, s = c["reference"].series, c["surrogate"].series
+            axis.plot(p["y"] / length, p["x"] / length, color="black", linewidth=1.0)
+            axis.plot(s["y"] / length, s["x"] / length, linestyle="--", linewidth=1.0,
+                      label=f"{c['scenario']} {c['depth_label']}")
+        axis.set_title(f"turning circles: plant (black) and {name} (dashed)")
+        axis.set_xlabel("east / L")
+        axis.set_ylabel("north / L")
+        axis.set_aspect("equal", adjustable="datalim")
+        axis.grid(True, alpha=0.3)
+        axis.legend(fontsize=6)
+        files.append(_save(figure, folder / f"{name}_tracks.png"))
+    zigzags = [c for c in comparisons if c["plant"].scenario.kind == "zigzag"]
+    if zigzags:
+        figure, axes = plt.subplots(len(zigzags), 1, figsize=(9, 1.9 * len(zigzags)),
+                                    squeeze=False)
+        for axis, c in zip(axes[:, 0], zigzags):
+            p, s = c["reference"].series, c["replay"].series
+            axis.plot(p["time"], np.degrees(p["psi"] - p["psi"][0]), color="black",
+                      label="plant")
+            axis.plot(s["time"], np.degrees(s["psi"] - s["psi"][0]), linestyle="--",
+                      label=f"{name} (replay)")
+            axis.set_ylabel("heading [deg]")
+            axis.set_title(f"{c['scenario']} {c['depth_label']}", fontsize=8)
+            axis.grid(True, alpha=0.3)
+        axes[0, 0].legend(fontsize=7)
+        axes[-1, 0].set_xlabel("time [s]")
+        files.append(_save(figure, folder / f"{name}_zigzag_headings.png"))
+    figure, axis = plt.subplots(figsize=(8, 4))
+    samples = []
+    for channel in COMPARED:
+        pooled = [(c["replay"].series[channel][:len(c["reference"].series)]
+                   - c["reference"].series[channel][:len(c["replay"].series)])
+                  / max(np.ptp(c["reference"].series[channel]), 1e-12) for c in comparisons]
+        samples.append(100.0 * np.concatenate(pooled))
+    axis.boxplot(samples, showfliers=False)
+    axis.set_xticks(range(1, len(COMPARED) + 1), COMPARED)
+    axis.set_ylabel("replay error / range of the run [%]")
+    axis.set_title(f"{name}: error distribution over all replayed manoeuvres")
+    axis.grid(True, alpha=0.3)
+    files.append(_save(figure, folder / f"{name}_error_boxplot.png"))
+    return files
+
+
+def _save(figure, path: Path) -> str:
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path.name

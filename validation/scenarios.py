@@ -202,3 +202,54 @@ class ZigZagRudder(RudderController):
             # After the last order the heading extremum is where yaw rate turns to the rudder side.
             self.finished = True
         return self.sign * self.rudder
+
+
+class ReplayRudder(RudderController):
+    """Gives back a recorded rudder command history, one value per communication step."""
+
+    def __init__(self, commands, step: float, executes):
+        super().__init__()
+        self.commands = list(commands)
+        self.step = step
+        self.recorded_executes = list(executes)
+
+    def command(self, time, heading_change, yaw_rate):
+        index = min(int(round(time / self.step)), len(self.commands) - 1)
+        if index == 0:
+            self.executes = list(self.recorded_executes)
+        if index >= len(self.commands) - 1:
+            self.finished = True
+        return self.commands[index]
+
+
+@dataclass(frozen=True)
+class Replay:
+    """Another run's rudder commands replayed open loop, from a given approach.
+
+    The surrogate-versus-plant replay mode: the surrogate FMU is fed exactly the plant's rudder,
+    shaft speed and depth history (and starts at the plant's speed).
+    """
+
+    original: object
+    commands: tuple
+    step: float
+    executes: tuple
+    approach: Approach
+
+    @property
+    def kind(self) -> str:
+        return self.original.kind
+
+    @property
+    def name(self) -> str:
+        return self.original.name
+
+    @property
+    def max_duration(self) -> float:
+        return (len(self.commands) - 1) * self.step
+
+    def __getattr__(self, attribute):  # rudder, heading, side, side_sign of the original
+        return getattr(self.original, attribute)
+
+    def controller(self) -> RudderController:
+        return ReplayRudder(self.commands, self.step, self.executes)

@@ -1,0 +1,87 @@
+"""Plant FMU against surrogate FMU, side by side in fmpy with the same communication step.
+
+Two modes:
+
+* closed loop: each FMU flies the scenario with its own heading-triggered controller, from the
+  plant's approach speed; compared by their manoeuvre metrics and IMO criteria;
+* replay: the surrogate FMU is fed exactly the plant's rudder, shaft speed and depth history
+  from the plant's initial state; compared as time series per channel
+  (:func:`validation.metrics.error_metrics`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+
+import numpy as np
+
+from .campaign import measure
+from .cosim import FmuRunner
+from .metrics import error_metrics
+from .scenarios import Replay
+
+CHANNELS = ("u", "v", "r", "x", "y", "psi", "speed")
+INDICES = ("advance_per_length", "transfer_per_length", "tactical_diameter_per_length",
+           "steady_turning_diameter_per_length", "steady_speed_ratio", "first_overshoot",
+           "second_overshoot", "initial_turning_time", "time_to_check_yaw")
+
+
+def _index_errors(plant: dict, surrogate: dict) -> dict:
+    errors = {}
+    for name in INDICES:
+        a, b = plant.get(name), surrogate.get(name)
+        if a is None or b is None:
+            continue
+        errors[name] = {"plant": a, "surrogate": b, "error": b - a,
+                        "relative_error_percent": 100.0 * (b - a) / abs(a) if a else None}
+    return errors
+
+
+def _padded(values: np.ndarray, length: int) -> np.ndarray:
+    """A replay cut short by a refused step, NaN-padded to the reference's length."""
+    padded = np.full(length, np.nan)
+    padded[:min(length, len(values))] = values[:length]
+    return padded
+
+
+def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
+            progress=None) -> list[dict]:
+    """Closed-loop and replay comparisons of (depth ratio, scenario) pairs."""
+    progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
+    comparisons = []
+    with FmuRunner(plant_fmu, step=step) as plant, FmuRunner(surrogate_fmu, step=step) as other:
+        for index, (ratio, scenario) in enumerate(pairs, start=1):
+            started = time.perf_counter()
+            reference = plant.run(scenario)
+            approach = dataclasses.replace(scenario.approach,
+                                           initial_surge_speed=float(reference.series["u"][0]))
+            closed = other.run(dataclasses.replace(scenario, approach=approach),
+                               tolerate_failure=True)
+            replay = other.run(Replay(original=scenario,
+                                      commands=tuple(reference.series["rudder_command"]),
+                                      step=step, executes=tuple(reference.executes),
+                                      approach=approach), tolerate_failure=True)
+            plant_result = measure(reference, length, ratio)
+            closed_result = measure(closed, length, ratio)
+            series = {c: error_metrics(reference.series[c], _padded(replay.series[c],
+                                                                     len(reference.series)))
+                      for c in CHANNELS}
+            envelope = replay.series["in_envelope"] if "in_envelope" in \
+                replay.series.dtype.names else None
+            comparisons.append({
+                "scenario": scenario.name, "depth_ratio": ratio,
+                "depth_label": plant_result.depth_label, "plant": plant_result,
+                "surrogate": closed_result, "replay": replay, "reference": reference,
+                "series_errors": series,
+                "index_errors": ({} if closed.failure else
+                                 _index_errors(plant_result.metrics, closed_result.metrics)),
+                "criteria": [(p, None if closed.failure else s)
+                             for p, s in zip(plant_result.criteria, closed_result.criteria)],
+                "fraction_in_envelope": None if envelope is None else float(np.mean(envelope)),
+                "failures": {"closed_loop": closed.failure, "replay": replay.failure},
+            })
+            progress(f"[{index}/{len(pairs)}] {scenario.name:<26} {plant_result.depth_label:<8}"
+                     f" compared in {time.perf_counter() - started:5.1f} s")
+    return comparisons

@@ -12,9 +12,10 @@ Recipes (all start from the straight-line equilibrium of their first commands):
 * ``seed000``: seed 000's experiment: rudder command A sin(omega t), A = 35 deg,
   omega = 9 deg/s, through the plant's servo (rate limit 2.33 deg/s, limit 35 deg), constant
   80 rpm, deep water (1000 m), 3000 samples at 1 s.
-* ``random``: multi-level random rudder (0-35 deg alternately to port and starboard, holds
-  15-150 s, interrupted by straight runs of 200-700 s for 30 percent of the time), shaft speed (80 rpm one level in two, else 30-80 rpm,
-  about 6-16 kn in deep water) and water depth (deep or h/T 1.2-4, changed over 120 s ramps).
+* ``random``: episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five, else
+  30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.2-4, changed over
+  120 s ramps): a straight run of 150-400 s, then multi-level rudder alternately to port and
+  starboard (0-35 deg, holds 15-150 s).
 * ``prbs``: a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
   127 clocks), constant shaft speed and depth.
 """
@@ -136,17 +137,6 @@ def split(dataset: Dataset, segments: int = 20, gap: int = 10) -> dict[str, list
 
 
 # --------------------------------------------------------------------------- recipes
-def _hold_levels(rng, count: int, draw, shortest: int, longest: int) -> np.ndarray:
-    """A piecewise-constant sequence of ``count`` samples of levels from ``draw()``."""
-    values = np.empty(count)
-    k = 0
-    while k < count:
-        hold = int(rng.integers(shortest, longest + 1))
-        values[k:k + hold] = draw()
-        k += hold
-    return values
-
-
 def _ramped(levels: np.ndarray, ramp: int) -> np.ndarray:
     """Levels joined by linear ramps of ``ramp`` samples (a smoothed staircase)."""
     kernel = np.ones(ramp) / ramp
@@ -165,30 +155,37 @@ def seed000_commands(samples: int = 3000, sample_time: float = 1.0, amplitude_de
 
 def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
                     rudder_max_deg: float = 35.0, shaft_speed_range=(30.0, 80.0),
-                    depth_ratio_range=(1.2, 4.0), deep_fraction: float = 0.3,
-                    straight_fraction: float = 0.3, full_fraction: float = 0.5,
-                    draft: float = 18.46) -> np.ndarray:
-    """Multi-level random rudder, shaft speed and depth (see the module docstring)."""
+                    depth_ratio_range=(1.2, 4.0), deep_fraction: float = 0.35,
+                    full_fraction: float = 0.6, draft: float = 18.46) -> np.ndarray:
+    """Episodes of random conditions and rudder (see the module docstring).
+
+    Each episode (400-1000 s) draws a shaft speed (the maximum with probability
+    ``full_fraction``, else uniform in ``shaft_speed_range``) and a depth (deep with probability
+    ``deep_fraction``, else h/T uniform in ``depth_ratio_range``; changed over a 120 s ramp),
+    runs straight for 150-400 s so the ship settles near its approach speed, then steers with
+    rudder levels alternately to port and starboard (0-``rudder_max_deg``, held 15-150 s).
+    The first episode is at full shaft speed in deep water.
+    """
     rng = np.random.default_rng(seed)
     per_second = 1.0 / sample_time
-    side = [1.0]
-
-    def rudder_level():  # alternating sides, so the ship zig-zags rather than spirals down
-        side[0] = -side[0]
-        return side[0] * rng.uniform(0.0, rudder_max_deg) * DEG
-
-    def shaft_level():
-        return shaft_speed_range[1] if rng.random() < full_fraction else rng.uniform(
-            *shaft_speed_range)
-
-    rudder = _hold_levels(rng, samples, rudder_level, int(15 * per_second), int(150 * per_second))
-    # Straight runs (rudder amidships for 200-700 s), so the ship regains its approach speed.
-    rudder *= _hold_levels(rng, samples, lambda: float(rng.random() >= straight_fraction),
-                           int(200 * per_second), int(700 * per_second))
-    shaft = _hold_levels(rng, samples, shaft_level, int(200 * per_second), int(600 * per_second))
-    depth = _hold_levels(
-        rng, samples, lambda: DEEP_WATER if rng.random() < deep_fraction
-        else draft * rng.uniform(*depth_ratio_range), int(300 * per_second), int(900 * per_second))
+    rudder, shaft, depth = (np.empty(samples) for _ in range(3))
+    k, side, first = 0, 1.0, True
+    while k < samples:
+        length = int(rng.uniform(400, 1000) * per_second)
+        full = first or rng.random() < full_fraction
+        deep = first or rng.random() < deep_fraction
+        shaft[k:k + length] = shaft_speed_range[1] if full else rng.uniform(*shaft_speed_range)
+        depth[k:k + length] = DEEP_WATER if deep else draft * rng.uniform(*depth_ratio_range)
+        straight = int(rng.uniform(150, 400) * per_second)
+        rudder[k:k + straight] = 0.0
+        j = k + straight
+        while j < k + length:
+            hold = int(rng.uniform(15, 150) * per_second)
+            side = -side
+            rudder[j:min(j + hold, k + length)] = side * rng.uniform(0.0, rudder_max_deg) * DEG
+            j += hold
+        k += length
+        first = False
     return np.column_stack([rudder, shaft, _ramped(depth, max(1, int(120 * per_second)))])
 
 

@@ -7,9 +7,11 @@
                                                       identify a surrogate, export ONNX
   vesselfmu build-surrogate model.onnx -o tanker_mdrbfn.fmu
                                                       build a surrogate FMU
+  vesselfmu validate PLANT.fmu SURROGATE.fmu [--max-error psi=2 ...] [--thresholds t.toml]
+                                                      compare them; exit 1 on a failed gate
   vesselfmu plants                                    list the plants
 
-Exit codes: 0 success, 1 a simulation failed, 2 bad input (unknown name, impossible parameter,
+Exit codes: 0 success, 1 a simulation failed or a validation threshold failed, 2 bad input (unknown name, impossible parameter,
 unwritable path); the message names the problem and what is allowed.
 """
 
@@ -28,7 +30,8 @@ from surrogates.training import load_data, save, train_surrogate
 
 from .campaign import STANDARD_DEPTH_RATIOS, STANDARD_MANOEUVRES
 from .cosim import SimulationError
-from .main_job import DEFAULT_OUTPUT, DEFAULT_PLANT, run_main_job
+from . import thresholds
+from .main_job import DEFAULT_OUTPUT, DEFAULT_PLANT, run_main_job, run_validation
 
 USAGE_ERROR = 2
 
@@ -100,6 +103,22 @@ def parser() -> argparse.ArgumentParser:
     surrogate = commands.add_parser("build-surrogate", help="build a surrogate FMU from ONNX")
     surrogate.add_argument("model", help="ONNX file written by 'vesselfmu train'")
     surrogate.add_argument("-o", "--output", required=True, help="FMU file to write")
+    validate = commands.add_parser(
+        "validate", help="co-simulate a surrogate FMU against its plant FMU; exit 1 when a "
+                         "threshold fails")
+    validate.add_argument("plant_fmu")
+    validate.add_argument("surrogate_fmu")
+    validate.add_argument("--max-error", dest="max_errors", action="append", default=[],
+                          metavar="CHANNEL=PERCENT",
+                          help="worst replay max|e|/max|y| allowed for a channel (u, v, r, x, "
+                               "y, psi, speed); repeatable")
+    validate.add_argument("--thresholds", help="TOML file with a [max_error] table")
+    validate.add_argument("-o", "--output", default="vesselfmu-validate",
+                          help="report folder (default ./vesselfmu-validate)")
+    validate.add_argument("--manoeuvre", dest="manoeuvres", action="append", metavar="NAME")
+    validate.add_argument("--depth-ratio", dest="depth_ratios", action="append",
+                          type=_depth_ratio, metavar="H/T")
+    validate.add_argument("--step", type=_step, default=0.1, help="communication step [s]")
     train = commands.add_parser("train", help="identify a surrogate and export it to ONNX")
     train.add_argument("--plant", default=DEFAULT_PLANT,
                        help="plant simulated by the recipe (and whose actuators and draft the "
@@ -178,6 +197,13 @@ def main(argv=None) -> int:
                          depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS)
         elif arguments.command == "train":
             _train(arguments)
+        elif arguments.command == "validate":
+            return 0 if run_validation(
+                arguments.plant_fmu, arguments.surrogate_fmu, arguments.output,
+                thresholds.parse(arguments.max_errors, arguments.thresholds),
+                manoeuvres=arguments.manoeuvres or STANDARD_MANOEUVRES,
+                depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS,
+                step=arguments.step) else 1
         elif arguments.command == "build-surrogate":
             print(build_surrogate_fmu(arguments.model, arguments.output))
         elif arguments.command == "build-plant":

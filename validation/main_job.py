@@ -9,16 +9,18 @@ from __future__ import annotations
 import json
 import sys
 import time
+import zipfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import plants
-from plants.atomic import atomic_directory
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu, package_version
-
+from plants import ConfigurationError
+from plants.atomic import atomic_directory
 from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
-from . import campaign, comparison, report
+from . import campaign, comparison, report, thresholds
 
 # (identifier, recipe, recipe settings, hyper-parameters) trained by the main job.
 DEFAULT_SURROGATES = (
@@ -96,3 +98,48 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
         header["wall_time_s"] = time.perf_counter() - started
     progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
     return header
+
+
+def fmu_particulars(fmu_path) -> SimpleNamespace:
+    """Length, draft and shallowest depth of a vesselfmu plant FMU, from its model card."""
+    try:
+        with zipfile.ZipFile(fmu_path) as archive:
+            card = json.loads(archive.read("resources/model_card.json"))
+        values = {p["name"]: p["value"] for p in card["parameters"]}
+        return SimpleNamespace(length=values["length"], draft=values["draft"],
+                               minimum_water_depth=values.get("minimum_water_depth",
+                                                              values["draft"]))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as error:
+        raise ConfigurationError(f"{fmu_path} is not a vesselfmu plant FMU with a model card "
+                                 f"({error})") from None
+
+
+def run_validation(plant_fmu, surrogate_fmu, output, limits: dict,
+                   manoeuvres=campaign.STANDARD_MANOEUVRES,
+                   depth_ratios=campaign.STANDARD_DEPTH_RATIOS, step: float = 0.1,
+                   progress=None) -> bool:
+    """Compare a surrogate FMU with its plant FMU, write the report; True when all gates pass."""
+    progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
+    particulars = fmu_particulars(plant_fmu)
+    pairs = campaign.standard_scenarios(particulars, depth_ratios=depth_ratios,
+                                        manoeuvres=manoeuvres)
+    name = Path(surrogate_fmu).stem
+    with atomic_directory(Path(output)) as folder:
+        comparisons, section, plots = validate_surrogate(plant_fmu, surrogate_fmu, name, pairs,
+                                                         particulars.length, folder, step,
+                                                         progress)
+        gates = thresholds.evaluate(comparisons, limits)
+        lines = ["| channel | worst max|e|/max|y| [%] | limit [%] | result |", "|---|---|---|---|"]
+        lines += [f"| {g['channel']} | {g['worst_percent']:.3f} | {g['limit_percent']:g} | "
+                  f"{'pass' if g['passed'] else 'FAIL'} |" for g in gates]
+        (folder / "report.md").write_text(
+            f"# Validation of {Path(surrogate_fmu).name} against {Path(plant_fmu).name}\n\n"
+            + ("## Gates\n\n" + "\n".join(lines) + "\n\n" if gates else "") + section)
+        (folder / "report.json").write_text(json.dumps(
+            {"plant_fmu": str(plant_fmu), "surrogate_fmu": str(surrogate_fmu), "gates": gates,
+             "comparisons": report.comparison_json(comparisons)}, indent=2, default=float))
+    for gate in gates:
+        print(f"{gate['channel']:6s} worst {gate['worst_percent']:9.3f} %  limit "
+              f"{gate['limit_percent']:g} %  {'pass' if gate['passed'] else 'FAIL'}")
+    print(f"report written to {output}/report.md")
+    return all(g["passed"] for g in gates)

@@ -30,13 +30,22 @@ def main_job(tmp_path_factory):
 
 def test_main_job_writes_fmu_report_json_and_plots(main_job):
     out, progress = main_job
-    assert sorted(p.name for p in out.iterdir()) == [
-        "report.json", "report.md", "tanker.fmu", "turning_tracks.png", "zigzag_10_10.png",
-        "zigzag_20_20.png"]
+    names = {p.name for p in out.iterdir()}
+    assert {"report.json", "report.md", "tanker.fmu", "turning_tracks.png", "zigzag_10_10.png",
+            "zigzag_20_20.png"} <= names
+    for surrogate in ("tanker_mdrbfn", "tanker_mlp_lm"):
+        assert {f"{surrogate}.onnx", f"{surrogate}.fmu", f"{surrogate}_tracks.png",
+                f"{surrogate}_zigzag_headings.png", f"{surrogate}_error_boxplot.png"} <= names
     assert "[18/18]" in progress
     assert [p for p in out.parent.iterdir() if p.name != "out"] == []  # no partial folders
     report = (out / "report.md").read_text()
     assert "## Turning circles" in report and "## IMO MSC.137(76) criteria" in report
+    assert "## Surrogate `tanker_mlp_lm` against the plant" in report
+    document = json.loads((out / "report.json").read_text())
+    comparisons = document["surrogates"]["tanker_mlp_lm"]["comparisons"]
+    assert len(comparisons) == 18
+    assert all(set(c["series_errors"]) == {"u", "v", "r", "x", "y", "psi", "speed"}
+               for c in comparisons)
 
 
 def _runs(out):

@@ -27,7 +27,7 @@ from plants.atomic import write_bytes
 from plants.base import exposed_parameters, parameter_table, replace_parameters
 from surrogates.onnx_export import metadata
 
-from . import interface, plant_slave, slave_base, surrogate_slave
+from . import captive_slave, interface, plant_slave, slave_base, surrogate_slave
 from .model_description import model_description_xml
 
 PLANTS_DIR = Path(plants.__file__).parent
@@ -146,7 +146,8 @@ def _model_card_markdown(card: dict) -> str:
 
 
 def _package(*, stem: str, title: str, model_name: str, slave: str, modules, with_plants: bool,
-             config: dict, variables, card: dict, resources: dict[str, bytes], output) -> Path:
+             config: dict, variables, card: dict, resources: dict[str, bytes], output,
+             direct_feedthrough: bool = False) -> Path:
     """Assemble and atomically write an FMU; the identifier hashes everything it runs."""
     version = package_version()
     runtime = _runtime_files(modules, with_plants)
@@ -163,7 +164,8 @@ def _package(*, stem: str, title: str, model_name: str, slave: str, modules, wit
     xml = model_description_xml(
         model_identifier=model_identifier, model_name=model_name, description=title,
         guid=str(uuid.UUID(digest.hexdigest()[:32])), version=version, variables=variables,
-        step_size=DEFAULT_STEP_SIZE, stop_time=DEFAULT_STOP_TIME)
+        step_size=DEFAULT_STEP_SIZE, stop_time=DEFAULT_STOP_TIME,
+        direct_feedthrough=direct_feedthrough)
     members = {"modelDescription.xml": xml, **_pythonfmu_members(model_identifier)}
     for name, data in runtime.items():
         members[f"resources/{library}/{name}"] = data
@@ -186,18 +188,29 @@ def _package(*, stem: str, title: str, model_name: str, slave: str, modules, wit
     return write_bytes(output, buffer.getvalue())
 
 
-def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None = None) -> Path:
+def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None = None,
+                    captive: bool = False) -> Path:
     """Build the co-simulation FMU of plant ``plant_name`` at ``output`` (written atomically).
 
     ``parameters`` overrides plant parameter defaults (e.g. ``{"rudder_limit": 0.6}``); exposed
-    ones remain settable in the FMU before initialisation ends.
+    ones remain settable in the FMU before initialisation ends. ``captive`` builds the captive
+    (PMM) model instead: prescribed kinematics and actuators in, X, Y, N out.
     """
     plant = plants.get_plant(plant_name)
     params = replace_parameters(plant.default_parameters, parameters or {})
+    config = {"plant": plant.name, "parameters": dict(parameters or {})}
+    if captive:
+        if plant.hydrodynamic_forces is None:
+            raise ConfigurationError(f"plant '{plant.name}' has no captive model")
+        return _package(stem=f"{plant.name}_captive", title=f"{plant.title}, captive (PMM)",
+                        model_name=f"vesselfmu {plant.name} captive model",
+                        slave="captive_slave.CaptivePlantSlave", modules=(captive_slave,),
+                        with_plants=True, config=config, variables=interface.captive_variables(),
+                        card={**model_card(plant, params), "kind": "captive plant"},
+                        resources={}, output=output, direct_feedthrough=True)
     return _package(stem=plant.name, title=plant.title, model_name=f"vesselfmu {plant.name} plant",
                     slave="plant_slave.PlantSlave", modules=(plant_slave,), with_plants=True,
-                    config={"plant": plant.name, "parameters": dict(parameters or {})},
-                    variables=interface.plant_variables(plant, params),
+                    config=config, variables=interface.plant_variables(plant, params),
                     card=model_card(plant, params), resources={}, output=output)
 
 

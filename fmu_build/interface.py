@@ -66,3 +66,29 @@ def surrogate_variables(plant, params) -> list[Variable]:
     return plant_variables(plant, params) + [Variable(
         ENVELOPE_NAME, "output", "discrete", "1", "1 while the state and inputs lie inside the "
         "ranges seen in training, 0 outside (a warning is logged on leaving)", "envelope")]
+
+
+CAPTIVE_INPUTS = (
+    ("u", "m/s", "prescribed surge velocity"), ("v", "m/s", "prescribed sway velocity"),
+    ("r", "rad/s", "prescribed yaw rate"), ("u_dot", "m/s2", "prescribed surge acceleration"),
+    ("v_dot", "m/s2", "prescribed sway acceleration"),
+    ("r_dot", "rad/s2", "prescribed yaw acceleration"),
+    ("rudder_angle", "rad", "rudder angle (positive turns to starboard)"),
+    ("shaft_speed", "rpm", "propeller shaft speed"), ("water_depth", "m", "water depth"))
+CAPTIVE_OUTPUTS = (("X", "N", "surge force on the hull, rudder and propeller (body x)"),
+                   ("Y", "N", "sway force (body y, starboard)"),
+                   ("N", "N.m", "yaw moment about the midship point (positive to starboard)"))
+CAPTIVE_STARTS = {"u": 8.0, "shaft_speed": 80.0, "water_depth": 1000.0}
+
+
+def captive_variables() -> list[Variable]:
+    """A captive (PMM) model: prescribed kinematics and actuators in, forces out.
+
+    Outputs depend directly on the inputs (no state): they are valid as soon as the inputs are
+    set, before or after doStep.
+    """
+    variables = [Variable(name, "input", "continuous", unit, text, "input",
+                          CAPTIVE_STARTS.get(name, 0.0)) for name, unit, text in CAPTIVE_INPUTS]
+    variables += [Variable(name, "output", "continuous", unit, text, "force")
+                  for name, unit, text in CAPTIVE_OUTPUTS]
+    return variables

@@ -2,7 +2,7 @@
 
 Every Real carries a unit (declared in UnitDefinitions with its SI base-unit exponents, angles
 with a deg display unit); outputs are listed in ModelStructure/Outputs (no direct feedthrough:
-they change only in doStep) and in InitialUnknowns (computed when initialisation ends, from the
+they change only in doStep; captive models depend directly on every input) and in InitialUnknowns (computed when initialisation ends, from the
 parameters and inputs).
 """
 
@@ -37,7 +37,8 @@ def _number(value: float) -> str:
 
 def model_description_xml(*, model_identifier: str, model_name: str, description: str,
                           guid: str, version: str, variables, step_size: float,
-                          stop_time: float, can_get_and_set_state: bool = True) -> bytes:
+                          stop_time: float, can_get_and_set_state: bool = True,
+                          direct_feedthrough: bool = False) -> bytes:
     """The modelDescription.xml document (UTF-8 bytes) for a pythonfmu-runtime FMU."""
     unknown = sorted({v.unit for v in variables} - set(UNITS))
     if unknown:
@@ -75,7 +76,7 @@ def model_description_xml(*, model_identifier: str, model_name: str, description
     SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": _number(stop_time),
                                            "stepSize": _number(step_size)})
     model_variables = SubElement(root, "ModelVariables")
-    outputs = []
+    outputs, inputs = [], []
     for reference, variable in enumerate(variables):
         attributes = {"name": variable.name, "valueReference": str(reference),
                       "description": variable.description, "causality": variable.causality,
@@ -91,10 +92,13 @@ def model_description_xml(*, model_identifier: str, model_name: str, description
         SubElement(scalar, "Real", real)
         if variable.causality == "output":
             outputs.append(reference + 1)
+        elif variable.causality == "input":
+            inputs.append(reference + 1)
     structure = SubElement(root, "ModelStructure")
     outputs_node = SubElement(structure, "Outputs")
+    dependencies = " ".join(map(str, inputs)) if direct_feedthrough else ""
     for index in outputs:
-        SubElement(outputs_node, "Unknown", {"index": str(index), "dependencies": ""})
+        SubElement(outputs_node, "Unknown", {"index": str(index), "dependencies": dependencies})
     initial_node = SubElement(structure, "InitialUnknowns")
     for index in outputs:
         SubElement(initial_node, "Unknown", {"index": str(index)})

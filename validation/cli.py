@@ -98,6 +98,8 @@ def parser() -> argparse.ArgumentParser:
     build = commands.add_parser("build-plant", help="build a plant FMU")
     build.add_argument("plant", help="plant name (see 'vesselfmu plants')")
     build.add_argument("-o", "--output", required=True, help="FMU file to write")
+    build.add_argument("--captive", action="store_true",
+                       help="the captive (PMM) model: kinematics in, forces X, Y, N out")
     build.add_argument("--set", dest="parameters", type=_parameter, action="append", default=[],
                        metavar="NAME=VALUE", help="override a plant parameter (SI units)")
     surrogate = commands.add_parser("build-surrogate", help="build a surrogate FMU from ONNX")
@@ -207,7 +209,8 @@ def main(argv=None) -> int:
         elif arguments.command == "build-surrogate":
             print(build_surrogate_fmu(arguments.model, arguments.output))
         elif arguments.command == "build-plant":
-            path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters))
+            path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters),
+                                   captive=arguments.captive)
             print(path)
         else:
             for name, plant in sorted(plants.PLANTS.items()):

@@ -99,8 +99,8 @@ def _entry_script(model_identifier: str, library: str, title: str, slave: str,
 CONVENTIONS = ("body axes x forward, y starboard; earth x north, y east; psi clockwise from "
                "north, continuous; positive rudder turns to starboard; midship positions; SI "
                "units, shaft speeds in rpm")
-SURROGATE_KEYS = ("vesselfmu.plant", "vesselfmu.actuators", "vesselfmu.identifier",
-                  "vesselfmu.envelope", "vesselfmu.draft", "vesselfmu.inputs")
+SURROGATE_KEYS = ("vesselfmu.plant", "vesselfmu.identifier", "vesselfmu.envelope",
+                  "vesselfmu.draft", "vesselfmu.inputs")
 
 
 def model_card(plant, params) -> dict:
@@ -231,11 +231,29 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path) -> Path:
         raise ConfigurationError(f"{model_path} is not a vesselfmu surrogate: metadata lacks "
                                  f"{', '.join(missing)}")
     plant = plants.get_plant(meta["vesselfmu.plant"])
+    identifier = meta["vesselfmu.identifier"]
+    if meta.get("vesselfmu.kind") == "captive":
+        title = f"{identifier['name']} force surrogate of the {plant.title}, captive (PMM)"
+        card = {"kind": "captive surrogate", "plant": plant.name, "title": title,
+                "description": f"Force surrogate ({identifier['name']}, seed 001 set 1) with the "
+                               f"interface of the {plant.name} captive FMU",
+                "sources": list(plant.sources), "identifier": identifier,
+                "recipe": meta["vesselfmu.recipe"],
+                "dataset_sha256": meta["vesselfmu.dataset_sha256"],
+                "metrics": meta["vesselfmu.metrics"], "envelope": meta["vesselfmu.envelope"],
+                "conventions": CONVENTIONS, "parameters": [],
+                "host_requirements": "Python 3 with numpy and onnxruntime"}
+        return _package(stem=f"{plant.name}_captive_{identifier['name'].replace('-', '_')}",
+                        title=title, model_name=f"vesselfmu {identifier['name']} force surrogate",
+                        slave="captive_slave.CaptiveSurrogateSlave", modules=(captive_slave,),
+                        with_plants=False, config={"model": "model.onnx",
+                                                   "draft": meta["vesselfmu.draft"]},
+                        variables=interface.captive_variables(), card=card,
+                        resources={"model.onnx": model}, output=output, direct_feedthrough=True)
     actuators = meta["vesselfmu.actuators"]
     exposed = {f.name for f in exposed_parameters(plant.default_parameters)}
     params = replace_parameters(plant.default_parameters,
                                 {k: v for k, v in actuators.items() if k in exposed})
-    identifier = meta["vesselfmu.identifier"]
     title = f"{identifier['name']} surrogate of the {plant.title}"
     card = {"kind": "surrogate", "plant": plant.name, "title": title,
             "description": f"Data-driven surrogate ({identifier['name']}) imitating the "

@@ -21,6 +21,7 @@ from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
 from . import campaign, comparison, report, thresholds
+from .pmm import run_pmm
 
 # (identifier, recipe, recipe settings, hyper-parameters) trained by the main job.
 DEFAULT_SURROGATES = (
@@ -49,7 +50,7 @@ def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
                  step: float = 0.1, manoeuvres=campaign.STANDARD_MANOEUVRES,
                  depth_ratios=campaign.STANDARD_DEPTH_RATIOS, surrogates=DEFAULT_SURROGATES,
-                 progress=None) -> dict:
+                 pmm: bool = True, progress=None) -> dict:
     """Build, fly and report; returns the report header (with the wall time in seconds).
 
     ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides);
@@ -89,10 +90,15 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
                                "training_seconds": trained.seconds,
                                "summary": trained.surrogate.identifier.summary_,
                                "comparisons": report.comparison_json(comparisons)}
+        document = json.loads((folder / "report.json").read_text())
+        if pmm and plant.hydrodynamic_forces is not None:
+            captive = run_pmm(folder, plant.name, progress=progress)
+            sections.append(report.pmm_markdown(captive) + "\n![pmm_forces.png](pmm_forces.png)\n")
+            report.plot_pmm(captive, folder / "pmm_forces.png")
+            document["pmm"] = report.pmm_json(captive)
         if sections:
             with open(folder / "report.md", "a") as handle:
                 handle.write("\n" + "\n".join(sections))
-            document = json.loads((folder / "report.json").read_text())
             document["surrogates"] = documents
             (folder / "report.json").write_text(json.dumps(document, indent=2, default=float))
         header["wall_time_s"] = time.perf_counter() - started

@@ -1,0 +1,286 @@
+"""Planar-motion-mechanism (captive) tests: prescribed motions, forces, linear derivatives.
+
+The ship is forced along a prescribed path at carriage speed U (validation.md, seed 001):
+
+* static drift: u = U cos(beta), v = -U sin(beta), r = 0;
+* pure sway: y = y0 sin(w t), psi = 0: v = y0 w cos(w t), v_dot = -y0 w^2 sin(w t);
+* pure yaw: y = y0 sin(w t), psi = psi0 cos(w t) with tan(psi0) = y0 w / U (no drift):
+  r = -psi0 w sin(w t), r_dot = -psi0 w^2 cos(w t);
+* combined yaw and drift: pure yaw with a constant drift angle.
+
+Frequencies are given non-dimensionally, w' = w L / U. The propeller turns at the
+self-propulsion speed for U (the straight-line speed at that depth), capped at the shaft limit;
+the rudder is amidships. Runs are flown on a captive FMU through fmpy (forces are read after the
+inputs of each sample are set). Linear derivatives follow from the Fourier components of the
+force over whole periods: with F = F0 + F_s sin(w t) + F_c cos(w t),
+Y_v = Y_c / (y0 w), Y_vdot = -Y_s / (y0 w^2) (pure sway), N_r = -N_s / (psi0 w),
+N_rdot = -N_c / (psi0 w^2) (pure yaw), likewise for the other force; static drift gives the
+slopes dY/dv, dN/dv at v = 0. They are reported in the prime system: force / (U^2 L^2),
+moment / (U^2 L^3), with v' = v / U, r' = r L / U and accelerations per U^2 / L.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from plants import get_plant
+from plants.atomic import write_bytes
+from plants.tanker import straight_line_speed
+from surrogates.captive import INPUT_NAMES, INPUT_UNITS, OUTPUT_NAMES, OUTPUT_UNITS, ForceSurrogate
+from surrogates.identifiers import make_identifier
+
+from .metrics import error_metrics
+
+KNOT = 1852.0 / 3600.0
+INPUTS = ("u", "v", "r", "u_dot", "v_dot", "r_dot", "rudder_angle", "shaft_speed", "water_depth")
+FORCES = ("X", "Y", "N")
+SAMPLES_PER_PERIOD = 100
+
+
+@dataclass(frozen=True)
+class PMMRun:
+    """One captive run. Angles in deg; ``frequency`` is w' = w L / U."""
+
+    kind: str
+    speed: float
+    depth_ratio: float
+    drift: float = 0.0
+    amplitude: float = 0.0
+    frequency: float = 0.0
+    periods: int = 2
+
+    @property
+    def name(self) -> str:
+        parts = [self.kind, f"U{self.speed / KNOT:.0f}kn", f"hT{self.depth_ratio:g}"]
+        if self.drift:
+            parts.append(f"b{self.drift:g}")
+        if self.amplitude:
+            parts.append(f"a{self.amplitude:g}w{self.frequency:g}")
+        return "_".join(parts)
+
+    def kinematics(self, length: float):
+        """(time [s], dict of u, v, r, u_dot, v_dot, r_dot arrays)."""
+        U, beta = self.speed, math.radians(self.drift)
+        if self.kind == "static_drift":
+            t = np.linspace(0.0, 60.0, 13)
+            zeros = np.zeros_like(t)
+            return t, {"u": U * math.cos(beta) + zeros, "v": -U * math.sin(beta) + zeros,
+                       "r": zeros, "u_dot": zeros, "v_dot": zeros, "r_dot": zeros}
+        w = self.frequency * U / length
+        period = 2.0 * math.pi / w
+        t = np.arange(self.periods * SAMPLES_PER_PERIOD) * period / SAMPLES_PER_PERIOD
+        zeros = np.zeros_like(t)
+        if self.kind == "pure_sway":
+            y0 = U * math.tan(math.radians(self.amplitude)) / w  # amplitude: peak drift angle
+            return t, {"u": U + zeros, "v": y0 * w * np.cos(w * t), "r": zeros, "u_dot": zeros,
+                       "v_dot": -y0 * w * w * np.sin(w * t), "r_dot": zeros}
+        psi0 = math.radians(self.amplitude)
+        return t, {"u": U * math.cos(beta) + zeros, "v": -U * math.sin(beta) + zeros,
+                   "r": -psi0 * w * np.sin(w * t), "u_dot": zeros, "v_dot": zeros,
+                   "r_dot": -psi0 * w * w * np.cos(w * t)}
+
+
+def seed001_matrix(speeds_kn=(6.0, 11.0, 16.0), depth_ratios=(2.0, 1.2)) -> list[PMMRun]:
+    """Seed 001's test matrix: drifts 0, +-2.5, +-5, +-10 deg; sway at 5 and 10 deg peak drift;
+    yaw amplitudes 5, 10, 15 deg; combined yaw (10 deg) and drift (+-5, +-10 deg); two
+    frequencies w' = 0.4 and 0.8."""
+    runs = []
+    for ratio in depth_ratios:
+        for knots in speeds_kn:
+            U = knots * KNOT
+            runs += [PMMRun("static_drift", U, ratio, drift=b)
+                     for b in (0.0, 2.5, -2.5, 5.0, -5.0, 10.0, -10.0)]
+            for w in (0.4, 0.8):
+                runs += [PMMRun("pure_sway", U, ratio, amplitude=a, frequency=w) for a in (5, 10)]
+                runs += [PMMRun("pure_yaw", U, ratio, amplitude=a, frequency=w)
+                         for a in (5, 10, 15)]
+            runs += [PMMRun("yaw_drift", U, ratio, drift=b, amplitude=10.0, frequency=0.4)
+                     for b in (5.0, -5.0, 10.0, -10.0)]
+    return runs
+
+
+def self_propulsion_speed(U: float, depth: float, params) -> float:
+    """Shaft speed [rpm] whose straight-line speed is U at that depth (capped at the limit)."""
+    low, high = 1e-3, params.shaft_speed_limit
+    if straight_line_speed(high, depth, params) <= U:
+        return high
+    while high - low > 1e-9:
+        middle = 0.5 * (low + high)
+        if straight_line_speed(middle, depth, params) < U:
+            low = middle
+        else:
+            high = middle
+    return 0.5 * (low + high)
+
+
+def run_inputs(run: PMMRun, plant_name: str = "tanker"):
+    """(time, input matrix (N, 9) in :data:`INPUTS` order) of a run for the plant's particulars."""
+    params = get_plant(plant_name).default_parameters
+    depth = run.depth_ratio * params.draft
+    t, motion = run.kinematics(params.length)
+    shaft = self_propulsion_speed(run.speed, depth, params)
+    columns = [motion[n] for n in INPUTS[:6]] + [np.zeros_like(t), np.full_like(t, shaft),
+                                                  np.full_like(t, depth)]
+    return t, np.column_stack(columns)
+
+
+def fly_captive(fmu_path, runs, plant_name: str = "tanker") -> list[dict]:
+    """Forces (N, 3) of each run on a captive FMU, with the inputs and times."""
+    description = read_model_description(str(fmu_path))
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    unzipdir = extract(str(fmu_path), tempfile.mkdtemp(prefix="vesselfmu-pmm-"))
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipdir,
+                    modelIdentifier=description.coSimulation.modelIdentifier,
+                    instanceName="pmm")
+    inputs, outputs = [refs[n] for n in INPUTS], [refs[n] for n in FORCES]
+    results = []
+    try:
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        for run in runs:
+            t, rows = run_inputs(run, plant_name)
+            forces = np.empty((len(t), 3))
+            for k, row in enumerate(rows):
+                fmu.setReal(inputs, list(row))
+                forces[k] = fmu.getReal(outputs)
+            results.append({"run": run, "time": t, "inputs": rows, "forces": forces})
+        fmu.terminate()
+        fmu.freeInstance()
+    finally:
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    return results
+
+
+def fourier(t: np.ndarray, signal: np.ndarray, w: float) -> tuple[float, float, float]:
+    """(mean, sine, cosine) components over the whole periods sampled."""
+    return (float(np.mean(signal)), float(2.0 * np.mean(signal * np.sin(w * t))),
+            float(2.0 * np.mean(signal * np.cos(w * t))))
+
+
+def linear_derivatives(flown: list[dict], length: float) -> dict:
+    """Prime-system linear derivatives per (depth ratio, speed) from a flown matrix."""
+    groups: dict = {}
+    for result in flown:
+        run = result["run"]
+        U = run.speed
+        key = f"hT{run.depth_ratio:g}_U{U / KNOT:.0f}kn"
+        entry = groups.setdefault(key, {})
+        force_scale = np.array([U * U * length ** 2, U * U * length ** 2, U * U * length ** 3])
+        forces = result["forces"] / force_scale
+        if run.kind == "pure_sway" and run.amplitude == 5 and run.frequency == 0.4:
+            w = run.frequency * U / length
+            y0 = U * math.tan(math.radians(run.amplitude)) / w
+            for i, name in ((1, "Y"), (2, "N")):
+                _, sine, cosine = fourier(result["time"], forces[:, i], w)
+                entry[f"{name}_v"] = cosine / (y0 * w / U)
+                entry[f"{name}_vdot"] = -sine / (y0 * w * w / (U * U / length))
+        if run.kind == "pure_yaw" and run.amplitude == 5 and run.frequency == 0.4:
+            w = run.frequency * U / length
+            psi0 = math.radians(run.amplitude)
+            for i, name in ((1, "Y"), (2, "N")):
+                _, sine, cosine = fourier(result["time"], forces[:, i], w)
+                entry[f"{name}_r"] = -sine / (psi0 * w * length / U)
+                entry[f"{name}_rdot"] = -cosine / (psi0 * w * w * length ** 2 / (U * U))
+        if run.kind == "static_drift" and abs(run.drift) == 2.5:
+            entry.setdefault("_drift", {})[run.drift] = forces[0]
+    for entry in groups.values():
+        drift = entry.pop("_drift", {})
+        if 2.5 in drift and -2.5 in drift:
+            dv = 2.0 * math.sin(math.radians(2.5))  # v' from -2.5 to +2.5 deg is -2 sin(2.5)
+            entry["Y_v_static"] = -(drift[2.5][1] - drift[-2.5][1]) / dv
+            entry["N_v_static"] = -(drift[2.5][2] - drift[-2.5][2]) / dv
+    return groups
+
+
+def split_runs(flown: list[dict]) -> dict[str, list[dict]]:
+    """Whole runs as training, validation and test sets (8:1:1 by position in the matrix)."""
+    roles = {"train": [], "validation": [], "test": []}
+    for index, result in enumerate(flown):
+        role = "validation" if index % 10 == 4 else "test" if index % 10 == 9 else "train"
+        roles[role].append(result)
+    return roles
+
+
+def stack(results: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    return (np.concatenate([r["inputs"] for r in results]),
+            np.concatenate([r["forces"] for r in results]))
+
+
+def compare_forces(reference: list[dict], candidate: list[dict], roles: dict) -> dict:
+    """Pooled correlation and NRMSE per split, and per dynamic test run, for X, Y, N."""
+    by_name = {r["run"].name: c for r, c in zip(reference, candidate)}
+    pooled = {}
+    for role, results in roles.items():
+        truth = np.concatenate([r["forces"] for r in results])
+        guess = np.concatenate([by_name[r["run"].name]["forces"] for r in results])
+        pooled[role] = {f: error_metrics(truth[:, i], guess[:, i]) for i, f in enumerate(FORCES)}
+    per_run = {}
+    for result in roles["test"]:
+        if result["run"].kind == "static_drift":
+            continue
+        guess = by_name[result["run"].name]["forces"]
+        per_run[result["run"].name] = {f: error_metrics(result["forces"][:, i], guess[:, i])
+                                       for i, f in enumerate(FORCES)}
+    return {"pooled": pooled, "test_runs": per_run}
+
+
+
+DEFAULT_FORCE_IDENTIFIER = ("mlp-lm", {"hidden": (10, 8, 5), "max_epochs": 60})
+
+
+def run_pmm(folder: Path, plant_name: str = "tanker", identifier=DEFAULT_FORCE_IDENTIFIER,
+            progress=print) -> dict:
+    """Captive plant FMU -> seed 001 matrix -> force surrogate -> its FMU -> the same matrix.
+
+    Writes ``{plant}_captive.fmu``, ``{plant}_captive_{identifier}.onnx`` and ``.fmu`` into
+    ``folder``; returns the comparison (pooled r and NRMSE per split, per test run, linear
+    derivatives of plant and surrogate).
+    """
+    plant = get_plant(plant_name)
+    params = plant.default_parameters
+    name, hyper = identifier
+    captive = build_plant_fmu(plant.name, folder / f"{plant.name}_captive.fmu", captive=True)
+    runs = seed001_matrix()
+    progress(f"PMM: flying {len(runs)} captive runs on {captive.name}")
+    flown = fly_captive(captive, runs, plant.name)
+    roles = split_runs(flown)
+    x, y = stack(roles["train"])
+    surrogate = ForceSurrogate(make_identifier(name, **hyper), params.length, params.draft)
+    progress(f"PMM: training {name} force surrogate on {len(x)} samples")
+    surrogate.fit(x, y, validation=stack(roles["validation"]))
+    stem = f"{plant.name}_captive_{name.replace('-', '_')}"
+    digest = hashlib.sha256(np.ascontiguousarray(np.column_stack([x, y])).tobytes()).hexdigest()
+    model = surrogate.to_onnx({
+        "vesselfmu.kind": "captive", "vesselfmu.plant": plant.name,
+        "vesselfmu.identifier": {"name": name, "hyper_parameters":
+                                 surrogate.identifier.get_params(),
+                                 "summary": surrogate.identifier.summary_},
+        "vesselfmu.inputs": {"kinematics": INPUT_NAMES}, "vesselfmu.outputs": {"forces":
+                                                                              OUTPUT_NAMES},
+        "vesselfmu.units": dict(zip(INPUT_NAMES + OUTPUT_NAMES, INPUT_UNITS + OUTPUT_UNITS)),
+        "vesselfmu.sample_time": None, "vesselfmu.envelope": surrogate.envelope_,
+        "vesselfmu.recipe": {"name": "seed001 PMM matrix", "runs": len(runs)},
+        "vesselfmu.dataset_sha256": digest, "vesselfmu.draft": params.draft,
+        "vesselfmu.metrics": {}})
+    write_bytes(folder / f"{stem}.onnx", model)
+    surrogate_fmu = build_surrogate_fmu(folder / f"{stem}.onnx", folder / f"{stem}.fmu")
+    progress(f"PMM: flying the matrix on {surrogate_fmu.name}")
+    predicted = fly_captive(surrogate_fmu, runs, plant.name)
+    comparison = compare_forces(flown, predicted, roles)
+    comparison["derivatives"] = {"plant": linear_derivatives(flown, params.length),
+                                 "surrogate": linear_derivatives(predicted, params.length)}
+    comparison["identifier"] = {"name": name, "summary": surrogate.identifier.summary_}
+    comparison["flown"], comparison["predicted"] = flown, predicted
+    return comparison

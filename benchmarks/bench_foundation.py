@@ -1,4 +1,5 @@
-"""Step cost of the tanker plant FMU under fmpy, against an empty pythonfmu FMU, and the main job.
+"""Step cost of the tanker plant and surrogate FMUs under fmpy, against an empty pythonfmu FMU,
+and the main job's wall time.
 
     python benchmarks/bench_foundation.py [--output benchmarks/results/foundation.json]
 
@@ -6,7 +7,10 @@ Per FMU: 36,000 communication steps of 0.1 s (one hour), five repetitions, media
 per step, in two masters: a low-level fmpy loop (setReal rudder, doStep, getReal of the nine
 surface-vessel outputs: what the validation harness does) and fmpy.simulate_fmu. The empty FMU is
 a pythonfmu slave with the same variables whose do_step does nothing: the floor that pythonfmu
-and fmpy impose. Then the wall time of `vesselfmu run` (build, 18 manoeuvres, report).
+and fmpy impose. The surrogate FMU is an mlp-lm (24 sigmoid units) trained on 3000 samples of the
+random recipe (its accuracy is irrelevant here; its graph is that of every dynamic surrogate
+with a network of that size), with one onnxruntime call per 0.1 s step. Then the wall time of
+`vesselfmu run` (build, 18 manoeuvres, two surrogates trained and co-simulated, PMM).
 """
 
 from __future__ import annotations
@@ -26,7 +30,9 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from pythonfmu import FmuBuilder
 
-from fmu_build.builder import build_plant_fmu
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from surrogates.datasets import make_dataset
+from surrogates.training import save, train_surrogate
 from validation.cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
 from validation.main_job import run_main_job
 
@@ -82,6 +88,8 @@ def loop_microseconds(fmu_path: Path, folder: Path) -> list[float]:
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
+        if "initial_surge_speed" in refs:  # a fixed start, whatever the model's equilibrium
+            fmu.setReal([refs["initial_surge_speed"]], [7.0])
         fmu.exitInitializationMode()
         started = time.perf_counter()
         for k in range(STEPS):
@@ -95,11 +103,13 @@ def loop_microseconds(fmu_path: Path, folder: Path) -> list[float]:
 
 
 def simulate_microseconds(fmu_path: Path) -> list[float]:
+    names = {v.name for v in read_model_description(str(fmu_path)).modelVariables}
+    start = {"initial_surge_speed": 7.0} if "initial_surge_speed" in names else {}
     timings = []
     for _ in range(REPEATS):
         started = time.perf_counter()
         simulate_fmu(str(fmu_path), stop_time=STEPS * STEP, step_size=STEP, output_interval=STEP,
-                     output=list(SURFACE_VESSEL_OUTPUTS))
+                     output=list(SURFACE_VESSEL_OUTPUTS), start_values=start)
         timings.append((time.perf_counter() - started) / STEPS * 1e6)
     return timings
 
@@ -113,8 +123,13 @@ def main(argv=None) -> dict:
                "steps": STEPS, "step_s": STEP, "repeats": REPEATS, "fmus": {}}
     with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as temporary:
         folder = Path(temporary)
+        trained = train_surrogate("mlp-lm", make_dataset("random", samples=3000),
+                                  hyper_parameters={"hidden": (24,), "max_epochs": 30})
+        save(trained, folder / "surrogate.onnx")
         fmus = {"empty pythonfmu FMU (floor)": build_empty_fmu(folder),
-                "tanker plant FMU": build_plant_fmu("tanker", folder / "tanker.fmu")}
+                "tanker plant FMU": build_plant_fmu("tanker", folder / "tanker.fmu"),
+                "tanker mlp-lm surrogate FMU": build_surrogate_fmu(folder / "surrogate.onnx",
+                                                                   folder / "surrogate.fmu")}
         for name, path in fmus.items():
             loop = loop_microseconds(path, folder)
             simulated = simulate_microseconds(path)

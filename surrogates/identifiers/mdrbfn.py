@@ -47,13 +47,15 @@ class MDRBFN(Identifier):
 
     @staticmethod
     def _activations(x: np.ndarray, centres: np.ndarray, widths: np.ndarray) -> np.ndarray:
-        squared = (np.sum(x * x, axis=1)[:, None] - 2.0 * x @ centres.T
-                   + np.sum(centres * centres, axis=1)[None, :])
-        return np.exp(-np.maximum(squared, 0.0) / (widths * widths)[None, :])
+        # Squared distances from the differences (no cancellation near a centre), as in ONNX.
+        squared = np.sum((x[:, None, :] - centres[None, :, :]) ** 2, axis=2)
+        return np.exp(-squared / (widths * widths)[None, :])
 
     def _solve(self, phi: np.ndarray, targets: np.ndarray) -> np.ndarray:
         design = np.column_stack([np.ones(len(phi)), phi])
-        return np.linalg.lstsq(design, targets, rcond=None)[0]
+        # Singular values below 1e-9 of the largest are cut: overlapping units otherwise get huge
+        # cancelling weights, ill-conditioned in float64.
+        return np.linalg.lstsq(design, targets, rcond=1e-9)[0]
 
     def _error_reduction_ratios(self, phi: np.ndarray, targets: np.ndarray) -> np.ndarray:
         design = np.column_stack([np.ones(len(phi)), phi])
@@ -113,11 +115,10 @@ class MDRBFN(Identifier):
         return self.intercept_ + self._activations(x, self.centers_, self.widths_) @ self.weights_
 
     def onnx_forward(self, graph, x: str) -> str:
-        norms = graph.op("ReduceSum", graph.op("Mul", x, x), graph.const([1], np.int64),
-                         keepdims=1)
-        cross = graph.matmul(x, -2.0 * self.centers_.T)
-        squared = graph.add(graph.add(norms, cross), np.sum(self.centers_ ** 2, axis=1)[None, :])
-        scaled = graph.op("Div", graph.op("Max", squared, np.zeros((1, 1))),
-                          (self.widths_ ** 2)[None, :])
+        difference = graph.op("Sub", graph.op("Unsqueeze", x, graph.const([1], np.int64)),
+                              self.centers_[None, :, :])
+        squared = graph.op("ReduceSum", graph.op("Mul", difference, difference),
+                           graph.const([2], np.int64), keepdims=0)
+        scaled = graph.op("Div", squared, (self.widths_ ** 2)[None, :])
         phi = graph.op("Exp", graph.op("Neg", scaled))
         return graph.add(graph.matmul(phi, self.weights_), self.intercept_)

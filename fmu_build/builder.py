@@ -27,7 +27,8 @@ from plants.atomic import write_bytes
 from plants.base import exposed_parameters, parameter_table, replace_parameters
 from surrogates.onnx_export import metadata
 
-from . import captive_slave, interface, plant_slave, slave_base, surrogate_slave
+from . import (captive_slave, interface, onnx_session, plant_slave, slave_base,
+               surrogate_slave)
 from .model_description import model_description_xml
 
 PLANTS_DIR = Path(plants.__file__).parent
@@ -204,7 +205,8 @@ def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None
             raise ConfigurationError(f"plant '{plant.name}' has no captive model")
         return _package(stem=f"{plant.name}_captive", title=f"{plant.title}, captive (PMM)",
                         model_name=f"vesselfmu {plant.name} captive model",
-                        slave="captive_slave.CaptivePlantSlave", modules=(captive_slave,),
+                        slave="captive_slave.CaptivePlantSlave",
+                        modules=(captive_slave, onnx_session),
                         with_plants=True, config=config, variables=interface.captive_variables(),
                         card={**model_card(plant, params), "kind": "captive plant"},
                         resources={}, output=output, direct_feedthrough=True)
@@ -245,7 +247,8 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path) -> Path:
                 "host_requirements": "Python 3 with numpy and onnxruntime"}
         return _package(stem=f"{plant.name}_captive_{identifier['name'].replace('-', '_')}",
                         title=title, model_name=f"vesselfmu {identifier['name']} force surrogate",
-                        slave="captive_slave.CaptiveSurrogateSlave", modules=(captive_slave,),
+                        slave="captive_slave.CaptiveSurrogateSlave",
+                        modules=(captive_slave, onnx_session),
                         with_plants=False, config={"model": "model.onnx",
                                                    "draft": meta["vesselfmu.draft"]},
                         variables=interface.captive_variables(), card=card,
@@ -269,7 +272,8 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path) -> Path:
               "draft": meta["vesselfmu.draft"], "envelope": meta["vesselfmu.envelope"]}
     return _package(stem=f"{plant.name}_{identifier['name'].replace('-', '_')}", title=title,
                     model_name=f"vesselfmu {identifier['name']} surrogate of {plant.name}",
-                    slave="surrogate_slave.SurrogateSlave", modules=(surrogate_slave,),
+                    slave="surrogate_slave.SurrogateSlave",
+                    modules=(surrogate_slave, onnx_session),
                     with_plants=False, config=config,
                     variables=interface.surrogate_variables(plant, params), card=card,
                     resources={"model.onnx": model}, output=output)

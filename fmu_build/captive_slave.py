@@ -9,11 +9,11 @@ the limit, NaN) give NaN forces and a logged error, and the next doStep answers 
 from __future__ import annotations
 
 import math
-import os
 from abc import abstractmethod
 
 import numpy as np
 
+from .onnx_session import open_session
 from .slave_base import VesselSlave
 
 KINEMATICS = ("u", "v", "r", "u_dot", "v_dot", "r_dot")
@@ -81,14 +81,7 @@ class CaptiveSurrogateSlave(CaptiveSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        import onnxruntime  # only surrogate FMUs need it on the host
-
-        options = onnxruntime.SessionOptions()
-        options.intra_op_num_threads = 1
-        options.inter_op_num_threads = 1
-        self.session = onnxruntime.InferenceSession(
-            os.path.join(self.resources, self.config["model"]), options,
-            providers=["CPUExecutionProvider"])
+        self.session = open_session(self.resources, self.config["model"])
         self.draft = float(self.config["draft"])
         self._initialise(log_failure=False)
 

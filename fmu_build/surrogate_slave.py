@@ -12,13 +12,12 @@ on its surge acceleration) for the shaft speed command and depth set before init
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
-import onnxruntime
 from pythonfmu.enums import Fmi2Status
 
 from .interface import MAX_STEP_NAME
+from .onnx_session import open_session
 from .slave_base import VesselSlave
 
 FEATURES = ("u", "v", "r", "rudder_angle", "shaft_speed", "depth_parameter")
@@ -32,12 +31,7 @@ class SurrogateSlave(VesselSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        options = onnxruntime.SessionOptions()
-        options.intra_op_num_threads = 1
-        options.inter_op_num_threads = 1
-        self.session = onnxruntime.InferenceSession(
-            os.path.join(self.resources, self.config["model"]), options,
-            providers=["CPUExecutionProvider"])
+        self.session = open_session(self.resources, self.config["model"])
         self.draft = float(self.config["draft"])
         self.envelope = [self.config["envelope"][name] for name in FEATURES]
         self.inside = True

@@ -12,6 +12,7 @@ import venv
 
 import numpy as np
 import pytest
+from fmpy import simulate_fmu
 
 from plants import get_plant
 from plants.integrators import simulate
@@ -78,30 +79,46 @@ def test_main_job_physics(main_job):
             > runs[("zigzag", 10.0, "starboard", None)]["metrics"]["first_overshoot"])
 
 
-def test_fmu_runs_on_a_python_with_numpy_and_fmpy_but_no_vesselfmu(main_job, tmp_path):
+def test_fmus_run_on_a_python_without_vesselfmu(main_job, tmp_path):
+    """Plant FMU: numpy only; surrogate FMU: numpy and onnxruntime (fmpy is the host)."""
     environment = tmp_path / "venv"
     venv.EnvBuilder(with_pip=True).create(environment)
     python = environment / "bin" / "python"
-    subprocess.run([python, "-m", "pip", "install", "-q", "numpy", "fmpy"], check=True,
-                   timeout=600)
+    subprocess.run([python, "-m", "pip", "install", "-q", "numpy", "fmpy", "onnxruntime"],
+                   check=True, timeout=600)
     script = textwrap.dedent(f"""
-        import importlib.util, json
+        import importlib.util, json, sys
         import fmpy, numpy as np
         assert importlib.util.find_spec("plants") is None, "vesselfmu must not be importable"
+        assert importlib.util.find_spec("surrogates") is None
         inputs = np.array([(0.0, 0.3, 80.0, 50.0)], dtype=[("time", float),
             ("rudder_command", float), ("shaft_speed_command", float), ("water_depth", float)])
-        result = fmpy.simulate_fmu({str(main_job[0] / "tanker.fmu")!r}, stop_time=100.0,
-                                   output_interval=1.0, input=inputs)
+        result = fmpy.simulate_fmu(sys.argv[1], stop_time=100.0, output_interval=1.0,
+                                   input=inputs, start_values={{"initial_surge_speed": 7.0}})
         print(json.dumps({{n: float(result[n][-1]) for n in result.dtype.names}}))
     """)
     clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
-    done = subprocess.run([python, "-c", script], cwd=tmp_path, capture_output=True, text=True,
-                          env=clean, timeout=300)
-    assert done.returncode == 0, done.stderr
-    final = json.loads(done.stdout.strip().splitlines()[-1])
+
+    def run_isolated(fmu):
+        done = subprocess.run([python, "-c", script, str(fmu)], cwd=tmp_path,
+                              capture_output=True, text=True, env=clean, timeout=300)
+        assert done.returncode == 0, done.stderr
+        return json.loads(done.stdout.strip().splitlines()[-1])
+
+    surrogate = main_job[0] / "tanker_mlp_lm.fmu"
+    isolated = run_isolated(surrogate)
+    inputs = np.array([(0.0, 0.3, 80.0, 50.0)], dtype=[
+        ("time", float), ("rudder_command", float), ("shaft_speed_command", float),
+        ("water_depth", float)])
+    here = simulate_fmu(str(surrogate), stop_time=100.0, output_interval=1.0, input=inputs,
+                        start_values={"initial_surge_speed": 7.0})
+    for name in ("u", "v", "r", "x", "y", "psi", "in_envelope"):
+        assert isolated[name] == pytest.approx(float(here[name][-1]), rel=1e-12, abs=1e-15)
+    final = run_isolated(main_job[0] / "tanker.fmu")
     tanker = get_plant("tanker")
     params = tanker.default_parameters
-    start = tanker.initial_state(np.array([0.3, 80.0, 50.0]), params, {})
+    start = tanker.initial_state(np.array([0.3, 80.0, 50.0]), params,
+                                 {"initial_surge_speed": 7.0})
     expected = simulate(tanker, params, start, np.tile([0.3, 80.0, 50.0], (100, 1)), 1.0)[-1]
     for name, value in zip(tanker.state_names, expected):
         assert final[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name

@@ -1,9 +1,11 @@
-"""Build FMI 2.0 co-simulation FMUs of physics plants on the pythonfmu runtime.
+"""Build FMI 2.0 co-simulation FMUs on the pythonfmu runtime: plants (dynamic and captive) and
+trained surrogates (dynamic and force models, from their ONNX files).
 
-The FMU is self-contained: resources/ carries a copy of the code it runs (the :mod:`plants`
-package minus its scipy reference, the variable table and the generic slave) under a package
-name unique to that code, plus pythonfmu's runtime modules. The host needs only Python with
-numpy. The model identifier (and so the entry module's name) is derived from a hash of everything
+An FMU is self-contained: resources/ carries a copy of the code it runs (for plants the
+:mod:`plants` package minus its scipy reference; the variable table; the generic slave of its
+kind) under a package name unique to that code, plus pythonfmu's runtime modules and, for
+surrogates, the ONNX model. The host needs only Python with numpy (and onnxruntime for
+surrogates). The model identifier (and so the entry module's name) is derived from a hash of everything
 the FMU runs, so two different FMUs never share a module name in one process, while rebuilding
 the same plant gives the same bytes.
 """

@@ -20,7 +20,7 @@ from onnx import TensorProto, helper
 from plants import ConfigurationError
 
 from .dynamics import GRAVITY, MINIMUM_SPEED, Scaler
-from .onnx_export import OPSET, Graph, _jsonable
+from .onnx_export import OPSET, Graph, jsonable
 
 INPUT_NAMES = ("u", "v", "r", "u_dot", "v_dot", "r_dot", "rudder_angle", "shaft_speed",
                "water_depth")
@@ -121,7 +121,7 @@ class ForceSurrogate:
                               graph.initializers),
             producer_name="vesselfmu", opset_imports=[helper.make_opsetid("", OPSET)])
         model.ir_version = 9
-        helper.set_model_props(model, {k: json.dumps(v, default=_jsonable)
+        helper.set_model_props(model, {k: json.dumps(v, default=jsonable)
                                        for k, v in metadata.items()})
         onnx.checker.check_model(model, full_check=True)
         return model.SerializeToString()

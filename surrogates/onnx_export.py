@@ -177,13 +177,13 @@ def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha25
         "vesselfmu.draft": surrogate.draft,
         "vesselfmu.length": surrogate.length,
     }
-    helper.set_model_props(model, {k: json.dumps(v, default=_jsonable) for k, v in
+    helper.set_model_props(model, {k: json.dumps(v, default=jsonable) for k, v in
                                    metadata.items()})
     onnx.checker.check_model(model, full_check=True)
     return model.SerializeToString()
 
 
-def _jsonable(value):
+def jsonable(value):
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):

@@ -283,19 +283,23 @@ def _prescribed_free_run(predict, segment: Dataset, draft: float) -> np.ndarray:
         return np.array([accel[0], accel[1], accel[2], s[0] * c - s[1] * sn,
                          s[0] * sn + s[1] * c, s[2]])
 
-    for k in range(len(segment) - 1):
-        a0, a1 = actuator[k], actuator[k + 1]
-        mid = 0.5 * (a0 + a1)
-        d0, d1 = depth[k], depth[k + 1]
-        k1 = rate(state, a0, d0)
-        k2 = rate(state + 0.5 * h * k1, mid, 0.5 * (d0 + d1))
-        k3 = rate(state + 0.5 * h * k2, mid, 0.5 * (d0 + d1))
-        k4 = rate(state + h * k3, a1, d1)
-        state = state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
-        if not np.all(np.isfinite(state)):
-            out[k + 1:] = np.nan
-            break
-        out[k + 1] = state
+    with np.errstate(all="ignore"):
+        for k in range(len(segment) - 1):
+            a0, a1 = actuator[k], actuator[k + 1]
+            mid = 0.5 * (a0 + a1)
+            d0, d1 = depth[k], depth[k + 1]
+            try:
+                k1 = rate(state, a0, d0)
+                k2 = rate(state + 0.5 * h * k1, mid, 0.5 * (d0 + d1))
+                k3 = rate(state + 0.5 * h * k2, mid, 0.5 * (d0 + d1))
+                k4 = rate(state + h * k3, a1, d1)
+                state = state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            except ValueError:  # math domain errors of a diverged state
+                state = np.full_like(state, np.nan)
+            if not np.all(np.isfinite(state)):
+                out[k + 1:] = np.nan
+                break
+            out[k + 1] = state
     return out
 
 

@@ -121,14 +121,3 @@ class Plant:
     @property
     def input_names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.inputs)
-
-    def default_inputs(self) -> np.ndarray:
-        return np.array([s.start for s in self.inputs], dtype=float)
-
-    def input_vector(self, values: Mapping[str, float]) -> np.ndarray:
-        """Inputs as a vector in declaration order; missing names take their start value."""
-        unknown = sorted(set(values) - set(self.input_names))
-        if unknown:
-            raise ConfigurationError(f"unknown input(s) {', '.join(unknown)} for plant "
-                                     f"'{self.name}'; allowed: {', '.join(self.input_names)}")
-        return np.array([float(values.get(s.name, s.start)) for s in self.inputs])

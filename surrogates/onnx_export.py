@@ -26,8 +26,8 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from .datasets import COMMAND_NAMES, COMMAND_UNITS, STATE_NAMES, STATE_UNITS
-from .dynamics import (FEATURE_NAMES, FEATURE_UNITS, GRAVITY, MINIMUM_SPEED, TARGET_NAMES,
-                       TARGET_UNITS)
+from .dynamics import (FEATURE_NAMES, FEATURE_UNITS, GRAVITY, MINIMUM_SPEED,
+                       NETWORK_INPUT_NAMES, NETWORK_OUTPUT_NAMES, TARGET_NAMES, TARGET_UNITS)
 
 OPSET = 20
 ACTUATOR_NAMES = ("rudder_limit", "rudder_rate_limit", "rudder_time_constant",
@@ -167,6 +167,8 @@ def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha25
         "vesselfmu.identifier": {"name": identifier_name,
                                  "hyper_parameters": surrogate.identifier.get_params(),
                                  "features": FEATURE_NAMES, "targets": TARGET_NAMES,
+                                 "network_inputs": NETWORK_INPUT_NAMES,
+                                 "network_outputs": NETWORK_OUTPUT_NAMES,
                                  "scaling": surrogate.scaling,
                                  "summary": surrogate.identifier.summary_},
         "vesselfmu.recipe": recipe,

@@ -59,7 +59,7 @@ class EarlyStopping:
                 self.best_epoch = epoch
         else:
             self.stale += 1
-        if self.monitor is not None and (epoch % self.monitor_every == 0 or self.stale == 0):
+        if self.monitor is not None and epoch % self.monitor_every == 0:
             score = self.monitor(predict)
             entry["free_run_error"] = score
             if score < self.best_score:

@@ -23,6 +23,7 @@ from plants import ConfigurationError
 
 SURFACE_VESSEL_OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 SURFACE_VESSEL_INPUTS = ("rudder_command", "shaft_speed_command", "water_depth")
+PSI, YAW_RATE = SURFACE_VESSEL_OUTPUTS.index("psi"), SURFACE_VESSEL_OUTPUTS.index("r")
 OPTIONAL_OUTPUTS = ("in_envelope",)  # recorded when the FMU has them (surrogates)
 
 
@@ -110,13 +111,11 @@ class FmuRunner:
                 fmu.setReal([self.references[n] for n in settings], list(settings.values()))
                 fmu.exitInitializationMode()
                 values = fmu.getReal(outputs)
-                heading0 = values[SURFACE_VESSEL_OUTPUTS.index("psi")]
+                heading0 = values[PSI]
                 k = 0
                 while True:
                     time = k * self.step
-                    psi = values[SURFACE_VESSEL_OUTPUTS.index("psi")]
-                    yaw_rate = values[SURFACE_VESSEL_OUTPUTS.index("r")]
-                    rudder = controller.command(time, psi - heading0, yaw_rate)
+                    rudder = controller.command(time, values[PSI] - heading0, values[YAW_RATE])
                     rows[k] = (time, *values, rudder, approach.shaft_speed, approach.water_depth)
                     if controller.finished or k == steps:
                         break

@@ -34,17 +34,17 @@ DEFAULT_OUTPUT = "vesselfmu-out"
 
 
 def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
-                       step: float = 0.1, progress=None) -> tuple[list, str, list]:
+                       step: float = 0.1, progress=None) -> tuple[list, str]:
     """Compare one surrogate FMU with the plant FMU; write its plots into ``folder``.
 
-    Returns (comparisons, Markdown section, plot file names).
+    Returns (comparisons, Markdown section linking the plots).
     """
     comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
                                      progress=progress)
     plots = report.plot_comparison(name, comparisons, folder, length)
     section = report.comparison_markdown(name, comparisons)
     section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
-    return comparisons, section, plots
+    return comparisons, section
 
 
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
@@ -83,7 +83,7 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
             save(trained, folder / f"{name}.onnx")
             surrogate_fmu = build_surrogate_fmu(folder / f"{name}.onnx", folder / f"{name}.fmu")
             progress(f"co-simulating {name}.fmu against {fmu_name}")
-            comparisons, section, _ = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
+            comparisons, section = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
                                                          params.length, folder, step, progress)
             sections.append(section)
             documents[name] = {"identifier": identifier, "recipe": recipe,
@@ -93,8 +93,8 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
         document = json.loads((folder / "report.json").read_text())
         if pmm and plant.hydrodynamic_forces is not None:
             captive = run_pmm(folder, plant.name, progress=progress)
-            sections.append(report.pmm_markdown(captive) + "\n![pmm_forces.png](pmm_forces.png)\n")
-            report.plot_pmm(captive, folder / "pmm_forces.png")
+            plot = report.plot_pmm(captive, folder / "pmm_forces.png")
+            sections.append(report.pmm_markdown(captive) + f"\n![{plot}]({plot})\n")
             document["pmm"] = report.pmm_json(captive)
         if sections:
             with open(folder / "report.md", "a") as handle:
@@ -131,7 +131,7 @@ def run_validation(plant_fmu, surrogate_fmu, output, limits: dict,
                                         manoeuvres=manoeuvres)
     name = Path(surrogate_fmu).stem
     with atomic_directory(Path(output)) as folder:
-        comparisons, section, plots = validate_surrogate(plant_fmu, surrogate_fmu, name, pairs,
+        comparisons, section = validate_surrogate(plant_fmu, surrogate_fmu, name, pairs,
                                                          particulars.length, folder, step,
                                                          progress)
         gates = thresholds.evaluate(comparisons, limits)

@@ -32,7 +32,7 @@ from surrogates.identifiers import IDENTIFIERS
 from surrogates.training import train_surrogate
 from validation.accuracy import CHANNELS, channel_errors, reference_runs
 
-BEST = (("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}),)
+BEST = (("mlp-lbfgs", "random", 60000, {}), ("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}))
 
 
 def onnx_microseconds(model: bytes, surrogate, repeats: int = 2000) -> float:

@@ -124,10 +124,10 @@ def model_card(plant, params) -> dict:
     }
 
 
-def _model_card_markdown(card: dict) -> str:
+def model_card_markdown(card: dict) -> str:
     lines = [f"# {card['title']}", "", card["description"], "",
              f"Model identifier `{card['model_identifier']}`, vesselfmu {card['vesselfmu_version']}"
-             f", pythonfmu {card['pythonfmu_version']}.", "", f"Conventions: {card['conventions']}.",
+             f", runtime {card['runtime']}.", "", f"Conventions: {card['conventions']}.",
              "", "## Sources", ""]
     lines += [f"- {source}" for source in card["sources"]]
     lines += ["", "## Parameters", "", "| name | value | unit | description |", "|---|---|---|---|"]
@@ -163,7 +163,7 @@ def _package(*, stem: str, title: str, model_name: str, slave: str, modules, wit
     model_identifier = f"vesselfmu_{stem}_{digest.hexdigest()[:12]}"
     library = f"{model_identifier}_lib"
     card = {**card, "model_identifier": model_identifier, "vesselfmu_version": version,
-            "pythonfmu_version": pythonfmu.__version__}
+            "runtime": f"pythonfmu {pythonfmu.__version__}"}
     xml = model_description_xml(
         model_identifier=model_identifier, model_name=model_name, description=title,
         guid=str(uuid.UUID(digest.hexdigest()[:32])), version=version, variables=variables,
@@ -179,8 +179,13 @@ def _package(*, stem: str, title: str, model_name: str, slave: str, modules, wit
     members["resources/slavemodule.txt"] = model_identifier.encode()
     members["resources/config.json"] = json.dumps(config, indent=2, sort_keys=True).encode()
     members["resources/model_card.json"] = json.dumps(card, indent=2).encode()
-    members["resources/model_card.md"] = _model_card_markdown(card).encode()
+    members["resources/model_card.md"] = model_card_markdown(card).encode()
     members["documentation/index.md"] = members["resources/model_card.md"]
+    return write_fmu(members, output)
+
+
+def write_fmu(members: dict[str, bytes], output) -> Path:
+    """Zip ``members`` (archive path -> bytes) reproducibly and write the FMU atomically."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
         for name in sorted(members):
@@ -218,12 +223,8 @@ def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None
                     card=model_card(plant, params), resources={}, output=output)
 
 
-def build_surrogate_fmu(model_path: str | Path, output: str | Path) -> Path:
-    """Build the co-simulation FMU of a trained surrogate from its ONNX file and metadata.
-
-    The FMU has the interface of the plant it imitates (same inputs, parameters, outputs and
-    units) plus the output ``in_envelope``.
-    """
+def read_surrogate(model_path: str | Path) -> tuple[bytes, dict]:
+    """The ONNX bytes and vesselfmu metadata of a surrogate file (ConfigurationError if not)."""
     model_path = Path(model_path)
     try:
         model = model_path.read_bytes()
@@ -234,6 +235,43 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path) -> Path:
     if missing:
         raise ConfigurationError(f"{model_path} is not a vesselfmu surrogate: metadata lacks "
                                  f"{', '.join(missing)}")
+    return model, meta
+
+
+def surrogate_interface(meta: dict) -> tuple:
+    """(plant, params): the imitated plant and its parameters with the surrogate's actuators."""
+    plant = plants.get_plant(meta["vesselfmu.plant"])
+    actuators = meta["vesselfmu.actuators"]
+    exposed = {f.name for f in exposed_parameters(plant.default_parameters)}
+    return plant, replace_parameters(plant.default_parameters,
+                                     {k: v for k, v in actuators.items() if k in exposed})
+
+
+def surrogate_card(meta: dict, plant, params, host_requirements: str) -> dict:
+    """The model card of a dynamic surrogate FMU."""
+    identifier = meta["vesselfmu.identifier"]
+    title = f"{identifier['name']} surrogate of the {plant.title}"
+    return {"kind": "surrogate", "plant": plant.name, "title": title,
+            "description": f"Data-driven surrogate ({identifier['name']}) imitating the "
+                           f"{plant.name} plant FMU interface",
+            "sources": list(plant.sources), "identifier": identifier,
+            "recipe": meta["vesselfmu.recipe"], "dataset_sha256": meta["vesselfmu.dataset_sha256"],
+            "metrics": meta["vesselfmu.metrics"], "envelope": meta["vesselfmu.envelope"],
+            "conventions": CONVENTIONS, "parameters": parameter_table(params),
+            "host_requirements": host_requirements}
+
+
+def build_surrogate_fmu(model_path: str | Path, output: str | Path, native: bool = False) -> Path:
+    """Build the co-simulation FMU of a trained surrogate from its ONNX file and metadata.
+
+    The FMU has the interface of the plant it imitates (same inputs, parameters, outputs and
+    units) plus the output ``in_envelope``. ``native`` builds it as compiled C instead of on
+    pythonfmu and onnxruntime (:mod:`fmu_build.native`; dynamic surrogates only).
+    """
+    model, meta = read_surrogate(model_path)
+    if native:
+        from .native import build_native_surrogate_fmu
+        return build_native_surrogate_fmu(model, meta, output)
     plant = plants.get_plant(meta["vesselfmu.plant"])
     identifier = meta["vesselfmu.identifier"]
     if meta.get("vesselfmu.kind") == "captive":
@@ -255,21 +293,11 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path) -> Path:
                                                    "draft": meta["vesselfmu.draft"]},
                         variables=interface.captive_variables(), card=card,
                         resources={"model.onnx": model}, output=output, direct_feedthrough=True)
-    actuators = meta["vesselfmu.actuators"]
-    exposed = {f.name for f in exposed_parameters(plant.default_parameters)}
-    params = replace_parameters(plant.default_parameters,
-                                {k: v for k, v in actuators.items() if k in exposed})
-    title = f"{identifier['name']} surrogate of the {plant.title}"
-    card = {"kind": "surrogate", "plant": plant.name, "title": title,
-            "description": f"Data-driven surrogate ({identifier['name']}) imitating the "
-                           f"{plant.name} plant FMU interface",
-            "sources": list(plant.sources), "identifier": identifier,
-            "recipe": meta["vesselfmu.recipe"], "dataset_sha256": meta["vesselfmu.dataset_sha256"],
-            "metrics": meta["vesselfmu.metrics"], "envelope": meta["vesselfmu.envelope"],
-            "conventions": CONVENTIONS, "parameters": parameter_table(params),
-            "host_requirements": "Python 3 with numpy and onnxruntime; pythonfmu's binary loads "
-                                 "the host's libpython"}
-    config = {"model": "model.onnx", "actuators": actuators,
+    plant, params = surrogate_interface(meta)
+    card = surrogate_card(meta, plant, params, "Python 3 with numpy and onnxruntime; pythonfmu's "
+                                               "binary loads the host's libpython")
+    title = card["title"]
+    config = {"model": "model.onnx", "actuators": meta["vesselfmu.actuators"],
               "actuator_names": list(meta["vesselfmu.inputs"]["actuator"]),
               "draft": meta["vesselfmu.draft"], "envelope": meta["vesselfmu.envelope"]}
     return _package(stem=f"{plant.name}_{identifier['name'].replace('-', '_')}", title=title,

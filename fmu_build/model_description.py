@@ -38,8 +38,13 @@ def _number(value: float) -> str:
 def model_description_xml(*, model_identifier: str, model_name: str, description: str,
                           guid: str, version: str, variables, step_size: float,
                           stop_time: float, can_get_and_set_state: bool = True,
-                          direct_feedthrough: bool = False) -> bytes:
-    """The modelDescription.xml document (UTF-8 bytes) for a pythonfmu-runtime FMU."""
+                          direct_feedthrough: bool = False, needs_execution_tool: bool = True,
+                          source_files=()) -> bytes:
+    """The modelDescription.xml document (UTF-8 bytes).
+
+    ``needs_execution_tool``: the FMU runs on the host's Python (pythonfmu runtime); native FMUs
+    set it false and list their C ``source_files`` (in sources/).
+    """
     unknown = sorted({v.unit for v in variables} - set(UNITS))
     if unknown:
         raise ValueError(f"no unit definition for {unknown}; known: {sorted(UNITS)}")
@@ -47,8 +52,9 @@ def model_description_xml(*, model_identifier: str, model_name: str, description
         "fmiVersion": "2.0", "modelName": model_name, "guid": guid, "description": description,
         "generationTool": f"vesselfmu {version}", "version": version,
         "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
-    SubElement(root, "CoSimulation", {
-        "modelIdentifier": model_identifier, "needsExecutionTool": "true",
+    co_simulation = SubElement(root, "CoSimulation", {
+        "modelIdentifier": model_identifier,
+        "needsExecutionTool": str(needs_execution_tool).lower(),
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false",
@@ -56,6 +62,10 @@ def model_description_xml(*, model_identifier: str, model_name: str, description
         "canGetAndSetFMUstate": str(can_get_and_set_state).lower(),
         "canSerializeFMUstate": str(can_get_and_set_state).lower(),
         "providesDirectionalDerivative": "false"})
+    if source_files:
+        files = SubElement(co_simulation, "SourceFiles")
+        for name in source_files:
+            SubElement(files, "File", {"name": name})
     units = SubElement(root, "UnitDefinitions")
     for name in sorted({v.unit for v in variables}):
         exponents, factor, displays = UNITS[name]

@@ -13,7 +13,8 @@ Recipes (all start from the straight-line equilibrium of their first commands):
   omega = 9 deg/s, through the plant's servo (rate limit 2.33 deg/s, limit 35 deg), constant
   80 rpm, deep water (1000 m), 3000 samples at 1 s.
 * ``random``: episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five, else
-  30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.2-4, changed over
+  30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.15-4 with the
+  shallow-water parameter T / (h - T) uniform, so h/T = 1.2 lies inside the range; changed over
   120 s ramps): a straight run of 150-400 s, then multi-level rudder alternately to port and
   starboard (0-35 deg, holds 15-150 s).
 * ``prbs``: a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
@@ -155,13 +156,14 @@ def seed000_commands(samples: int = 3000, sample_time: float = 1.0, amplitude_de
 
 def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
                     rudder_max_deg: float = 35.0, shaft_speed_range=(30.0, 80.0),
-                    depth_ratio_range=(1.2, 4.0), deep_fraction: float = 0.35,
+                    depth_ratio_range=(1.15, 4.0), deep_fraction: float = 0.35,
                     full_fraction: float = 0.6, draft: float = 18.46) -> np.ndarray:
     """Episodes of random conditions and rudder (see the module docstring).
 
     Each episode (400-1000 s) draws a shaft speed (the maximum with probability
     ``full_fraction``, else uniform in ``shaft_speed_range``) and a depth (deep with probability
-    ``deep_fraction``, else h/T uniform in ``depth_ratio_range``; changed over a 120 s ramp),
+    ``deep_fraction``, else h/T in ``depth_ratio_range`` drawn so that z = T / (h - T), the
+    shallow-water parameter the hydrodynamics depend on, is uniform; changed over a 120 s ramp),
     runs straight for 150-400 s so the ship settles near its approach speed, then steers with
     rudder levels alternately to port and starboard (0-``rudder_max_deg``, held 15-150 s).
     The first episode is at full shaft speed in deep water.
@@ -175,7 +177,8 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
         full = first or rng.random() < full_fraction
         deep = first or rng.random() < deep_fraction
         shaft[k:k + length] = shaft_speed_range[1] if full else rng.uniform(*shaft_speed_range)
-        depth[k:k + length] = DEEP_WATER if deep else draft * rng.uniform(*depth_ratio_range)
+        z = rng.uniform(*sorted(1.0 / (ratio - 1.0) for ratio in depth_ratio_range))
+        depth[k:k + length] = DEEP_WATER if deep else draft * (1.0 + 1.0 / z)
         straight = int(rng.uniform(150, 400) * per_second)
         rudder[k:k + straight] = 0.0
         j = k + straight

@@ -17,6 +17,7 @@ from surrogates.training import train_surrogate
 
 QUICK = {"mdrbfn": {}, "mlp-lm": {"max_epochs": 40}, "mlp-rprop": {"max_epochs": 60},
          "mlp-momentum": {"max_epochs": 60}, "mlp-bp": {"max_epochs": 60},
+         "mlp-lbfgs": {"hidden": (16, 16), "max_epochs": 6},
          "mlp-relu": {"hidden": (128,), "max_epochs": 6}, "linear": {}}
 METADATA_KEYS = {"vesselfmu.inputs", "vesselfmu.outputs", "vesselfmu.units",
                  "vesselfmu.sample_time", "vesselfmu.envelope", "vesselfmu.identifier",
@@ -70,7 +71,7 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(trained, name):
     np.testing.assert_allclose(one, next_state[:1], rtol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["mdrbfn", "mlp-lm", "mlp-relu"])
+@pytest.mark.parametrize("name", ["mdrbfn", "mlp-lm", "mlp-lbfgs", "mlp-relu"])
 def test_same_random_state_gives_identical_results(data, trained, name):
     again = train_surrogate(name, data, hyper_parameters=QUICK[name])
     x = features(data.states[:50], depth_parameter(data.water_depth[:50], again.surrogate.draft))
@@ -85,7 +86,7 @@ def test_nonlinear_identifiers_predict_better_than_the_linear_baseline(trained):
     for name in ("mdrbfn", "mlp-lm"):
         assert one_step(name) < 0.5 * one_step("linear"), name
     _, v_nmse, r_nmse = trained["mlp-lm"].metrics["test"]["one_step_nmse"]
-    assert v_nmse < 0.1 and r_nmse < 0.1
+    assert v_nmse < 0.2 and r_nmse < 0.2  # 4000 samples: about seven episodes
 
 
 def test_mdrbfn_grows_and_prunes(trained):

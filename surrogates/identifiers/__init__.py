@@ -11,6 +11,7 @@ import inspect
 from plants import ConfigurationError
 
 from .base import Identifier
+from .lbfgs import MLPLBFGS
 from .linear import LinearStateSpace
 from .lm import MLPLevenbergMarquardt
 from .mdrbfn import MDRBFN
@@ -22,6 +23,7 @@ IDENTIFIERS: dict[str, type[Identifier]] = {
     "mdrbfn": MDRBFN,
     "mlp-lm": MLPLevenbergMarquardt,
     "mlp-rprop": MLPRprop,
+    "mlp-lbfgs": MLPLBFGS,
     "mlp-momentum": MLPMomentum,
     "mlp-bp": MLPBackprop,
     "mlp-relu": ReluMLP,

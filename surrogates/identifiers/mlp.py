@@ -1,7 +1,8 @@
 """Multi-layer perceptrons in torch (float64): the network, early stopping and the shared loop.
 
-A network is ``hidden`` layers of ``activation`` units ("sigmoid" or "relu") and a linear output
-layer. Trainers (Levenberg-Marquardt, Rprop, momentum back-propagation, the wide ReLU network)
+A network is ``hidden`` layers of ``activation`` units ("sigmoid", "tanh" or "relu") and a
+linear output layer. Trainers (Levenberg-Marquardt, Rprop, L-BFGS, momentum back-propagation, the
+wide ReLU network)
 subclass :class:`TorchMLP` and implement ``_train(network, data, stopper, progress)``. After
 training the weights are kept as numpy arrays (``coefs_``, ``intercepts_``, like scikit-learn's
 MLP), so ``predict`` and the ONNX export need no torch.
@@ -26,7 +27,17 @@ from plants import ConfigurationError
 
 from .base import Identifier, check_positive
 
-ACTIVATIONS = {"sigmoid": torch.nn.Sigmoid, "relu": torch.nn.ReLU}
+ACTIVATIONS = {"sigmoid": torch.nn.Sigmoid, "tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+ONNX_ACTIVATIONS = {"sigmoid": "Sigmoid", "tanh": "Tanh", "relu": "Relu"}
+
+
+def activate(values: np.ndarray, activation: str) -> np.ndarray:
+    """The hidden-layer activation in numpy (same as the torch module)."""
+    if activation == "sigmoid":
+        return 1.0 / (1.0 + np.exp(-values))
+    if activation == "tanh":
+        return np.tanh(values)
+    return np.maximum(values, 0.0)
 
 
 def build_network(n_in: int, hidden, n_out: int, activation: str, seed: int) -> torch.nn.Module:
@@ -154,8 +165,7 @@ class TorchMLP(Identifier, ABC):
         for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_)):
             values = values @ w + b
             if i + 1 < len(self.coefs_):
-                values = (1.0 / (1.0 + np.exp(-values)) if self.activation == "sigmoid"
-                          else np.maximum(values, 0.0))
+                values = activate(values, self.activation)
         return values
 
     def onnx_forward(self, graph, x: str) -> str:
@@ -163,5 +173,5 @@ class TorchMLP(Identifier, ABC):
         for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_)):
             values = graph.add(graph.matmul(values, w), b)
             if i + 1 < len(self.coefs_):
-                values = graph.op("Sigmoid" if self.activation == "sigmoid" else "Relu", values)
+                values = graph.op(ONNX_ACTIVATIONS[self.activation], values)
         return values

@@ -1,0 +1,518 @@
+/* The generic native co-simulation slave for vesselfmu surrogates (FMI 2.0, C99).
+ *
+ * Compiled by fmu_build/native.py together with a generated "model.h" that defines the variable
+ * table (value references, starts, causalities), the surrogate's draft, training envelope and
+ * actuator settings, and step_graph(): the surrogate's ONNX step graph translated to C (state,
+ * command, dt, actuator -> next_state, state_derivative). Behaviour is that of the Python
+ * surrogate slave (fmu_build/surrogate_slave.py, fmu_build/slave_base.py):
+ *  - the communication step is split into equal RK4 sub-steps of at most max_integration_step;
+ *  - initial_surge_speed = 0 starts on the surrogate's straight-line equilibrium (grid search for
+ *    the first decelerating speed, then bisection on the surge acceleration);
+ *  - bad settings are logged when initialisation ends and every later doStep is refused with
+ *    fmi2Discard; a failing step (non-finite input, depth not above the draft, non-positive step,
+ *    non-finite state) is logged and answered with fmi2Discard, leaving the state unchanged;
+ *  - in_envelope is 1 while the features lie within the training ranges (2 percent slack), and a
+ *    warning is logged when they leave;
+ *  - log text is passed to the host's logger as the format string and never contains a '%'.
+ * get/set/serialise FMU state covers the whole instance (values, state, time, flags).
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "model.h"
+
+/* ------------------------------------------------------------------ FMI 2.0 types */
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum {
+    fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated
+} fmi2StatusKind;
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String,
+                                   fmi2String, ...);
+typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void *);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+typedef struct {
+    const fmi2CallbackLogger logger;
+    const fmi2CallbackAllocateMemory allocateMemory;
+    const fmi2CallbackFreeMemory freeMemory;
+    const fmi2StepFinished stepFinished;
+    const fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+#define EXPORT __attribute__((visibility("default")))
+#define STATE_SIZE 8
+#define SERIAL_MAGIC 0x76666d75u /* "vfmu" */
+
+typedef struct {
+    double values[VARIABLE_COUNT]; /* every variable by value reference (outputs included) */
+    double state[STATE_SIZE];      /* u v r x y psi rudder_angle shaft_speed */
+    double actuators[ACTUATOR_COUNT];
+    double time;
+    int failed;
+    int inside;
+} Snapshot;
+
+typedef struct {
+    Snapshot now;
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment environment;
+    char name[128];
+} Instance;
+
+/* ------------------------------------------------------------------ logging */
+static void report(Instance *instance, fmi2Status status, const char *format, ...) {
+    char text[512];
+    va_list arguments;
+    va_start(arguments, format);
+    vsnprintf(text, sizeof text, format, arguments);
+    va_end(arguments);
+    for (char *c = text; *c; ++c)
+        if (*c == '%') *c = ' '; /* hosts pass the message to printf */
+    if (instance->logger)
+        instance->logger(instance->environment, instance->name, status,
+                         status == fmi2Warning ? "logStatusWarning" : "logStatusError", text);
+}
+
+/* ------------------------------------------------------------------ model */
+static int finite_positive(double value) { return isfinite(value) && value > 0.0; }
+
+static const char *check_commands(const Instance *instance, double commands[3]) {
+    static char reason[256];
+    for (int i = 0; i < 3; ++i) commands[i] = instance->now.values[INPUT_VR[i]];
+    for (int i = 0; i < 3; ++i)
+        if (!isfinite(commands[i])) {
+            snprintf(reason, sizeof reason, "inputs must be finite numbers, got [%g, %g, %g]",
+                     commands[0], commands[1], commands[2]);
+            return reason;
+        }
+    if (!(commands[2] > DRAFT)) {
+        snprintf(reason, sizeof reason, "water_depth = %g m must exceed the draft (%g m)",
+                 commands[2], DRAFT);
+        return reason;
+    }
+    return NULL;
+}
+
+static void run_graph(const Instance *instance, const double state[STATE_SIZE],
+                      const double commands[3], double dt, double next[STATE_SIZE],
+                      double rate[STATE_SIZE]) {
+    step_graph(state, commands, &dt, instance->now.actuators, next, rate);
+}
+
+static double surge_acceleration(const Instance *instance, double u, double shaft,
+                                 const double commands[3]) {
+    double state[STATE_SIZE] = {u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, shaft}, next[STATE_SIZE],
+           rate[STATE_SIZE];
+    run_graph(instance, state, commands, 1e-3, next, rate);
+    return rate[0];
+}
+
+/* The stable straight-line speed: the first accelerating-to-decelerating crossing on a grid of
+ * 61 speeds from 0.1 m/s to 1.5 times the fastest speed seen in training, then bisection. */
+static int straight_line_speed(const Instance *instance, double shaft, const double commands[3],
+                               double *speed) {
+    const int points = 61;
+    double high_end = 1.5 * ENVELOPE_HIGH[0], previous_u = MINIMUM_SPEED;
+    int previous = surge_acceleration(instance, previous_u, shaft, commands) > 0.0;
+    for (int i = 1; i < points; ++i) {
+        double u = MINIMUM_SPEED + (high_end - MINIMUM_SPEED) * i / (points - 1);
+        int accelerating = surge_acceleration(instance, u, shaft, commands) > 0.0;
+        if (previous && !accelerating) {
+            double low = previous_u, high = u;
+            while (high - low > 1e-10) {
+                double middle = 0.5 * (low + high);
+                if (surge_acceleration(instance, middle, shaft, commands) > 0.0) low = middle;
+                else high = middle;
+            }
+            *speed = 0.5 * (low + high);
+            return 1;
+        }
+        previous = accelerating;
+        previous_u = u;
+    }
+    return 0;
+}
+
+static void check_envelope(Instance *instance, const double state[STATE_SIZE],
+                           const double commands[3]) {
+    double point[FEATURE_COUNT] = {state[0], state[1], state[2], state[6], state[7],
+                                   DRAFT / (commands[2] - DRAFT)};
+    int outside = -1;
+    for (int i = 0; i < FEATURE_COUNT && outside < 0; ++i) {
+        double slack = ENVELOPE_SLACK * (ENVELOPE_HIGH[i] - ENVELOPE_LOW[i]);
+        if (!(ENVELOPE_LOW[i] - slack <= point[i] && point[i] <= ENVELOPE_HIGH[i] + slack))
+            outside = i;
+    }
+    if (outside >= 0 && instance->now.inside)
+        report(instance, fmi2Warning, "at t = %g s the surrogate left its training envelope: "
+               "%s = %.6g outside [%.6g, %.6g]", instance->now.time, FEATURE_NAMES[outside],
+               point[outside], ENVELOPE_LOW[outside], ENVELOPE_HIGH[outside]);
+    instance->now.inside = outside < 0;
+}
+
+static void publish(Instance *instance) {
+    for (int i = 0; i < STATE_SIZE; ++i)
+        instance->now.values[STATE_VR[i]] = instance->now.state[i];
+    instance->now.values[SPEED_VR] = hypot(instance->now.state[0], instance->now.state[1]);
+    instance->now.values[ENVELOPE_VR] = instance->now.inside ? 1.0 : 0.0;
+}
+
+/* The initial state from the current values; returns NULL or the reason it is impossible. */
+static const char *start(Instance *instance) {
+    static char reason[256];
+    double *values = instance->now.values, commands[3], surge;
+    const char *bad;
+    if (!finite_positive(values[MAX_STEP_VR])) {
+        snprintf(reason, sizeof reason, "max_integration_step must be a finite number > 0 s, "
+                 "got %g", values[MAX_STEP_VR]);
+        return reason;
+    }
+    for (int i = 0; i < VARIABLE_COUNT; ++i)
+        if (ROLE[i] == ROLE_PARAMETER && !finite_positive(values[i])) {
+            snprintf(reason, sizeof reason, "%s must be a finite number > 0, got %g",
+                     VARIABLE_NAMES[i], values[i]);
+            return reason;
+        }
+    for (int i = 0; i < ACTUATOR_COUNT; ++i)
+        instance->now.actuators[i] = ACTUATOR_VR[i] >= 0 ? values[ACTUATOR_VR[i]]
+                                                         : ACTUATOR_DEFAULT[i];
+    if ((bad = check_commands(instance, commands))) return bad;
+    double shaft = fmin(fmax(commands[1], 0.0), instance->now.actuators[SHAFT_LIMIT_INDEX]);
+    surge = values[INITIAL_VR[0]];
+    if (!(isfinite(surge) && surge >= 0.0)) {
+        snprintf(reason, sizeof reason, "initial_surge_speed must be >= 0 m/s (0: equilibrium), "
+                 "got %g", surge);
+        return reason;
+    }
+    if (surge == 0.0 && !straight_line_speed(instance, shaft, commands, &surge)) {
+        snprintf(reason, sizeof reason, "the surrogate has no straight-line equilibrium between "
+                 "%g and %.3g m/s at %g rpm; set initial_surge_speed > 0", MINIMUM_SPEED,
+                 1.5 * ENVELOPE_HIGH[0], shaft);
+        return reason;
+    }
+    double state[STATE_SIZE] = {surge, 0.0, 0.0, values[INITIAL_VR[1]], values[INITIAL_VR[2]],
+                                values[INITIAL_VR[3]], 0.0, shaft};
+    memcpy(instance->now.state, state, sizeof state);
+    instance->now.inside = 1;
+    check_envelope(instance, state, commands);
+    return NULL;
+}
+
+static int initialise(Instance *instance, int log_failure) {
+    const char *reason = start(instance);
+    if (reason) {
+        if (log_failure) report(instance, fmi2Error, "initialisation failed: %s", reason);
+        return 0;
+    }
+    publish(instance);
+    return 1;
+}
+
+static void set_starts(Instance *instance) {
+    memset(&instance->now, 0, sizeof instance->now);
+    for (int i = 0; i < VARIABLE_COUNT; ++i) instance->now.values[i] = START[i];
+    initialise(instance, 0);
+}
+
+/* ------------------------------------------------------------------ FMI 2.0 API */
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                     fmi2String resources, const fmi2CallbackFunctions *callbacks,
+                                     fmi2Boolean visible, fmi2Boolean logging) {
+    (void)resources; (void)visible; (void)logging;
+    fmi2CallbackLogger logger = callbacks ? callbacks->logger : NULL;
+    fmi2ComponentEnvironment environment = callbacks ? callbacks->componentEnvironment : NULL;
+    if (type != fmi2CoSimulation || !guid || strcmp(guid, MODEL_GUID) != 0) {
+        if (logger)
+            logger(environment, name ? name : "", fmi2Error, "logStatusError",
+                   type != fmi2CoSimulation ? "this FMU supports co-simulation only"
+                                            : "GUID does not match the modelDescription.xml");
+        return NULL;
+    }
+    Instance *instance = calloc(1, sizeof *instance);
+    if (!instance) return NULL;
+    instance->logger = logger;
+    instance->environment = environment;
+    snprintf(instance->name, sizeof instance->name, "%s", name ? name : "");
+    set_starts(instance);
+    return instance;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
+                                      const fmi2String categories[]) {
+    (void)c; (void)on; (void)n; (void)categories;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_defined,
+                                      fmi2Real tolerance, fmi2Real start_time,
+                                      fmi2Boolean stop_defined, fmi2Real stop_time) {
+    (void)tolerance_defined; (void)tolerance; (void)stop_defined; (void)stop_time;
+    ((Instance *)c)->now.time = start_time;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    initialise((Instance *)c, 0);
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Instance *instance = c;
+    instance->now.failed = !initialise(instance, 1);
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+
+EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+    set_starts((Instance *)c);
+    return fmi2OK;
+}
+
+static fmi2Status check_references(Instance *instance, const fmi2ValueReference vr[], size_t n) {
+    for (size_t i = 0; i < n; ++i)
+        if (vr[i] >= VARIABLE_COUNT) {
+            report(instance, fmi2Error, "unknown value reference %u (this FMU has 0 to %d)",
+                   vr[i], VARIABLE_COUNT - 1);
+            return fmi2Error;
+        }
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                              fmi2Real value[]) {
+    Instance *instance = c;
+    if (check_references(instance, vr, n) != fmi2OK) return fmi2Error;
+    for (size_t i = 0; i < n; ++i) value[i] = instance->now.values[vr[i]];
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                              const fmi2Real value[]) {
+    Instance *instance = c;
+    if (check_references(instance, vr, n) != fmi2OK) return fmi2Error;
+    for (size_t i = 0; i < n; ++i)
+        if (ROLE[vr[i]] == ROLE_OUTPUT) {
+            report(instance, fmi2Error, "%s is an output and cannot be set",
+                   VARIABLE_NAMES[vr[i]]);
+            return fmi2Error;
+        }
+    for (size_t i = 0; i < n; ++i) instance->now.values[vr[i]] = value[i];
+    return fmi2OK;
+}
+
+static fmi2Status no_variables(fmi2Component c, size_t n, const char *kind) {
+    if (n == 0) return fmi2OK;
+    report((Instance *)c, fmi2Error, "this FMU has no %s variables", kind);
+    return fmi2Error;
+}
+
+EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 fmi2Integer value[]) {
+    (void)vr; (void)value;
+    return no_variables(c, n, "Integer");
+}
+EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 const fmi2Integer value[]) {
+    (void)vr; (void)value;
+    return no_variables(c, n, "Integer");
+}
+EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 fmi2Boolean value[]) {
+    (void)vr; (void)value;
+    return no_variables(c, n, "Boolean");
+}
+EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                 const fmi2Boolean value[]) {
+    (void)vr; (void)value;
+    return no_variables(c, n, "Boolean");
+}
+EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                fmi2String value[]) {
+    (void)vr; (void)value;
+    return no_variables(c, n, "String");
+}
+EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                const fmi2String value[]) {
+    (void)vr; (void)value;
+    return no_variables(c, n, "String");
+}
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real step,
+                             fmi2Boolean no_set_prior) {
+    (void)no_set_prior;
+    Instance *instance = c;
+    double commands[3], state[STATE_SIZE], next[STATE_SIZE], rate[STATE_SIZE];
+    const char *bad;
+    if (instance->now.failed) {
+        report(instance, fmi2Error,
+               "do_step refused: the FMU is in an error state (see earlier messages)");
+        return fmi2Discard;
+    }
+    if (!(isfinite(step) && step > 0.0)) {
+        report(instance, fmi2Error, "do_step refused: communication step %g s must be finite "
+               "and > 0", step);
+        return fmi2Discard;
+    }
+    if ((bad = check_commands(instance, commands))) {
+        report(instance, fmi2Error, "do_step at t = %.17g s (step %.17g s) failed: %s",
+               current_time, step, bad);
+        return fmi2Discard;
+    }
+    double count = ceil(step / instance->now.values[MAX_STEP_VR] * (1.0 - 1e-9));
+    if (!(count >= 1.0)) count = 1.0;
+    if (count > 1e9) {
+        report(instance, fmi2Error, "do_step at t = %.17g s failed: step %g s needs more than "
+               "1e9 sub-steps of max_integration_step", current_time, step);
+        return fmi2Discard;
+    }
+    double dt = step / count;
+    memcpy(state, instance->now.state, sizeof state);
+    for (long k = 0; k < (long)count; ++k) {
+        run_graph(instance, state, commands, dt, next, rate);
+        memcpy(state, next, sizeof state);
+    }
+    for (int i = 0; i < STATE_SIZE; ++i)
+        if (!isfinite(state[i])) {
+            report(instance, fmi2Error, "do_step at t = %.17g s (step %.17g s) failed: the state "
+                   "became non-finite", current_time, step);
+            return fmi2Discard;
+        }
+    memcpy(instance->now.state, state, sizeof state);
+    check_envelope(instance, state, commands);
+    instance->now.time = current_time + step;
+    publish(instance);
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }
+
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
+    (void)c; (void)s; (void)value;
+    return fmi2Discard;
+}
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    Instance *instance = c;
+    if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    *value = instance->now.time;
+    return fmi2OK;
+}
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s,
+                                       fmi2Integer *value) {
+    (void)c; (void)s; (void)value;
+    return fmi2Discard;
+}
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s,
+                                       fmi2Boolean *value) {
+    (void)c; (void)s; (void)value;
+    return fmi2Discard;
+}
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s,
+                                      fmi2String *value) {
+    (void)c; (void)s; (void)value;
+    return fmi2Discard;
+}
+
+EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                              size_t n, const fmi2Integer order[],
+                                              const fmi2Real value[]) {
+    (void)vr; (void)n; (void)order; (void)value;
+    report((Instance *)c, fmi2Error, "canInterpolateInputs is false");
+    return fmi2Error;
+}
+EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                               size_t n, const fmi2Integer order[],
+                                               fmi2Real value[]) {
+    (void)vr; (void)n; (void)order; (void)value;
+    report((Instance *)c, fmi2Error, "maxOutputDerivativeOrder is 0");
+    return fmi2Error;
+}
+EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[],
+                                               size_t nu, const fmi2ValueReference z[],
+                                               size_t nz, const fmi2Real du[], fmi2Real dz[]) {
+    (void)u; (void)nu; (void)z; (void)nz; (void)du; (void)dz;
+    report((Instance *)c, fmi2Error, "providesDirectionalDerivative is false");
+    return fmi2Error;
+}
+
+/* ------------------------------------------------------------------ FMU state */
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *saved) {
+    Snapshot *copy = *saved ? *saved : malloc(sizeof *copy);
+    if (!copy) return fmi2Error;
+    *copy = ((Instance *)c)->now;
+    *saved = copy;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate saved) {
+    if (!saved) return fmi2Error;
+    ((Instance *)c)->now = *(Snapshot *)saved;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *saved) {
+    (void)c;
+    free(*saved);
+    *saved = NULL;
+    return fmi2OK;
+}
+
+#define SERIAL_SIZE (2 * sizeof(unsigned int) + sizeof(Snapshot))
+
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate saved, size_t *size) {
+    (void)c; (void)saved;
+    *size = SERIAL_SIZE;
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate saved, fmi2Byte bytes[],
+                                        size_t size) {
+    unsigned int header[2] = {SERIAL_MAGIC, (unsigned int)sizeof(Snapshot)};
+    if (size < SERIAL_SIZE || !saved) {
+        report((Instance *)c, fmi2Error, "serialisation buffer of %zu bytes is too small "
+               "(needs %zu)", size, (size_t)SERIAL_SIZE);
+        return fmi2Error;
+    }
+    memcpy(bytes, header, sizeof header);
+    memcpy(bytes + sizeof header, saved, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
+                                          fmi2FMUstate *saved) {
+    unsigned int header[2];
+    if (size != SERIAL_SIZE) {
+        report((Instance *)c, fmi2Error, "serialised state has %zu bytes, expected %zu", size,
+               (size_t)SERIAL_SIZE);
+        return fmi2Error;
+    }
+    memcpy(header, bytes, sizeof header);
+    if (header[0] != SERIAL_MAGIC || header[1] != sizeof(Snapshot)) {
+        report((Instance *)c, fmi2Error, "serialised state is not from this FMU");
+        return fmi2Error;
+    }
+    Snapshot *copy = *saved ? *saved : malloc(sizeof *copy);
+    if (!copy) return fmi2Error;
+    memcpy(copy, bytes + sizeof header, sizeof *copy);
+    *saved = copy;
+    return fmi2OK;
+}

@@ -1,0 +1,211 @@
+"""Translate a vesselfmu step graph (ONNX, float64) into one dependency-free C function.
+
+The graph is specialised to a batch of one (every shape static, from ONNX shape inference) and
+each node becomes a loop nest over its output; initializers become ``static const`` arrays.
+Supported: the operators our exporters emit (element-wise Add, Sub, Mul, Div, Max, Min with
+numpy broadcasting; Neg, Sqrt, Exp, Sin, Cos, Sigmoid, Tanh, Relu, Identity; MatMul of 2-D
+tensors; Slice, Concat, Unsqueeze and ReduceSum with constant parameters). Anything else is
+refused with the operator's name, so a graph never compiles into something different.
+
+The generated function has one pointer argument per graph input and output, in graph order:
+``void NAME(const double *input_0, ..., double *output_0, ...)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import onnx
+from onnx import numpy_helper, shape_inference
+
+from plants import ConfigurationError
+
+UNARY = {"Neg": "-({x})", "Sqrt": "sqrt({x})", "Exp": "exp({x})", "Sin": "sin({x})",
+         "Cos": "cos({x})", "Sigmoid": "1.0 / (1.0 + exp(-({x})))", "Tanh": "tanh({x})",
+         "Relu": "fmax({x}, 0.0)", "Identity": "{x}"}
+BINARY = {"Add": "{a} + {b}", "Sub": "{a} - {b}", "Mul": "{a} * {b}", "Div": "{a} / {b}",
+          "Max": "fmax({a}, {b})", "Min": "fmin({a}, {b})"}
+
+
+def _literal(value: float) -> str:
+    if not math.isfinite(value):
+        raise ConfigurationError(f"the graph holds a non-finite constant ({value})")
+    return repr(float(value))
+
+
+def _strides(shape) -> list[int]:
+    strides, size = [], 1
+    for extent in reversed(shape):
+        strides.append(size)
+        size *= extent
+    return strides[::-1]
+
+
+class _Translator:
+    def __init__(self, model: onnx.ModelProto):
+        model = onnx.ModelProto.FromString(model.SerializeToString())
+        for value in list(model.graph.input) + list(model.graph.output):
+            dims = value.type.tensor_type.shape.dim
+            if dims and not dims[0].HasField("dim_value"):
+                dims[0].Clear()
+                dims[0].dim_value = 1
+        try:
+            model = shape_inference.infer_shapes(model, strict_mode=True)
+        except Exception as error:  # onnx raises several error types here
+            raise ConfigurationError(f"cannot infer the graph's shapes: {error}") from None
+        self.graph = model.graph
+        self.constants = {i.name: numpy_helper.to_array(i) for i in self.graph.initializer}
+        self.shapes = {}
+        for value in list(self.graph.input) + list(self.graph.value_info) + list(
+                self.graph.output):
+            dims = value.type.tensor_type.shape.dim
+            if not all(d.HasField("dim_value") for d in dims):
+                raise ConfigurationError(f"tensor '{value.name}' has no static shape")
+            if value.type.tensor_type.elem_type != onnx.TensorProto.DOUBLE:
+                raise ConfigurationError(f"tensor '{value.name}' is not float64")
+            self.shapes[value.name] = [d.dim_value for d in dims]
+        for name, array in self.constants.items():
+            self.shapes[name] = list(array.shape)
+        self.symbols: dict[str, str] = {}
+        self.lines: list[str] = []
+        self.statics: list[str] = []
+
+    def symbol(self, name: str) -> str:
+        if name not in self.symbols:
+            self.symbols[name] = f"t{len(self.symbols)}"
+            if name in self.constants and self.constants[name].dtype == np.float64:
+                values = self.constants[name].reshape(-1)
+                body = ", ".join(_literal(v) for v in values) if values.size else "0.0"
+                self.statics.append(f"static const double {self.symbols[name]}"
+                                    f"[{max(values.size, 1)}] = {{{body}}};")
+        return self.symbols[name]
+
+    def integers(self, name: str) -> list[int]:
+        if name not in self.constants:
+            raise ConfigurationError(f"'{name}' must be a constant (initializer)")
+        return [int(v) for v in self.constants[name].reshape(-1)]
+
+    def declare(self, name: str) -> str:
+        symbol = self.symbol(name)
+        size = max(1, int(np.prod(self.shapes[name])))
+        self.lines.append(f"  double {symbol}[{size}];")
+        return symbol
+
+    def loops(self, shape, body: str) -> None:
+        """A loop nest i0, i1, ... over ``shape`` around ``body`` (which may use the indices)."""
+        indent = "  "
+        for axis, extent in enumerate(shape):
+            self.lines.append(f"{indent}for (int i{axis} = 0; i{axis} < {extent}; ++i{axis}) {{")
+            indent += "  "
+        self.lines.append(indent + body)
+        for _ in shape:
+            indent = indent[:-2]
+            self.lines.append(indent + "}")
+
+    @staticmethod
+    def index(shape, out_shape) -> str:
+        """Flat index into a tensor of ``shape`` broadcast to ``out_shape`` (numpy rules)."""
+        padded = [1] * (len(out_shape) - len(shape)) + list(shape)
+        terms = [f"i{axis} * {stride}" for axis, (extent, stride)
+                 in enumerate(zip(padded, _strides(padded))) if extent != 1]
+        return " + ".join(terms) or "0"
+
+    def node(self, node: onnx.NodeProto) -> None:
+        op, out = node.op_type, node.output[0]
+        attributes = {a.name: onnx.helper.get_attribute_value(a) for a in node.attribute}
+        inputs = list(node.input)
+        if op in UNARY:
+            target, x = self.declare(out), self.symbol(inputs[0])
+            shape = self.shapes[out]
+            self.loops(shape, f"{target}[{self.index(shape, shape)}] = "
+                       + UNARY[op].format(x=f"{x}[{self.index(shape, shape)}]") + ";")
+        elif op in BINARY and len(inputs) == 2:
+            shape = self.shapes[out]
+            a, b = (f"{self.symbol(i)}[{self.index(self.shapes[i], shape)}]" for i in inputs)
+            target = self.declare(out)
+            self.loops(shape, f"{target}[{self.index(shape, shape)}] = "
+                       + BINARY[op].format(a=a, b=b) + ";")
+        elif op == "MatMul":
+            (rows, inner), (inner_b, columns) = self.shapes[inputs[0]], self.shapes[inputs[1]]
+            if len(self.shapes[inputs[0]]) != 2 or inner != inner_b:
+                raise ConfigurationError("MatMul is supported for 2-D operands only")
+            a, b = self.symbol(inputs[0]), self.symbol(inputs[1])
+            target = self.declare(out)
+            self.loops([rows, columns], f"{{ double sum = 0.0; for (int k = 0; k < {inner}; ++k) "
+                       f"sum += {a}[i0 * {inner} + k] * {b}[k * {columns} + i1]; "
+                       f"{target}[i0 * {columns} + i1] = sum; }}")
+        elif op == "Slice":
+            self.slice(inputs, out)
+        elif op == "Concat":
+            shape = self.shapes[out]
+            axis = attributes["axis"] % len(shape)
+            target, offset = self.declare(out), 0
+            for name in inputs:
+                part = self.shapes[name]
+                index = " + ".join(f"(i{d}{' + ' + str(offset) if d == axis else ''}) * {s}"
+                                   for d, s in enumerate(_strides(shape)))
+                self.loops(part, f"{target}[{index}] = {self.symbol(name)}"
+                           f"[{self.index(part, part)}];")
+                offset += part[axis]
+        elif op == "Unsqueeze":
+            target, x = self.declare(out), self.symbol(inputs[0])
+            self.lines.append(f"  for (int k = 0; k < {max(1, int(np.prod(self.shapes[out])))}; "
+                              f"++k) {target}[k] = {x}[k];")
+        elif op == "ReduceSum":
+            self.reduce_sum(inputs, out)
+        else:
+            raise ConfigurationError(f"operator {op} is not supported by the native translator; "
+                                     f"supported: {', '.join(sorted(UNARY) + sorted(BINARY))}, "
+                                     "MatMul, Slice, Concat, Unsqueeze, ReduceSum")
+
+    def slice(self, inputs, out) -> None:
+        shape_in = self.shapes[inputs[0]]
+        starts, ends = self.integers(inputs[1]), self.integers(inputs[2])
+        axes = self.integers(inputs[3]) if len(inputs) > 3 and inputs[3] else list(
+            range(len(starts)))
+        steps = self.integers(inputs[4]) if len(inputs) > 4 and inputs[4] else [1] * len(starts)
+        begin, step = [0] * len(shape_in), [1] * len(shape_in)
+        for start, axis, stride in zip(starts, axes, steps):
+            axis %= len(shape_in)
+            if stride <= 0:
+                raise ConfigurationError("Slice with a non-positive step is not supported")
+            begin[axis] = min(max(start + shape_in[axis] if start < 0 else start, 0),
+                              shape_in[axis])
+            step[axis] = stride
+        shape = self.shapes[out]
+        source = " + ".join(f"({begin[d]} + i{d} * {step[d]}) * {s}"
+                            for d, s in enumerate(_strides(shape_in)))
+        target, x = self.declare(out), self.symbol(inputs[0])
+        self.loops(shape, f"{target}[{self.index(shape, shape)}] = {x}[{source}];")
+
+    def reduce_sum(self, inputs, out) -> None:
+        """Sum over constant axes; the flat layout is the same with and without keepdims."""
+        shape_in = self.shapes[inputs[0]]
+        axes = [a % len(shape_in) for a in self.integers(inputs[1])]
+        kept = [d for d in range(len(shape_in)) if d not in axes]
+        out_strides = _strides([shape_in[d] if d in kept else 1 for d in range(len(shape_in))])
+        target, x = self.declare(out), self.symbol(inputs[0])
+        size = max(1, int(np.prod(self.shapes[out])))
+        self.lines.append(f"  for (int k = 0; k < {size}; ++k) {target}[k] = 0.0;")
+        target_index = " + ".join(f"i{d} * {out_strides[d]}" for d in kept) or "0"
+        self.loops(shape_in, f"{target}[{target_index}] += "
+                   f"{x}[{self.index(shape_in, shape_in)}];")
+
+    def translate(self, function: str) -> str:
+        arguments = [f"const double *{self.symbol(i.name)}" for i in self.graph.input]
+        outputs = []
+        for node in self.graph.node:
+            self.node(node)
+        for value in self.graph.output:
+            outputs.append(f"double *out_{self.symbol(value.name)}")
+            size = max(1, int(np.prod(self.shapes[value.name])))
+            self.lines.append(f"  for (int k = 0; k < {size}; ++k) out_{self.symbol(value.name)}"
+                              f"[k] = {self.symbol(value.name)}[k];")
+        signature = f"static void {function}({', '.join(arguments + outputs)})"
+        return "\n".join(self.statics + [signature + " {"] + self.lines + ["}", ""])
+
+
+def translate(model: onnx.ModelProto, function: str = "step_graph") -> str:
+    """C source of ``function`` computing the graph's outputs from its inputs (batch of one)."""
+    return _Translator(model).translate(function)

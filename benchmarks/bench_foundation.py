@@ -9,7 +9,9 @@ surface-vessel outputs: what the validation harness does) and fmpy.simulate_fmu.
 a pythonfmu slave with the same variables whose do_step does nothing: the floor that pythonfmu
 and fmpy impose. The surrogate FMU is an mlp-lm (24 sigmoid units) trained on 3000 samples of the
 random recipe (its accuracy is irrelevant here; its graph is that of every dynamic surrogate
-with a network of that size), with one onnxruntime call per 0.1 s step. Then the wall time of
+with a network of that size), with one onnxruntime call per 0.1 s step, and the same model as a
+native FMU (`build-surrogate --native`: the step graph compiled to C). The onnxruntime call alone
+is timed too: it is what the pythonfmu surrogate adds to the floor. Then the wall time of
 `vesselfmu run` (build, 18 manoeuvres, two surrogates trained and co-simulated, PMM).
 """
 
@@ -26,6 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_surrogates import onnx_microseconds
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from pythonfmu import FmuBuilder
@@ -129,13 +132,16 @@ def main(argv=None) -> dict:
         fmus = {"empty pythonfmu FMU (floor)": build_empty_fmu(folder),
                 "tanker plant FMU": build_plant_fmu("tanker", folder / "tanker.fmu"),
                 "tanker mlp-lm surrogate FMU": build_surrogate_fmu(folder / "surrogate.onnx",
-                                                                   folder / "surrogate.fmu")}
+                                                                   folder / "surrogate.fmu"),
+                "tanker mlp-lm surrogate, native": build_surrogate_fmu(
+                    folder / "surrogate.onnx", folder / "native.fmu", native=True)}
         for name, path in fmus.items():
             loop = loop_microseconds(path, folder)
             simulated = simulate_microseconds(path)
             results["fmus"][name] = {"fmpy_loop_us_per_step": statistics.median(loop),
                                      "simulate_fmu_us_per_step": statistics.median(simulated),
                                      "fmpy_loop_runs": loop, "simulate_fmu_runs": simulated}
+        results["onnxruntime_call_us"] = onnx_microseconds(trained.onnx, trained.surrogate)
         if not options.skip_main_job:
             started = time.perf_counter()
             run_main_job(output=folder / "job", progress=lambda text: None)
@@ -147,6 +153,7 @@ def main(argv=None) -> dict:
         ratio = row["fmpy_loop_us_per_step"] / floor["fmpy_loop_us_per_step"]
         print(f"{name:32s} {row['fmpy_loop_us_per_step']:20.1f} "
               f"{row['simulate_fmu_us_per_step']:23.1f} {ratio:13.2f}")
+    print(f"one onnxruntime call of the step graph: {results['onnxruntime_call_us']:.1f} us")
     if "main_job_wall_time_s" in results:
         print(f"main job (vesselfmu run, tanker): {results['main_job_wall_time_s']:.1f} s wall")
     output = Path(options.output)

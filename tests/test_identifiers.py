@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import onnx
 import onnxruntime as ort
@@ -121,3 +123,23 @@ def test_bad_names_hyper_parameters_and_data_are_refused():
     estimator.fit(np.random.default_rng(0).normal(size=(20, 6)), np.zeros((20, 3)))
     with pytest.raises(ConfigurationError, match="must have 6 columns"):
         estimator.predict(np.zeros((3, 4)))
+
+
+@pytest.mark.slow
+def test_mdrbfn_linear_tail_keeps_the_seed000_network_bounded_on_a_zigzag(tanker_fmu):
+    """A 20/20 zig-zag leaves seed000's envelope (v, r about 2.5 times larger): a pure RBF
+    network falls back to its bias there and the free run diverges; the linear tail keeps it
+    bounded (same data, same thresholds)."""
+    from plants import get_plant
+    from validation.accuracy import channel_errors, reference_runs
+
+    data = make_dataset("seed000")
+    runs = reference_runs(tanker_fmu, get_plant("tanker").default_parameters,
+                          depth_ratios=(None,), manoeuvres=("zigzag20_20",), step=1.0)
+    tail = train_surrogate("mdrbfn", data).surrogate
+    pure = train_surrogate("mdrbfn", data, hyper_parameters={"linear_tail": False}).surrogate
+    assert np.allclose(pure.identifier.linear_, 0.0) and not np.allclose(tail.identifier.linear_, 0)
+    for _, run in runs:
+        assert math.isfinite(channel_errors(tail, run)["psi"]["max_relative_error"])
+    assert any(not math.isfinite(channel_errors(pure, run)["psi"]["max_relative_error"])
+               for _, run in runs)

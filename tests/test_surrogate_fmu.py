@@ -1,5 +1,5 @@
-"""The surrogate FMU, run through fmpy: interface, equality with the Python free run, envelope,
-state, reset and bad input."""
+"""The surrogate FMUs (pythonfmu + onnxruntime, and native C), run through fmpy: interface,
+equality with the Python free run and with each other, envelope, state, reset and bad input."""
 
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
 from fmpy.validation import validate_fmu
 
 from fmu_build.builder import build_surrogate_fmu
+from plants import ConfigurationError
 from surrogates.datasets import STATE_NAMES, make_dataset
 from surrogates.dynamics import free_run
 from surrogates.training import save, train_surrogate
@@ -36,10 +37,17 @@ def trained():
 
 
 @pytest.fixture(scope="module")
-def surrogate_fmu(trained, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("surrogate")
-    save(trained, folder / "model.onnx")
-    return build_surrogate_fmu(folder / "model.onnx", folder / "tanker_lm.fmu")
+def model_file(trained, tmp_path_factory):
+    path = tmp_path_factory.mktemp("surrogate") / "model.onnx"
+    save(trained, path)
+    return path
+
+
+@pytest.fixture(scope="module", params=["python", "native"])
+def surrogate_fmu(request, model_file):
+    native = request.param == "native"
+    return build_surrogate_fmu(model_file, model_file.with_name(f"tanker_lm_{request.param}.fmu"),
+                               native=native)
 
 
 def _variables(path):
@@ -161,3 +169,56 @@ def test_build_surrogate_refuses_a_file_that_is_not_a_surrogate(tmp_path):
                           capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 2 and "cannot read ONNX model" in done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.onnx"]
+
+
+def test_native_fmu_is_compiled_c_and_equals_the_python_fmu(model_file):
+    python_fmu = build_surrogate_fmu(model_file, model_file.with_name("py.fmu"))
+    native_fmu = build_surrogate_fmu(model_file, model_file.with_name("c.fmu"), native=True)
+    with zipfile.ZipFile(native_fmu) as archive:
+        names = archive.namelist()
+        root = ElementTree.fromstring(archive.read("modelDescription.xml"))
+    assert not any(n.startswith("resources/pythonfmu") or n.endswith(".py") for n in names)
+    assert {"sources/native_surrogate.c", "sources/model.h", "resources/model.onnx"} <= set(names)
+    assert root.find("CoSimulation").get("needsExecutionTool") == "false"
+    rng = np.random.default_rng(7)
+    steps = rng.choice([0.05, 0.1, 0.35, 1.0, 2.5], size=300)
+    commands = np.column_stack([rng.uniform(-0.5, 0.5, 300), rng.uniform(40, 80, 300),
+                                rng.choice([1000.0, 60.0, 30.0], 300)])
+    names = STATE_NAMES + ("speed", "in_envelope")
+    runs = []
+    for path in (python_fmu, native_fmu):
+        rows = []
+        with open_fmu(path, {"water_depth": 1000.0}) as (fmu, refs):  # equilibrium start
+            t = 0.0
+            for command, h in zip(commands, steps):
+                fmu.setReal([refs["rudder_command"], refs["shaft_speed_command"],
+                             refs["water_depth"]], list(command))
+                fmu.doStep(currentCommunicationPoint=t, communicationStepSize=float(h))
+                t += h
+                rows.append(list(read(fmu, refs, names).values()))
+        runs.append(np.array(rows))
+    scale = np.max(np.abs(runs[0]), axis=0) + 1e-12
+    assert np.max(np.abs(runs[0] - runs[1]) / scale) < 1e-12
+
+
+def test_native_build_refuses_captive_models_and_missing_compilers(model_file, monkeypatch):
+    from fmu_build import native
+    monkeypatch.setenv("CC", "no-such-compiler")
+    with pytest.raises(ConfigurationError, match="needs a C compiler: 'no-such-compiler'"):
+        build_surrogate_fmu(model_file, model_file.with_name("x.fmu"), native=True)
+    assert not model_file.with_name("x.fmu").exists()
+    with pytest.raises(ConfigurationError, match="dynamic surrogates only"):
+        native.build_native_surrogate_fmu(b"", {"vesselfmu.kind": "captive"}, "x.fmu")
+
+
+def test_translator_refuses_operators_it_does_not_know():
+    from onnx import TensorProto, helper
+
+    from fmu_build.onnx_to_c import translate
+
+    graph = helper.make_graph([helper.make_node("Tan", ["x"], ["y"])], "g",
+                              [helper.make_tensor_value_info("x", TensorProto.DOUBLE, [1, 2])],
+                              [helper.make_tensor_value_info("y", TensorProto.DOUBLE, [1, 2])])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 20)])
+    with pytest.raises(ConfigurationError, match="operator Tan is not supported"):
+        translate(model)

@@ -5,8 +5,9 @@
   vesselfmu build-plant tanker -o tanker.fmu          build a plant FMU
   vesselfmu train --identifier mdrbfn --recipe seed000 -o model.onnx
                                                       identify a surrogate, export ONNX
-  vesselfmu build-surrogate model.onnx -o tanker_mdrbfn.fmu
-                                                      build a surrogate FMU
+  vesselfmu build-surrogate model.onnx -o tanker_mdrbfn.fmu [--native]
+                                                      build a surrogate FMU (--native: compiled C,
+                                                      no Python or onnxruntime on the host)
   vesselfmu validate PLANT.fmu SURROGATE.fmu [--max-error psi=2 ...] [--thresholds t.toml]
                                                       compare them; exit 1 on a failed gate
   vesselfmu plants                                    list the plants
@@ -105,6 +106,9 @@ def parser() -> argparse.ArgumentParser:
     surrogate = commands.add_parser("build-surrogate", help="build a surrogate FMU from ONNX")
     surrogate.add_argument("model", help="ONNX file written by 'vesselfmu train'")
     surrogate.add_argument("-o", "--output", required=True, help="FMU file to write")
+    surrogate.add_argument("--native", action="store_true",
+                           help="compile the step graph and the FMI 2.0 API to C (needs a C "
+                                "compiler here; the FMU then needs no Python on the host)")
     validate = commands.add_parser(
         "validate", help="co-simulate a surrogate FMU against its plant FMU; exit 1 when a "
                          "threshold fails")
@@ -207,7 +211,7 @@ def main(argv=None) -> int:
                 depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS,
                 step=arguments.step) else 1
         elif arguments.command == "build-surrogate":
-            print(build_surrogate_fmu(arguments.model, arguments.output))
+            print(build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native))
         elif arguments.command == "build-plant":
             path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters),
                                    captive=arguments.captive)

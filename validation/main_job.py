@@ -100,7 +100,7 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
             with open(folder / "report.md", "a") as handle:
                 handle.write("\n" + "\n".join(sections))
             document["surrogates"] = documents
-            (folder / "report.json").write_text(json.dumps(document, indent=2, default=float))
+            (folder / "report.json").write_text(report.json_text(document))
         header["wall_time_s"] = time.perf_counter() - started
     progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
     return header
@@ -141,9 +141,9 @@ def run_validation(plant_fmu, surrogate_fmu, output, limits: dict,
         (folder / "report.md").write_text(
             f"# Validation of {Path(surrogate_fmu).name} against {Path(plant_fmu).name}\n\n"
             + ("## Gates\n\n" + "\n".join(lines) + "\n\n" if gates else "") + section)
-        (folder / "report.json").write_text(json.dumps(
+        (folder / "report.json").write_text(report.json_text(
             {"plant_fmu": str(plant_fmu), "surrogate_fmu": str(surrogate_fmu), "gates": gates,
-             "comparisons": report.comparison_json(comparisons)}, indent=2, default=float))
+             "comparisons": report.comparison_json(comparisons)}))
     for gate in gates:
         print(f"{gate['channel']:6s} worst {gate['worst_percent']:9.3f} %  limit "
               f"{gate['limit_percent']:g} %  {'pass' if gate['passed'] else 'FAIL'}")

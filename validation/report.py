@@ -6,6 +6,7 @@ Writers take a folder (the caller makes it atomic) and a list of :class:`campaig
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import matplotlib
@@ -29,9 +30,28 @@ def _fmt(value, digits: int = 2) -> str:
     return f"{value:.{digits}f}"
 
 
+def _strict(value):
+    """``value`` with numpy scalars as Python numbers and non-finite floats as None (null)."""
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def json_text(document) -> str:
+    """Strict JSON (RFC 8259: no NaN or Infinity tokens; a diverged run's errors become null)."""
+    return json.dumps(_strict(document), indent=2, allow_nan=False)
+
+
 def write_json(results, path: Path, header: dict) -> None:
-    document = {**header, "runs": [r.as_dict() for r in results]}
-    path.write_text(json.dumps(document, indent=2, allow_nan=False))
+    path.write_text(json_text({**header, "runs": [r.as_dict() for r in results]}))
 
 
 def _depth_labels(results) -> list[str]:

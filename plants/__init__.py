@@ -9,9 +9,10 @@ downstream).
 
 from . import base, integrators
 from .base import ConfigurationError, Plant, PlantDomainError, Signal
+from .kvlcc2 import KVLCC2
 from .tanker import TANKER
 
-PLANTS: dict[str, Plant] = {TANKER.name: TANKER}
+PLANTS: dict[str, Plant] = {TANKER.name: TANKER, KVLCC2.name: KVLCC2}
 
 
 def get_plant(name: str) -> Plant:

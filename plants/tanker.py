@@ -31,7 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuators import rudder_rate, shaft_acceleration
-from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter
+from .base import ConfigurationError, Plant, PlantDomainError, parameter
+from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES,
+                      check_finite_commands, speed_output, straight_start, surface_inputs)
 
 DEG = math.pi / 180.0
 
@@ -241,40 +243,15 @@ def straight_line_speed(shaft_speed: float, water_depth: float, p: TankerParamet
 
 def check_inputs(inputs: np.ndarray, p: TankerParameters) -> None:
     """Reject non-finite inputs and depths outside the model; commands beyond limits saturate."""
-    rudder_command, shaft_speed_command, water_depth = (float(i) for i in inputs)
-    for name, value in (("rudder_command", rudder_command),
-                        ("shaft_speed_command", shaft_speed_command)):
-        if not math.isfinite(value):
-            raise PlantDomainError(f"{name} = {value}: inputs must be finite numbers")
-    _check_depth(water_depth, p)
+    check_finite_commands(inputs)
+    _check_depth(float(inputs[2]), p)
 
 
 def initial_state(inputs: np.ndarray, p: TankerParameters, conditions) -> np.ndarray:
-    """Start state: a straight approach, rudder amidships, shaft at its (saturated) command.
-
-    The rudder starts at 0 whatever is commanded, so a rudder order given at time zero moves it
-    at the rate limit from there (IMO: time zero is the rudder order).
-
-    ``conditions``: ``initial_surge_speed`` [m/s] (0 means the straight-line equilibrium for the
-    shaft speed command and depth), ``initial_x``, ``initial_y`` [m], ``initial_heading`` [rad].
-    """
+    """Straight approach, rudder amidships (see :func:`plants.surface.straight_start`)."""
     check_inputs(inputs, p)
-    _rudder_command, shaft_speed_command, water_depth = (float(i) for i in inputs)
-    shaft = min(max(shaft_speed_command, 0.0), p.shaft_speed_limit)
-    surge = float(conditions.get("initial_surge_speed", 0.0))
-    if not math.isfinite(surge) or surge < 0.0:
-        raise ConfigurationError(f"initial_surge_speed must be >= 0 m/s (0: equilibrium), got "
-                                 f"{surge}")
-    if surge == 0.0:
-        surge = straight_line_speed(shaft, water_depth, p)
-    return np.array([surge, 0.0, 0.0, float(conditions.get("initial_x", 0.0)),
-                     float(conditions.get("initial_y", 0.0)),
-                     float(conditions.get("initial_heading", 0.0)), 0.0, shaft])
-
-
-def derived_outputs(state: np.ndarray, p: TankerParameters) -> dict:
-    """Outputs that are functions of the state: total speed over ground [m/s]."""
-    return {"speed": math.hypot(float(state[0]), float(state[1]))}
+    return straight_start(inputs, p.shaft_speed_limit, conditions,
+                          lambda shaft: straight_line_speed(shaft, float(inputs[2]), p))
 
 
 TANKER = Plant(
@@ -286,35 +263,15 @@ TANKER = Plant(
         "T. I. Fossen, MSS toolbox, CRAFT/SHIP/models/tanker.m (coefficients as published there)",
         "Seed 000: multi-output dynamic RBF network vessel manoeuvring model (35 deg, 2.33 deg/s)",
     ),
-    states=(
-        Signal("u", "m/s", "surge velocity (body x, forward)"),
-        Signal("v", "m/s", "sway velocity (body y, starboard)"),
-        Signal("r", "rad/s", "yaw rate (positive turning to starboard)"),
-        Signal("x", "m", "midship position north"),
-        Signal("y", "m", "midship position east"),
-        Signal("psi", "rad", "heading from north, clockwise positive, continuous (not wrapped)"),
-        Signal("rudder_angle", "rad", "actual rudder angle (positive turns to starboard)"),
-        Signal("shaft_speed", "rpm", "actual propeller shaft speed"),
-    ),
-    inputs=(
-        Signal("rudder_command", "rad", "commanded rudder angle (positive turns to starboard); "
-               "saturated at rudder_limit", 0.0),
-        Signal("shaft_speed_command", "rpm", "commanded shaft speed; saturated to "
-               "0..shaft_speed_limit", 80.0, 0.0),
-        Signal("water_depth", "m", "water depth; must exceed 18.5 m", 1000.0, 18.5),
-    ),
-    derived=(Signal("speed", "m/s", "speed over ground sqrt(u^2 + v^2)"),),
-    initial_conditions=(
-        Signal("initial_surge_speed", "m/s", "initial surge speed; 0 starts on the straight-line "
-               "equilibrium for the shaft speed command and water depth", 0.0, 0.0),
-        Signal("initial_x", "m", "initial midship position north", 0.0),
-        Signal("initial_y", "m", "initial midship position east", 0.0),
-        Signal("initial_heading", "rad", "initial heading", 0.0),
-    ),
+    states=SURFACE_STATES,
+    inputs=surface_inputs(shaft_start=80.0, shaft_limit=TankerParameters().shaft_speed_limit,
+                          minimum_depth=TankerParameters().minimum_water_depth, deep_water=1000.0),
+    derived=SURFACE_DERIVED,
+    initial_conditions=SURFACE_INITIAL_CONDITIONS,
     default_parameters=TankerParameters(),
     derivatives=derivatives,
     initial_state=initial_state,
-    derived_outputs=derived_outputs,
+    derived_outputs=speed_output,
     check_inputs=check_inputs,
     hydrodynamic_forces=hydrodynamic_forces,
 )

@@ -76,13 +76,23 @@ def manoeuvre(name: str, side: str, approach: Approach):
                   approach=approach)
 
 
-def standard_scenarios(params, shaft_speed: float = 80.0, depth_ratios=STANDARD_DEPTH_RATIOS,
+def accepted_depth_ratios(params, ratios=STANDARD_DEPTH_RATIOS) -> tuple:
+    """The depth ratios h/T among ``ratios`` whose depth the plant accepts (deep water always;
+    the KVLCC2 MMG model, a deep-water model, takes none of the shallow standard ones)."""
+    return tuple(r for r in ratios
+                 if r is None or r * params.draft > params.minimum_water_depth)
+
+
+def standard_scenarios(params, shaft_speed: float = 80.0, depth_ratios=None,
                        manoeuvres=STANDARD_MANOEUVRES):
     """(depth ratio, scenario) pairs: each manoeuvre to both sides at each depth.
 
+    ``shaft_speed`` [rpm] is the approach (the plant's start value of shaft_speed_command).
     A depth ratio h/T (None: deep water, 1000 m) must leave the depth above the plant's
-    ``minimum_water_depth``.
+    ``minimum_water_depth``; ``depth_ratios=None`` takes the standard ratios the plant accepts.
     """
+    if depth_ratios is None:
+        depth_ratios = accepted_depth_ratios(params)
     pairs = []
     for ratio in depth_ratios:
         depth = DEEP_WATER if ratio is None else ratio * params.draft

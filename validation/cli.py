@@ -29,7 +29,7 @@ from surrogates.datasets import RECIPES
 from surrogates.identifiers import IDENTIFIERS, make_identifier
 from surrogates.training import load_data, save, train_surrogate
 
-from .campaign import STANDARD_DEPTH_RATIOS, STANDARD_MANOEUVRES
+from .campaign import STANDARD_MANOEUVRES
 from .cosim import SimulationError
 from . import thresholds
 from .main_job import DEFAULT_OUTPUT, DEFAULT_PLANT, run_main_job, run_validation
@@ -200,7 +200,7 @@ def main(argv=None) -> int:
         if arguments.command == "run":
             run_main_job(arguments.plant, arguments.output, step=arguments.step,
                          manoeuvres=arguments.manoeuvres or STANDARD_MANOEUVRES,
-                         depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS)
+                         depth_ratios=arguments.depth_ratios)
         elif arguments.command == "train":
             _train(arguments)
         elif arguments.command == "validate":
@@ -208,7 +208,7 @@ def main(argv=None) -> int:
                 arguments.plant_fmu, arguments.surrogate_fmu, arguments.output,
                 thresholds.parse(arguments.max_errors, arguments.thresholds),
                 manoeuvres=arguments.manoeuvres or STANDARD_MANOEUVRES,
-                depth_ratios=arguments.depth_ratios or STANDARD_DEPTH_RATIOS,
+                depth_ratios=arguments.depth_ratios,
                 step=arguments.step) else 1
         elif arguments.command == "build-surrogate":
             print(build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native))

@@ -23,11 +23,14 @@ from surrogates.training import save, train_surrogate
 from . import campaign, comparison, report, thresholds
 from .pmm import run_pmm
 
-# (identifier, recipe, recipe settings, hyper-parameters) trained by the main job.
-DEFAULT_SURROGATES = (
+# Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains. The
+# recipes and seed 001's PMM matrix are defined for the tanker (its shaft speeds, draft and
+# shallow water); other plants get the manoeuvring campaign.
+DEFAULT_SURROGATES = {"tanker": (
     ("mdrbfn", "seed000", {}, {}),
-    ("mlp-lm", "random", {"samples": 12000}, {"hidden": (24,), "max_epochs": 150}),
-)
+    ("mlp-lbfgs", "random", {"samples": 30000}, {}),
+)}
+PMM_PLANTS = ("tanker",)
 
 DEFAULT_PLANT = "tanker"
 DEFAULT_OUTPUT = "vesselfmu-out"
@@ -47,19 +50,27 @@ def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float
     return comparisons, section
 
 
+def approach_shaft_speed(plant) -> float:
+    """The approach shaft speed [rpm]: the plant's start value of shaft_speed_command."""
+    return next(s.start for s in plant.inputs if s.name == "shaft_speed_command")
+
+
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
                  step: float = 0.1, manoeuvres=campaign.STANDARD_MANOEUVRES,
-                 depth_ratios=campaign.STANDARD_DEPTH_RATIOS, surrogates=DEFAULT_SURROGATES,
-                 pmm: bool = True, progress=None) -> dict:
+                 depth_ratios=None, surrogates=None, pmm: bool = True, progress=None) -> dict:
     """Build, fly and report; returns the report header (with the wall time in seconds).
 
     ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides);
-    ``depth_ratios`` are h/T values, None meaning deep water.
+    ``depth_ratios`` are h/T values, None meaning deep water (default: the standard ratios the
+    plant accepts); ``surrogates`` default to :data:`DEFAULT_SURROGATES` of the plant.
     """
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     plant = plants.get_plant(plant_name)
     params = plant.default_parameters
-    pairs = campaign.standard_scenarios(params, depth_ratios=depth_ratios, manoeuvres=manoeuvres)
+    if surrogates is None:
+        surrogates = DEFAULT_SURROGATES.get(plant.name, ())
+    pairs = campaign.standard_scenarios(params, approach_shaft_speed(plant),
+                                        depth_ratios=depth_ratios, manoeuvres=manoeuvres)
     started = time.perf_counter()
     output = Path(output)
     with atomic_directory(output) as folder:
@@ -91,7 +102,7 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
                                "summary": trained.surrogate.identifier.summary_,
                                "comparisons": report.comparison_json(comparisons)}
         document = json.loads((folder / "report.json").read_text())
-        if pmm and plant.hydrodynamic_forces is not None:
+        if pmm and plant.name in PMM_PLANTS:
             captive = run_pmm(folder, plant.name, progress=progress)
             plot = report.plot_pmm(captive, folder / "pmm_forces.png")
             sections.append(report.pmm_markdown(captive) + f"\n![{plot}]({plot})\n")
@@ -112,23 +123,24 @@ def fmu_particulars(fmu_path) -> SimpleNamespace:
         with zipfile.ZipFile(fmu_path) as archive:
             card = json.loads(archive.read("resources/model_card.json"))
         values = {p["name"]: p["value"] for p in card["parameters"]}
+        shaft = next(s["start"] for s in card["inputs"] if s["name"] == "shaft_speed_command")
         return SimpleNamespace(length=values["length"], draft=values["draft"],
                                minimum_water_depth=values.get("minimum_water_depth",
-                                                              values["draft"]))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as error:
+                                                              values["draft"]),
+                               approach_shaft_speed=shaft)
+    except (OSError, KeyError, ValueError, StopIteration, zipfile.BadZipFile) as error:
         raise ConfigurationError(f"{fmu_path} is not a vesselfmu plant FMU with a model card "
                                  f"({error})") from None
 
 
 def run_validation(plant_fmu, surrogate_fmu, output, limits: dict,
                    manoeuvres=campaign.STANDARD_MANOEUVRES,
-                   depth_ratios=campaign.STANDARD_DEPTH_RATIOS, step: float = 0.1,
-                   progress=None) -> bool:
+                   depth_ratios=None, step: float = 0.1, progress=None) -> bool:
     """Compare a surrogate FMU with its plant FMU, write the report; True when all gates pass."""
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     particulars = fmu_particulars(plant_fmu)
-    pairs = campaign.standard_scenarios(particulars, depth_ratios=depth_ratios,
-                                        manoeuvres=manoeuvres)
+    pairs = campaign.standard_scenarios(particulars, particulars.approach_shaft_speed,
+                                        depth_ratios=depth_ratios, manoeuvres=manoeuvres)
     name = Path(surrogate_fmu).stem
     with atomic_directory(Path(output)) as folder:
         comparisons, section = validate_surrogate(plant_fmu, surrogate_fmu, name, pairs,

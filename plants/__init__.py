@@ -11,8 +11,9 @@ from . import base, integrators
 from .base import ConfigurationError, Plant, PlantDomainError, Signal
 from .kvlcc2 import KVLCC2
 from .tanker import TANKER
+from .usv import USV
 
-PLANTS: dict[str, Plant] = {TANKER.name: TANKER, KVLCC2.name: KVLCC2}
+PLANTS: dict[str, Plant] = {plant.name: plant for plant in (TANKER, KVLCC2, USV)}
 
 
 def get_plant(name: str) -> Plant:

@@ -34,16 +34,16 @@ def test_main_job_writes_fmu_report_json_and_plots(main_job):
     names = {p.name for p in out.iterdir()}
     assert {"report.json", "report.md", "tanker.fmu", "turning_tracks.png", "zigzag_10_10.png",
             "zigzag_20_20.png"} <= names
-    for surrogate in ("tanker_mdrbfn", "tanker_mlp_lm"):
+    for surrogate in ("tanker_mdrbfn", "tanker_mlp_lbfgs"):
         assert {f"{surrogate}.onnx", f"{surrogate}.fmu", f"{surrogate}_tracks.png",
                 f"{surrogate}_zigzag_headings.png", f"{surrogate}_error_boxplot.png"} <= names
     assert "[18/18]" in progress
     assert [p for p in out.parent.iterdir() if p.name != "out"] == []  # no partial folders
     report = (out / "report.md").read_text()
     assert "## Turning circles" in report and "## IMO MSC.137(76) criteria" in report
-    assert "## Surrogate `tanker_mlp_lm` against the plant" in report
+    assert "## Surrogate `tanker_mlp_lbfgs` against the plant" in report
     document = json.loads((out / "report.json").read_text())
-    comparisons = document["surrogates"]["tanker_mlp_lm"]["comparisons"]
+    comparisons = document["surrogates"]["tanker_mlp_lbfgs"]["comparisons"]
     assert len(comparisons) == 18
     assert all(set(c["series_errors"]) == {"u", "v", "r", "x", "y", "psi", "speed"}
                for c in comparisons)
@@ -105,7 +105,7 @@ def test_fmus_run_on_a_python_without_vesselfmu(main_job, tmp_path):
         assert done.returncode == 0, done.stderr
         return json.loads(done.stdout.strip().splitlines()[-1])
 
-    surrogate = main_job[0] / "tanker_mlp_lm.fmu"
+    surrogate = main_job[0] / "tanker_mlp_lbfgs.fmu"
     isolated = run_isolated(surrogate)
     inputs = np.array([(0.0, 0.3, 80.0, 50.0)], dtype=[
         ("time", float), ("rudder_command", float), ("shaft_speed_command", float),

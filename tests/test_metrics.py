@@ -100,3 +100,10 @@ def test_criteria_pass_and_fail():
     assert advance.passed is False and tactical.passed is True
     first, = criteria.evaluate("zigzag20", {"first_overshoot": 24.9}, 300.0, 8.0, deep=False)
     assert first.passed is True and first.applies is False
+
+
+def test_a_zigzag_that_failed_at_its_first_step_has_no_metrics():
+    series = np.rec.fromarrays([np.zeros(1), np.zeros(1), np.full(1, 5.0)],
+                               names="time,psi,speed")
+    m = zigzag_metrics(series, [(0.0, 1.0)], 10.0, 1.0)
+    assert m["first_overshoot"] is None and m["overshoots"] == [] and m["period"] is None

@@ -114,10 +114,15 @@ def zigzag_metrics(series, executes, heading: float, first_sign: float) -> dict:
     execute). The period is the time between the second and the fourth execute's trigger crossings.
     """
     t = series["time"]
+    if len(t) < 2:  # the run failed at its first step: nothing to measure
+        return {"overshoots": [], "first_overshoot": None, "second_overshoot": None,
+                "initial_turning_time": None, "initial_turning_distance": None,
+                "time_to_check_yaw": None, "period": None,
+                "execute_times": [when for when, _ in executes]}
     change = np.degrees(series["psi"] - series["psi"][0])
     distance = np.concatenate([[0.0], np.cumsum(0.5 * (series["speed"][1:] + series["speed"][:-1])
                                                 * np.diff(t))])
-    indices = [int(round(when / (t[1] - t[0]))) for when, _ in executes]
+    indices = [min(int(np.searchsorted(t, when - 1e-9)), len(t) - 1) for when, _ in executes]
     triggers = []  # interpolated times at which the heading reached +-heading (executes 2, 3, ...)
     sign = first_sign
     for k in range(1, len(indices)):

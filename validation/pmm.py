@@ -90,6 +90,23 @@ class PMMRun:
                    "r_dot": -psi0 * w * w * np.cos(w * t)}
 
 
+    def carriage_path(self, length: float) -> dict:
+        """Sway position y [m] and heading psi [rad] relative to the carriage, per sample of
+        :meth:`kinematics` (what a PMM records besides the forces; the surge position relative
+        to the carriage is zero by construction). Heading includes the drift angle."""
+        t, _ = self.kinematics(length)
+        U, beta = self.speed, math.radians(self.drift)
+        if self.kind == "static_drift":
+            return {"y": np.zeros_like(t), "psi": np.full_like(t, beta)}
+        w = self.frequency * U / length
+        if self.kind == "pure_sway":
+            y0 = U * math.tan(math.radians(self.amplitude)) / w
+            return {"y": y0 * np.sin(w * t), "psi": np.zeros_like(t)}
+        psi0 = math.radians(self.amplitude)
+        y0 = U * math.tan(psi0) / w
+        return {"y": y0 * np.sin(w * t), "psi": beta + psi0 * np.cos(w * t)}
+
+
 def seed001_matrix(speeds_kn=(6.0, 11.0, 16.0), depth_ratios=(2.0, 1.2)) -> list[PMMRun]:
     """Seed 001's test matrix: drifts 0, +-2.5, +-5, +-10 deg; sway at 5 and 10 deg peak drift;
     yaw amplitudes 5, 10, 15 deg; combined yaw (10 deg) and drift (+-5, +-10 deg); two

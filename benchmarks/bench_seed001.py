@@ -1,0 +1,128 @@
+"""Seed 001's experiment on the tanker in shallow water: PMM data -> MLPs by LM and by Rprop.
+
+    python benchmarks/bench_seed001.py [--output benchmarks/results/seed001.json]
+
+The captive tanker FMU flies seed 001's PMM matrix (h/T = 2.0 and 1.2; 6, 11, 16 kn; static
+drift, pure sway, pure yaw, combined yaw and drift; 126 runs), split by whole runs 8:1:1. For
+each trainer (mlp-lm, mlp-rprop) and network ((10) and (10, 8, 5) sigmoid units):
+
+* set 1: kinematics (u, v, r, their rates, rudder, shaft speed, depth) -> X, Y, N, through the
+  prime-system force surrogate (:class:`surrogates.captive.ForceSurrogate`);
+* set 2: forces X, Y, N, the sway position y and heading psi relative to the carriage, and depth
+  -> u, v, r (seed 001's inverse model; standard scaling of every column);
+
+and prints Pearson r on the training, validation and test runs per output, like seed 001's
+Tables 5 and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fmu_build.builder import build_plant_fmu
+from plants import get_plant
+from surrogates.captive import ForceSurrogate
+from surrogates.dynamics import Scaler
+from surrogates.identifiers import make_identifier
+from validation.pmm import fly_captive, seed001_matrix, split_runs
+
+TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
+            "mlp-rprop": {"max_epochs": 3000, "patience": 200}}
+NETWORKS = ((10,), (10, 8, 5))
+
+
+def inverse_arrays(results, length: float):
+    """Set 2: (X, Y, N, y, psi, depth) inputs and (u, v, r) targets of flown runs."""
+    inputs, targets = [], []
+    for result in results:
+        path = result["run"].carriage_path(length)
+        inputs.append(np.column_stack([result["forces"], path["y"], path["psi"],
+                                       result["inputs"][:, 8]]))
+        targets.append(result["inputs"][:, :3])
+    return np.concatenate(inputs), np.concatenate(targets)
+
+
+def correlations(truth: np.ndarray, guess: np.ndarray) -> list[float]:
+    return [float(np.corrcoef(truth[:, i], guess[:, i])[0, 1]) for i in range(truth.shape[1])]
+
+
+class InverseModel:
+    """Set 2: an identifier on standard-scaled inputs and outputs."""
+
+    def __init__(self, identifier):
+        self.identifier = identifier
+
+    def fit(self, x, y, validation):
+        self.x_scaler, self.y_scaler = Scaler().fit(x), Scaler().fit(y)
+        held_out = (self.x_scaler.transform(validation[0]), self.y_scaler.transform(validation[1]))
+        self.identifier.fit(self.x_scaler.transform(x), self.y_scaler.transform(y),
+                            validation=held_out)
+        return self
+
+    def predict(self, x):
+        return self.y_scaler.inverse(self.identifier.predict(self.x_scaler.transform(x)))
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output", default="benchmarks/results/seed001.json")
+    options = parser.parse_args(argv)
+    params = get_plant("tanker").default_parameters
+    with tempfile.TemporaryDirectory() as folder:
+        captive = build_plant_fmu("tanker", Path(folder) / "captive.fmu", captive=True)
+        flown = fly_captive(captive, seed001_matrix())
+    roles = split_runs(flown)
+    sets = {
+        "set 1 (kinematics -> X, Y, N)": (
+            {role: (np.concatenate([r["inputs"] for r in runs]),
+                    np.concatenate([r["forces"] for r in runs])) for role, runs in roles.items()},
+            ("X", "Y", "N"), lambda identifier: ForceSurrogate(identifier, params.length,
+                                                                params.draft)),
+        "set 2 (forces, y, psi -> u, v, r)": (
+            {role: inverse_arrays(runs, params.length) for role, runs in roles.items()},
+            ("u", "v", "r"), InverseModel),
+    }
+    results = {"machine": platform.platform(), "runs": len(flown),
+               "samples": {role: int(sum(len(r["forces"]) for r in runs))
+                           for role, runs in roles.items()}, "rows": []}
+    for set_name, (arrays, outputs, wrap) in sets.items():
+        for trainer, hyper in TRAINERS.items():
+            for hidden in NETWORKS:
+                print(f"{set_name}: {trainer} {hidden}", file=sys.stderr, flush=True)
+                model = wrap(make_identifier(trainer, hidden=hidden, **hyper))
+                started = time.perf_counter()
+                model.fit(*arrays["train"], validation=arrays["validation"])
+                seconds = time.perf_counter() - started
+                for index, output in enumerate(outputs):
+                    row = {"set": set_name, "output": output, "hidden": list(hidden),
+                           "trainer": trainer, "training_seconds": seconds}
+                    for role, (x, y) in arrays.items():
+                        row[role] = correlations(y, model.predict(x))[index]
+                    results["rows"].append(row)
+    print(f"{'set':36s} {'output':6s} {'hidden':10s} {'trainer':10s} {'train r':>9s} "
+          f"{'valid. r':>9s} {'test r':>9s}")
+    for row in results["rows"]:
+        print(f"{row['set']:36s} {row['output']:6s} {str(tuple(row['hidden'])):10s} "
+              f"{row['trainer']:10s} {row['train']:9.5f} {row['validation']:9.5f} "
+              f"{row['test']:9.5f}")
+    worst = min(min(row[role] for role in ("train", "validation", "test"))
+                for row in results["rows"])
+    results["worst_r"] = worst
+    print(f"worst r: {worst:.5f} (goal >= 0.995; seed 001: 0.962-0.999)")
+    output = Path(options.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(results, indent=2))
+    print(f"written {output}")
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,168 @@
+"""Seed 002's experiment on the twin-thruster USV: modified BP against plain BP.
+
+    python benchmarks/bench_seed002.py [--output benchmarks/results/seed002.json]
+
+Training data: the USV plant (Otter parameters, no current) under random multi-level commands
+of both thrusters over their whole range (holds of 2-10 s, 3000 s at 10 Hz). Each learner
+(``mlp-momentum``: seed 002's momentum back-propagation with a linearly decaying rate;
+``mlp-bp``: plain back-propagation; sigmoid hidden layer of M = N + K + 5 = 13 units, the same
+epochs) learns the one-step dynamics (u, v, r, port and starboard propeller speed) ->
+(u_dot, v_dot, r_dot) (mean over the 0.1 s step); the track (x, y, psi) is integrated from the
+predicted velocities. Test: seed 002's cases (Table 1: one thruster at +-a with the other at 0,
+and both at +-a), for a = 100, 500 and 1000 rpm scaled to this plant's range (x 0.9715: its
+astern limit is 971.5 rpm), each a 30 s free run from rest, never in the training data.
+Printed: the standard deviation of the track error in x and y per case for both learners, like
+seed 002's Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from plants import get_plant
+from plants.integrators import simulate
+from surrogates.dynamics import Scaler
+from surrogates.identifiers import make_identifier
+
+STEP = 0.1
+SEED_LENGTH = 1.3  # m, seed 002's YL1300M
+SEED_TABLE = {  # seed 002 Table 2: (traditional x, y), (modified x, y) [m]
+    100: ((0.055, 0.033), (0.048, 0.028)), 500: ((0.139, 0.151), (0.121, 0.147)),
+    1000: ((0.147, 0.325), (0.133, 0.287)), -100: ((0.062, 0.103), (0.044, 0.088)),
+    -500: ((0.118, 0.103), (0.105, 0.096)), -1000: ((0.138, 0.289), (0.115, 0.244))}
+LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.5, "max_epochs": 6000, "patience": 6000},
+            "mlp-momentum": {"hidden": (13,), "eta_max": 0.5, "eta_min": 0.01,
+                             "momentum": 0.9, "max_epochs": 6000, "patience": 6000}}
+
+
+def training_commands(seconds: float = 3000.0, seed: int = 0, limit: float = 971.0):
+    """Random multi-level commands of both thrusters (independent holds of 2-10 s)."""
+    rng = np.random.default_rng(seed)
+    samples = int(seconds / STEP)
+    columns = []
+    for _ in range(2):
+        column, k = np.empty(samples), 0
+        while k < samples:
+            hold = int(rng.uniform(2.0, 10.0) / STEP)
+            column[k:k + hold] = rng.uniform(-limit, limit)
+            k += hold
+        columns.append(column)
+    zeros = np.zeros(samples)
+    return np.column_stack([columns[0], columns[1], zeros, zeros])
+
+
+def at_rest() -> np.ndarray:
+    return np.zeros(8)
+
+
+def one_step_arrays(states: np.ndarray):
+    """Features (u, v, r, port, starboard speeds) and mean accelerations over each step."""
+    features = states[:-1][:, [0, 1, 2, 6, 7]]
+    targets = np.diff(states[:, :3], axis=0) / STEP
+    return features, targets
+
+
+class OneStepModel:
+    """A learner on standard-scaled features and targets, run free from a start state."""
+
+    def __init__(self, identifier):
+        self.identifier = identifier
+
+    def fit(self, x, y, validation):
+        self.x_scaler, self.y_scaler = Scaler().fit(x), Scaler().fit(y)
+        self.identifier.fit(self.x_scaler.transform(x), self.y_scaler.transform(y),
+                            validation=(self.x_scaler.transform(validation[0]),
+                                        self.y_scaler.transform(validation[1])))
+        return self
+
+    def free_run(self, truth: np.ndarray) -> np.ndarray:
+        """Track (N, 3: x, y, psi) from the recorded propeller speeds and the start state."""
+        velocity = truth[0, :3].copy()
+        track = np.zeros((len(truth), 3))
+        track[0] = truth[0, 3:6]
+        for k in range(len(truth) - 1):
+            feature = np.concatenate([velocity, truth[k, 6:8]])[None, :]
+            acceleration = self.y_scaler.inverse(self.identifier.predict(
+                self.x_scaler.transform(feature)))[0]
+            new = velocity + STEP * acceleration
+            mean = 0.5 * (velocity + new)
+            psi = track[k, 2] + STEP * mean[2]
+            heading = 0.5 * (track[k, 2] + psi)
+            track[k + 1] = [track[k, 0] + STEP * (mean[0] * np.cos(heading)
+                                                 - mean[1] * np.sin(heading)),
+                            track[k, 1] + STEP * (mean[0] * np.sin(heading)
+                                                 + mean[1] * np.cos(heading)), psi]
+            velocity = new
+        return track
+
+
+def seed_cases(scale: float) -> dict:
+    """Seed 002's test cases: name -> (port, starboard) commands [rpm]."""
+    cases = {}
+    for level in (100, 500, 1000, -100, -500, -1000):
+        a = level * scale
+        cases[level] = {f"port {level:+d}": (a, 0.0), f"starboard {level:+d}": (0.0, a),
+                        f"both {level:+d}": (a, a)}
+    return cases
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output", default="benchmarks/results/seed002.json")
+    options = parser.parse_args(argv)
+    plant = get_plant("usv")
+    params = plant.default_parameters
+    scale = params.thruster_astern_limit / 1000.0
+    commands = training_commands(limit=0.999 * params.thruster_astern_limit)
+    states = simulate(plant, params, at_rest(), commands, STEP, 0.02)
+    x, y = one_step_arrays(states)
+    cut = int(0.9 * len(x))
+    tests = {}
+    for level, cases in seed_cases(scale).items():
+        for name, (port, starboard) in cases.items():
+            held = np.tile([port, starboard, 0.0, 0.0], (int(30.0 / STEP), 1))
+            tests[name] = (level, simulate(plant, params, at_rest(), held, STEP, 0.02))
+    results = {"machine": platform.platform(), "scale": scale, "length_m": params.length,
+               "cases": {}}
+    for learner, hyper in LEARNERS.items():
+        print(f"training {learner}", file=sys.stderr, flush=True)
+        model = OneStepModel(make_identifier(learner, **hyper)).fit(
+            x[:cut], y[:cut], validation=(x[cut:], y[cut:]))
+        for name, (level, truth) in tests.items():
+            error = model.free_run(truth) - truth[:, 3:6]
+            entry = results["cases"].setdefault(name, {"level_rpm": level})
+            entry[learner] = {"std_x_m": float(np.std(error[:, 0])),
+                              "std_y_m": float(np.std(error[:, 1])),
+                              "final_position_error_m": float(np.hypot(*error[-1, :2]))}
+    print(f"{'case':16s} {'BP std x':>9s} {'BP std y':>9s} {'mod. x':>9s} {'mod. y':>9s}  "
+          f"better  (m; per length: ours / seed 002 modified BP)")
+    better_everywhere = True
+    for name, entry in results["cases"].items():
+        plain, modified = entry["mlp-bp"], entry["mlp-momentum"]
+        better = (modified["std_x_m"] < plain["std_x_m"]
+                  and modified["std_y_m"] < plain["std_y_m"])
+        entry["modified_better"] = better
+        better_everywhere &= better
+        seed = SEED_TABLE[entry["level_rpm"]][1]
+        ours = max(modified["std_x_m"], modified["std_y_m"]) / params.length
+        entry["per_length"] = {"ours": ours, "seed002": max(seed) / SEED_LENGTH}
+        print(f"{name:16s} {plain['std_x_m']:9.4f} {plain['std_y_m']:9.4f} "
+              f"{modified['std_x_m']:9.4f} {modified['std_y_m']:9.4f}  {str(better):6s}  "
+              f"{ours:.4f} / {max(seed) / SEED_LENGTH:.4f}")
+    results["modified_better_in_every_case"] = better_everywhere
+    print(f"modified BP better in every case: {better_everywhere}")
+    output = Path(options.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(results, indent=2))
+    print(f"written {output}")
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""The twin-thruster USV: differential-thrust physics, current, and its FMU through fmpy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.validation import validate_fmu
+
+from fmu_build.builder import build_plant_fmu
+from plants import PlantDomainError, get_plant
+from plants.integrators import simulate
+
+PLANT = get_plant("usv")
+P = PLANT.default_parameters
+
+
+def _run(port, starboard, seconds=60.0, current=(0.0, 0.0), start=None):
+    start = np.zeros(8) if start is None else start
+    commands = np.tile([port, starboard, *current], (int(seconds / 0.1), 1))
+    return simulate(PLANT, P, start, commands, 0.1, 0.02)
+
+
+def test_full_thrust_gives_six_knots_and_the_bollard_pull():
+    thrust = 2 * 0.01108 * (P.thruster_speed_limit * 2 * math.pi / 60) ** 2
+    assert thrust == pytest.approx(24.4 * 9.81, rel=1e-9)  # the Otter's bollard pull
+    start = PLANT.initial_state(np.array([2000.0, 2000.0, 0.0, 0.0]), P, {})  # saturates
+    assert start[0] == pytest.approx(6 * 1852 / 3600, rel=1e-9)
+    assert np.allclose(_run(2000.0, 2000.0, 20.0, start=start)[-1][:3], start[:3], atol=1e-9)
+
+
+def test_more_port_thrust_turns_to_starboard_and_the_craft_is_symmetric():
+    port = _run(800.0, 200.0)
+    starboard = _run(200.0, 800.0)
+    assert port[-1, 2] > 0.05 and port[-1, 5] > 1.0  # yaw rate [rad/s], heading [rad]
+    np.testing.assert_allclose(starboard[:, [0, 2, 5]] * [1, -1, -1], port[:, [0, 2, 5]],
+                               atol=1e-12)
+    spin = _run(500.0, -500.0)  # opposite thrust: turns nearly on the spot
+    assert abs(spin[-1, 0]) < 0.3 and spin[-1, 2] > 0.1
+
+
+def test_the_craft_drifts_with_a_uniform_current():
+    drift = _run(0.0, 0.0, 120.0, current=(0.4, math.pi / 2))  # towards east
+    east = np.diff(drift[-100:, 4]) / 0.1
+    north = np.diff(drift[-100:, 3]) / 0.1
+    assert east == pytest.approx(np.full(99, 0.4), abs=1e-4)
+    assert north == pytest.approx(np.zeros(99), abs=1e-4)
+    # No sustained yaw from a uniform current; the small settled heading change comes from the
+    # forward centre of gravity coupling sway acceleration into yaw while the craft picks up speed.
+    assert abs(drift[-1, 2]) < 1e-6 and abs(drift[-1, 5]) < 0.1
+
+
+def test_bad_inputs_are_refused():
+    with pytest.raises(PlantDomainError, match="finite"):
+        PLANT.check_inputs(np.array([math.nan, 0.0, 0.0, 0.0]), P)
+    with pytest.raises(PlantDomainError, match="current_speed"):
+        PLANT.check_inputs(np.array([0.0, 0.0, -1.0, 0.0]), P)
+
+
+def test_fmu_validates_and_equals_the_python_plant(tmp_path):
+    fmu = build_plant_fmu("usv", tmp_path / "usv.fmu")
+    assert validate_fmu(str(fmu)) == []
+    signal = np.array([(0.0, 900.0, 300.0, 0.2, 1.0), (20.0, 900.0, 300.0, 0.2, 1.0),
+                       (20.0, -400.0, 400.0, 0.2, 1.0), (40.0, -400.0, 400.0, 0.2, 1.0)],
+                      dtype=[("time", float), ("port_thruster_command", float),
+                             ("starboard_thruster_command", float), ("current_speed", float),
+                             ("current_direction", float)])
+    result = simulate_fmu(str(fmu), stop_time=40.0, output_interval=0.1, input=signal,
+                          output=["u", "v", "r", "x", "y", "psi"])
+    start = PLANT.initial_state(np.array([900.0, 300.0, 0.2, 1.0]), P, {})
+    commands = np.array([[900.0, 300.0, 0.2, 1.0] if k < 200 else [-400.0, 400.0, 0.2, 1.0]
+                         for k in range(400)])
+    python = simulate(PLANT, P, start, commands, 0.1, 0.1)
+    for i, name in enumerate(("u", "v", "r", "x", "y", "psi")):
+        scale = np.max(np.abs(python[:, i])) + 1e-12
+        assert np.max(np.abs(result[name] - python[:, i])) / scale < 1e-9, name

@@ -8,8 +8,12 @@ each trainer (mlp-lm, mlp-rprop) and network ((10) and (10, 8, 5) sigmoid units)
 
 * set 1: kinematics (u, v, r, their rates, rudder, shaft speed, depth) -> X, Y, N, through the
   prime-system force surrogate (:class:`surrogates.captive.ForceSurrogate`);
-* set 2: forces X, Y, N, the sway position y and heading psi relative to the carriage, and depth
-  -> u, v, r (seed 001's inverse model; standard scaling of every column);
+* set 2: forces X, Y, N, the sway position y and heading psi relative to the carriage, the
+  propeller speed and depth -> u, v, r (seed 001's inverse model; standard scaling of every
+  column). Seed 001 fed the carriage positions x, y; here the surge position relative to the
+  carriage is zero by construction and the propeller speed (at the self-propulsion point of the
+  carriage speed) carries the speed information instead: without it, a run at zero drift has
+  no force that tells 6 kn from 16 kn;
 
 and prints Pearson r on the training, validation and test runs per output, like seed 001's
 Tables 5 and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995.
@@ -40,12 +44,12 @@ NETWORKS = ((10,), (10, 8, 5))
 
 
 def inverse_arrays(results, length: float):
-    """Set 2: (X, Y, N, y, psi, depth) inputs and (u, v, r) targets of flown runs."""
+    """Set 2: (X, Y, N, y, psi, shaft speed, depth) inputs and (u, v, r) targets of flown runs."""
     inputs, targets = [], []
     for result in results:
         path = result["run"].carriage_path(length)
         inputs.append(np.column_stack([result["forces"], path["y"], path["psi"],
-                                       result["inputs"][:, 8]]))
+                                       result["inputs"][:, 7], result["inputs"][:, 8]]))
         targets.append(result["inputs"][:, :3])
     return np.concatenate(inputs), np.concatenate(targets)
 
@@ -86,7 +90,7 @@ def main(argv=None) -> dict:
                     np.concatenate([r["forces"] for r in runs])) for role, runs in roles.items()},
             ("X", "Y", "N"), lambda identifier: ForceSurrogate(identifier, params.length,
                                                                 params.draft)),
-        "set 2 (forces, y, psi -> u, v, r)": (
+        "set 2 (forces, path, n -> u, v, r)": (
             {role: inverse_arrays(runs, params.length) for role, runs in roles.items()},
             ("u", "v", "r"), InverseModel),
     }

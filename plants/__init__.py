@@ -9,11 +9,12 @@ downstream).
 
 from . import base, integrators
 from .base import ConfigurationError, Plant, PlantDomainError, Signal
+from .auv import AUV
 from .kvlcc2 import KVLCC2
 from .tanker import TANKER
 from .usv import USV
 
-PLANTS: dict[str, Plant] = {plant.name: plant for plant in (TANKER, KVLCC2, USV)}
+PLANTS: dict[str, Plant] = {plant.name: plant for plant in (TANKER, KVLCC2, USV, AUV)}
 
 
 def get_plant(name: str) -> Plant:

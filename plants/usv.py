@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter
+from .hydro import crossflow_drag
 from .surface import SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, bisect_root, speed_output
 
 GRAVITY = 9.81
@@ -124,18 +125,6 @@ def thrust(speed_rpm: float, p: USVParameters) -> float:
     return k * n * abs(n)
 
 
-def _crossflow(v_r: float, r: float, p: USVParameters) -> tuple[float, float]:
-    """Sway force and yaw moment of quadratic cross-flow drag on the two pontoons (strip theory,
-    20 strips)."""
-    strips = 20
-    dx = p.length / strips
-    x = -0.5 * p.length + dx * (np.arange(strips) + 0.5)
-    local = v_r + x * r
-    drag = -0.5 * p.water_density * p.draft * p.crossflow_drag_coefficient * 2.0 * dx \
-        * np.abs(local) * local
-    return float(np.sum(drag)), float(np.sum(x * drag))
-
-
 def derivatives(state: np.ndarray, inputs: np.ndarray, p: USVParameters) -> np.ndarray:
     """Rate of [u, v, r, x, y, psi, port_thruster_speed, starboard_thruster_speed]."""
     u, v, r, _x, _y, psi, port, starboard = (float(s) for s in state)
@@ -150,7 +139,8 @@ def derivatives(state: np.ndarray, inputs: np.ndarray, p: USVParameters) -> np.n
     x_u = -24.4 * GRAVITY / p.maximum_speed
     y_v = -matrix[1, 1] / p.sway_time_constant
     n_r = -matrix[2, 2] / p.yaw_time_constant
-    sway_drag, yaw_drag = _crossflow(v_r, r, p)
+    sway_drag, yaw_drag = (2.0 * f for f in crossflow_drag(  # two pontoons
+        p.length, p.draft, p.crossflow_drag_coefficient, p.water_density, v_r, r))
     port_thrust, starboard_thrust = thrust(port, p), thrust(starboard, p)
     forces = np.array([
         port_thrust + starboard_thrust + x_u * u_r

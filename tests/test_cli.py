@@ -22,14 +22,15 @@ def test_build_plant_writes_a_valid_fmu(tmp_path):
 
 
 @pytest.mark.parametrize("arguments, message", [
-    (("build-plant", "supertanker", "-o", "x.fmu"), "unknown plant 'supertanker'; allowed: kvlcc2, tanker"),
+    (("build-plant", "supertanker", "-o", "x.fmu"), "unknown plant 'supertanker'; allowed: auv, kvlcc2, tanker, usv"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_limit=0"), "rudder_limit must be"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "minimum_water_depth=10"),
      "must exceed the draft"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_lim=1"), "allowed:"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_limit"), "NAME=NUMBER"),
     (("build-plant", "tanker", "-o", "no/such/folder/x.fmu"), "does not exist"),
-    (("run", "--plant", "supertanker", "-o", "out"), "allowed: kvlcc2, tanker"),
+    (("run", "--plant", "supertanker", "-o", "out"), "allowed: auv, kvlcc2, tanker, usv"),
+    (("run", "--plant", "usv", "-o", "out"), "plant 'usv' has the inputs port_thruster_command"),
     (("run", "--step", "0", "-o", "out"), "communication step"),
     (("run", "--step", "-0.1", "-o", "out"), "communication step"),
     (("run", "--manoeuvre", "zigzag", "-o", "out"), "unknown manoeuvre 'zigzag'; allowed:"),

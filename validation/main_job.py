@@ -67,6 +67,11 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     plant = plants.get_plant(plant_name)
     params = plant.default_parameters
+    if plant.input_names != campaign.SURFACE_VESSEL_INPUTS:
+        raise ConfigurationError(
+            f"vesselfmu run flies rudder manoeuvres (inputs {', '.join(campaign.SURFACE_VESSEL_INPUTS)}); "
+            f"plant '{plant.name}' has the inputs {', '.join(plant.input_names)} and no campaign "
+            f"yet: build its FMU with 'vesselfmu build-plant {plant.name}'")
     if surrogates is None:
         surrogates = DEFAULT_SURROGATES.get(plant.name, ())
     pairs = campaign.standard_scenarios(params, approach_shaft_speed(plant),

@@ -18,7 +18,6 @@ is timed too: it is what the pythonfmu surrogate adds to the floor. Then the wal
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import platform
 import statistics
@@ -28,7 +27,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_surrogates import onnx_microseconds
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from pythonfmu import FmuBuilder
@@ -38,6 +36,9 @@ from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 from validation.cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
 from validation.main_job import run_main_job
+
+from bench_surrogates import onnx_microseconds  # benchmarks/ siblings
+from results_file import write_results
 
 STEPS = 36_000
 STEP = 0.1
@@ -156,10 +157,7 @@ def main(argv=None) -> dict:
     print(f"one onnxruntime call of the step graph: {results['onnxruntime_call_us']:.1f} us")
     if "main_job_wall_time_s" in results:
         print(f"main job (vesselfmu run, tanker): {results['main_job_wall_time_s']:.1f} s wall")
-    output = Path(options.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(json.dumps(results, indent=2))
-    print(f"written {output}")
+    write_results(results, options.output)
     return results
 
 

@@ -22,7 +22,6 @@ Tables 5 and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import tempfile
@@ -37,6 +36,8 @@ from surrogates.captive import ForceSurrogate
 from surrogates.dynamics import Scaler
 from surrogates.identifiers import make_identifier
 from validation.pmm import fly_captive, seed001_matrix, split_runs
+
+from results_file import write_results  # a benchmarks/ sibling
 
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
             "mlp-rprop": {"max_epochs": 3000, "patience": 200}}
@@ -121,10 +122,7 @@ def main(argv=None) -> dict:
                 for row in results["rows"])
     results["worst_r"] = worst
     print(f"worst r: {worst:.5f} (goal >= 0.995; seed 001: 0.962-0.999)")
-    output = Path(options.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(json.dumps(results, indent=2))
-    print(f"written {output}")
+    write_results(results, options.output)
     return results
 
 

@@ -18,10 +18,8 @@ seed 002's Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicl
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -29,6 +27,8 @@ from plants import get_plant
 from plants.integrators import simulate
 from surrogates.dynamics import Scaler
 from surrogates.identifiers import make_identifier
+
+from results_file import write_results  # a benchmarks/ sibling
 
 STEP = 0.1
 SEED_LENGTH = 1.3  # m, seed 002's YL1300M
@@ -157,10 +157,7 @@ def main(argv=None) -> dict:
               f"{ours:.4f} / {max(seed) / SEED_LENGTH:.4f}")
     results["modified_better_in_every_case"] = better_everywhere
     print(f"modified BP better in every case: {better_everywhere}")
-    output = Path(options.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(json.dumps(results, indent=2))
-    print(f"written {output}")
+    write_results(results, options.output)
     return results
 
 

@@ -18,12 +18,9 @@ model's RSS on each channel.
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import platform
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -32,9 +29,11 @@ from plants.integrators import advance
 from surrogates.dynamics import Scaler
 from surrogates.identifiers import make_identifier
 
+from results_file import write_results  # a benchmarks/ sibling
+
 STEP = 0.1
 CHANNELS = ("yaw", "pitch", "roll")
-LEARNERS = {"mlp-relu": {"hidden": (1000,), "max_epochs": 150, "patience": 20,
+LEARNERS = {"mlp-relu": {"hidden": (2500,), "max_epochs": 300, "patience": 30,
                          "batch_size": 1000},
             "linear": {}}
 
@@ -111,10 +110,7 @@ def main(argv=None) -> dict:
               f"{mlp[channel] / linear[channel]:7.3f}   {seed[channel][0]} / {seed[channel][1]}")
     results["goal_met"] = all(mlp[c] <= 0.25 * linear[c] for c in CHANNELS)
     print(f"MLP at most a quarter of the linear RSS on every channel: {results['goal_met']}")
-    output = Path(options.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(json.dumps(results, indent=2, default=float))
-    print(f"written {output}")
+    write_results(results, options.output)
     return results
 
 

@@ -14,7 +14,6 @@ samples of the random recipe, and the microseconds of one onnxruntime call of th
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import sys
@@ -31,6 +30,8 @@ from surrogates.datasets import make_dataset
 from surrogates.identifiers import IDENTIFIERS
 from surrogates.training import train_surrogate
 from validation.accuracy import CHANNELS, channel_errors, reference_runs
+
+from results_file import write_results  # a benchmarks/ sibling
 
 BEST = (("mlp-lbfgs", "random", 60000, {}), ("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}))
 
@@ -113,10 +114,7 @@ def main(argv=None):
     units = [e["summary"].get("units") for e in results["table"] if e["identifier"] == "mdrbfn"]
     if units:
         print(f"mdrbfn units: {units}")
-    output = Path(options.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(json.dumps(results, indent=2, default=float))
-    print(f"written {output}")
+    write_results(results, options.output)
 
 
 if __name__ == "__main__":

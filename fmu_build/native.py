@@ -52,6 +52,9 @@ def model_header(model: bytes, meta: dict, variables, guid: str) -> str:
     """model.h: the variable table, surrogate constants and the translated step graph."""
     index = {v.name: i for i, v in enumerate(variables)}
     inputs = [i for i, v in enumerate(variables) if v.role == "input"]
+    if len(inputs) != 3:
+        raise ConfigurationError(f"a native surrogate needs the 3 surface-vessel inputs, the "
+                                 f"interface has {len(inputs)}")
     actuator_names = list(meta["vesselfmu.inputs"]["actuator"])
     actuators = meta["vesselfmu.actuators"]
     envelope = meta["vesselfmu.envelope"]
@@ -80,9 +83,6 @@ def model_header(model: bytes, meta: dict, variables, guid: str) -> str:
         _array("double", "ENVELOPE_LOW", (repr(float(envelope[n][0])) for n in FEATURES)),
         _array("double", "ENVELOPE_HIGH", (repr(float(envelope[n][1])) for n in FEATURES)),
         "", translate(onnx.load_from_string(model))]
-    if len(inputs) != 3:
-        raise ConfigurationError(f"a native surrogate needs 3 inputs, the interface has "
-                                 f"{len(inputs)}")
     return "\n".join(lines)
 
 

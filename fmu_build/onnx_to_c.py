@@ -160,8 +160,10 @@ class _Translator:
                                      "MatMul, Slice, Concat, Unsqueeze, ReduceSum")
 
     def slice(self, inputs, out) -> None:
+        """A constant slice: its extent is the inferred output shape, its origin ``starts``."""
         shape_in = self.shapes[inputs[0]]
-        starts, ends = self.integers(inputs[1]), self.integers(inputs[2])
+        starts = self.integers(inputs[1])
+        self.integers(inputs[2])  # ends must be constant too (shape inference used them)
         axes = self.integers(inputs[3]) if len(inputs) > 3 and inputs[3] else list(
             range(len(starts)))
         steps = self.integers(inputs[4]) if len(inputs) > 4 and inputs[4] else [1] * len(starts)

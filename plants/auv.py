@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter
+from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter, require_positive
 from .hydro import crossflow_drag
 
 DEG = math.pi / 180.0
@@ -67,14 +67,11 @@ class AUVParameters:
     roll_torque_arm: float = parameter(0.0215, "m", "thruster reaction torque per newton")
 
     def validate(self) -> None:
-        for name in ("length", "diameter", "water_density", "metacentric_height",
-                     "frontal_drag_coefficient", "surge_time_constant", "sway_time_constant",
-                     "yaw_time_constant", "thrust_limit", "deflection_limit",
-                     "thrust_time_constant", "deflection_time_constant"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ConfigurationError(f"auv parameter {name} must be a finite number > 0, "
-                                         f"got {value}")
+        require_positive(self, ("length", "diameter", "water_density", "metacentric_height",
+                                "frontal_drag_coefficient", "surge_time_constant",
+                                "sway_time_constant", "yaw_time_constant", "thrust_limit",
+                                "deflection_limit", "thrust_time_constant",
+                                "deflection_time_constant"), "auv")
         if not self.diameter < self.length:
             raise ConfigurationError("the hull diameter must be smaller than its length")
 

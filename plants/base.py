@@ -20,6 +20,7 @@ plant FMU and must run on a host where vesselfmu is not installed.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
@@ -58,6 +59,15 @@ def parameter(default: float, unit: str, description: str, *, exposed: bool = Fa
     """
     return field(default=default, metadata={"unit": unit, "description": description,
                                             "exposed": exposed})
+
+
+def require_positive(params, names, plant: str) -> None:
+    """Raise :class:`ConfigurationError` unless every field in ``names`` is finite and > 0."""
+    for name in names:
+        value = getattr(params, name)
+        if not (math.isfinite(value) and value > 0.0):
+            raise ConfigurationError(f"{plant} parameter {name} must be a finite number > 0, "
+                                     f"got {value}")
 
 
 def exposed_parameters(params) -> list[dataclasses.Field]:

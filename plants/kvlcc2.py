@@ -48,9 +48,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuators import rudder_rate, shaft_acceleration
-from .base import ConfigurationError, Plant, PlantDomainError, parameter
+from .base import ConfigurationError, Plant, PlantDomainError, parameter, require_positive
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES, bisect_root,
-                      check_finite_commands, speed_output, straight_start, surface_inputs)
+                      speed_output, straight_running, surface_inputs)
 
 DEG = math.pi / 180.0
 APPROACH_SPEED = 1.179  # m/s, Fn 0.142 (SIMMAN 2008 KVLCC2 model)
@@ -123,14 +123,11 @@ class KVLCC2Parameters:
 
     def validate(self) -> None:
         """Raise :class:`ConfigurationError` for settings no ship can have."""
-        for name in ("length", "beam", "draft", "displacement", "water_density",
-                     "yaw_radius_of_gyration", "rudder_limit", "rudder_rate_limit",
-                     "rudder_time_constant", "shaft_speed_limit", "shaft_time_constant",
-                     "propeller_diameter", "rudder_height", "rudder_area"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ConfigurationError(f"kvlcc2 parameter {name} must be a finite number > 0, "
-                                         f"got {value}")
+        require_positive(self, ("length", "beam", "draft", "displacement", "water_density",
+                                "yaw_radius_of_gyration", "rudder_limit", "rudder_rate_limit",
+                                "rudder_time_constant", "shaft_speed_limit",
+                                "shaft_time_constant", "propeller_diameter", "rudder_height",
+                                "rudder_area"), "kvlcc2")
         if self.rudder_limit > 90.0 * DEG:
             raise ConfigurationError(f"rudder_limit must be at most pi/2 rad (90 deg), got "
                                      f"{self.rudder_limit} rad")
@@ -266,17 +263,7 @@ def self_propulsion_shaft_speed(speed: float, p: KVLCC2Parameters) -> float:
                        f"{speed} m/s")
 
 
-def check_inputs(inputs: np.ndarray, p: KVLCC2Parameters) -> None:
-    """Reject non-finite inputs and depths outside the model; commands beyond limits saturate."""
-    check_finite_commands(inputs)
-    _check_depth(float(inputs[2]), p)
-
-
-def initial_state(inputs: np.ndarray, p: KVLCC2Parameters, conditions) -> np.ndarray:
-    """Straight approach, rudder amidships (see :func:`plants.surface.straight_start`)."""
-    check_inputs(inputs, p)
-    return straight_start(inputs, p.shaft_speed_limit, conditions,
-                          lambda shaft: straight_line_speed(shaft, float(inputs[2]), p))
+check_inputs, initial_state = straight_running(_check_depth, straight_line_speed)
 
 
 DEFAULT_PARAMETERS = KVLCC2Parameters()

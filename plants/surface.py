@@ -101,3 +101,22 @@ def bisect_root(function, low: float, high: float, failure: str,
         else:
             high = middle
     return 0.5 * (low + high)
+
+
+def straight_running(check_depth, straight_line_speed):
+    """``check_inputs`` and ``initial_state`` of a rudder-and-propeller ship, from its depth check
+    ``check_depth(depth, params)`` and ``straight_line_speed(shaft_rpm, depth, params)``."""
+
+    def check_inputs(inputs: np.ndarray, params) -> None:
+        """Reject non-finite inputs and depths outside the model; commands beyond limits
+        saturate."""
+        check_finite_commands(inputs)
+        check_depth(float(inputs[2]), params)
+
+    def initial_state(inputs: np.ndarray, params, conditions) -> np.ndarray:
+        """Straight approach, rudder amidships (see :func:`straight_start`)."""
+        check_inputs(inputs, params)
+        return straight_start(inputs, params.shaft_speed_limit, conditions,
+                              lambda shaft: straight_line_speed(shaft, float(inputs[2]), params))
+
+    return check_inputs, initial_state

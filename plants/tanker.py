@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuators import rudder_rate, shaft_acceleration
-from .base import ConfigurationError, Plant, PlantDomainError, parameter
+from .base import ConfigurationError, Plant, PlantDomainError, parameter, require_positive
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES,
-                      check_finite_commands, speed_output, straight_start, surface_inputs)
+                      speed_output, straight_running, surface_inputs)
 
 DEG = math.pi / 180.0
 
@@ -108,13 +108,9 @@ class TankerParameters:
 
     def validate(self) -> None:
         """Raise :class:`ConfigurationError` for settings no ship can have."""
-        for name in ("length", "beam", "draft", "mass", "yaw_radius_of_gyration", "rudder_limit",
-                     "rudder_rate_limit", "rudder_time_constant", "shaft_speed_limit",
-                     "shaft_time_constant"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ConfigurationError(f"tanker parameter {name} must be a finite number > 0, "
-                                         f"got {value}")
+        require_positive(self, ("length", "beam", "draft", "mass", "yaw_radius_of_gyration",
+                                "rudder_limit", "rudder_rate_limit", "rudder_time_constant",
+                                "shaft_speed_limit", "shaft_time_constant"), "tanker")
         if self.rudder_limit > 90.0 * DEG:
             raise ConfigurationError(f"rudder_limit must be at most pi/2 rad (90 deg), got "
                                      f"{self.rudder_limit} rad")
@@ -241,17 +237,7 @@ def straight_line_speed(shaft_speed: float, water_depth: float, p: TankerParamet
     return 0.5 * (low + high)
 
 
-def check_inputs(inputs: np.ndarray, p: TankerParameters) -> None:
-    """Reject non-finite inputs and depths outside the model; commands beyond limits saturate."""
-    check_finite_commands(inputs)
-    _check_depth(float(inputs[2]), p)
-
-
-def initial_state(inputs: np.ndarray, p: TankerParameters, conditions) -> np.ndarray:
-    """Straight approach, rudder amidships (see :func:`plants.surface.straight_start`)."""
-    check_inputs(inputs, p)
-    return straight_start(inputs, p.shaft_speed_limit, conditions,
-                          lambda shaft: straight_line_speed(shaft, float(inputs[2]), p))
+check_inputs, initial_state = straight_running(_check_depth, straight_line_speed)
 
 
 TANKER = Plant(

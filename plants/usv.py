@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter
+from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter, require_positive
 from .hydro import crossflow_drag
 from .surface import SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, bisect_root, speed_output
 
@@ -80,14 +80,11 @@ class USVParameters:
 
     def validate(self) -> None:
         """Raise :class:`ConfigurationError` for settings no craft can have."""
-        for name in ("length", "beam", "hull_mass", "water_density", "pontoon_beam",
-                     "thruster_offset", "thrust_coefficient_ahead", "thrust_coefficient_astern",
-                     "thruster_speed_limit", "thruster_astern_limit", "thruster_time_constant",
-                     "maximum_speed", "sway_time_constant", "yaw_time_constant"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ConfigurationError(f"usv parameter {name} must be a finite number > 0, "
-                                         f"got {value}")
+        require_positive(self, ("length", "beam", "hull_mass", "water_density", "pontoon_beam",
+                                "thruster_offset", "thrust_coefficient_ahead",
+                                "thrust_coefficient_astern", "thruster_speed_limit",
+                                "thruster_astern_limit", "thruster_time_constant",
+                                "maximum_speed", "sway_time_constant", "yaw_time_constant"), "usv")
         if not (math.isfinite(self.payload_mass) and self.payload_mass >= 0.0):
             raise ConfigurationError(f"payload_mass must be >= 0 kg, got {self.payload_mass}")
 

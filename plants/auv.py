@@ -34,6 +34,7 @@ import numpy as np
 
 from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter, require_positive
 from .hydro import crossflow_drag
+from .surface import bisect_root
 
 DEG = math.pi / 180.0
 GRAVITY = 9.81
@@ -228,13 +229,7 @@ def steady_speed(thrust: float, p: AUVParameters) -> float:
 
     if not thrust > 0.0:
         return 0.0
-    low, high = 0.0, 1.0
-    while surge_force(high) > 0.0:
-        high *= 2.0
-    while high - low > 1e-12:
-        middle = 0.5 * (low + high)
-        low, high = (middle, high) if surge_force(middle) > 0.0 else (low, middle)
-    return 0.5 * (low + high)
+    return bisect_root(surge_force, 0.0, 100.0, f"no steady speed below 100 m/s at {thrust} N")
 
 
 def initial_state(inputs: np.ndarray, p: AUVParameters, conditions) -> np.ndarray:

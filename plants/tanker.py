@@ -33,7 +33,7 @@ import numpy as np
 from .actuators import rudder_rate, shaft_acceleration
 from .base import ConfigurationError, Plant, PlantDomainError, parameter, require_positive
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES,
-                      speed_output, straight_running, surface_inputs)
+                      bisect_root, speed_output, straight_running, surface_inputs)
 
 DEG = math.pi / 180.0
 
@@ -223,18 +223,8 @@ def straight_line_speed(shaft_speed: float, water_depth: float, p: TankerParamet
     def surge_force(u: float) -> float:
         return _generalised_forces(u, 0.0, 0.0, 0.0, shaft_speed, water_depth, p)[0]
 
-    low, high = 1e-6, 1.0
-    while surge_force(high) > 0.0:
-        high *= 2.0
-        if high > 1e3:
-            raise PlantDomainError(f"no surge equilibrium below 1000 m/s at {shaft_speed} rpm")
-    while high - low > 1e-12:
-        mid = 0.5 * (low + high)
-        if surge_force(mid) > 0.0:
-            low = mid
-        else:
-            high = mid
-    return 0.5 * (low + high)
+    return bisect_root(surge_force, 1e-6, 1000.0,
+                       f"no surge equilibrium below 1000 m/s at {shaft_speed} rpm")
 
 
 check_inputs, initial_state = straight_running(_check_depth, straight_line_speed)

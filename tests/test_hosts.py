@@ -116,3 +116,36 @@ def test_python_plant_fmu_in_the_c_master_equals_fmpy(master, tanker_fmu, tmp_pa
     c_rows = _with_c_master(master, tanker_fmu, start, sequence, tmp_path, environment)
     assert _agree(fmpy_rows, c_rows) < 1e-12
     assert math.isclose(c_rows[0, 0], fmpy_rows[0, 0], rel_tol=0.0)
+
+
+def test_host_env_names_what_a_c_host_needs(tanker_fmu, native_fmu, tmp_path):
+    def host_env(path):
+        return subprocess.run([sys.executable, "-m", "validation.cli", "host-env", str(path)],
+                              capture_output=True, text=True)
+
+    plant = host_env(tanker_fmu)
+    assert plant.returncode == 0, plant.stdout + plant.stderr
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    assert f"export LD_PRELOAD={libpython}" in plant.stdout
+    assert f"export PYTHONHOME={sys.base_prefix}" in plant.stdout and "numpy" in plant.stdout
+    native = host_env(native_fmu)
+    assert native.returncode == 0 and "libc and libm only" in native.stdout
+    (tmp_path / "bad.fmu").write_bytes(b"nope")
+    bad = host_env(tmp_path / "bad.fmu")
+    assert bad.returncode == 2 and "is not an FMU" in bad.stderr
+
+
+def test_rebuilding_a_surrogate_from_the_same_data_and_seed_is_identical(tmp_path):
+    """Determinism: same data and random_state -> the same ONNX bytes, FMU bytes and results."""
+    data = make_dataset("random", samples=2000, seed=9)
+    paths = []
+    for name in ("a", "b"):
+        trained = train_surrogate("mlp-lm", data, hyper_parameters={"max_epochs": 5})
+        save(trained, tmp_path / f"{name}.onnx")
+        paths.append(build_surrogate_fmu(tmp_path / f"{name}.onnx", tmp_path / f"{name}.fmu"))
+    assert (tmp_path / "a.onnx").read_bytes() == (tmp_path / "b.onnx").read_bytes()
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+    start = {"water_depth": 300.0}
+    sequence = _sequence(steps=40)
+    np.testing.assert_array_equal(_with_fmpy(paths[0], start, sequence),
+                                  _with_fmpy(paths[1], start, sequence))

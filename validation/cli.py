@@ -10,6 +10,8 @@
                                                       no Python or onnxruntime on the host)
   vesselfmu validate PLANT.fmu SURROGATE.fmu [--max-error psi=2 ...] [--thresholds t.toml]
                                                       compare them; exit 1 on a failed gate
+  vesselfmu host-env FMU                              what a non-Python host needs for the FMU;
+                                                      exit 1 when something is missing here
   vesselfmu plants                                    list the plants
 
 Exit codes: 0 success, 1 a simulation failed or a validation threshold failed, 2 bad input (unknown name, impossible parameter,
@@ -24,6 +26,7 @@ import math
 import sys
 
 import plants
+from fmu_build import host_env
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from surrogates.datasets import RECIPES
 from surrogates.identifiers import IDENTIFIERS, make_identifier
@@ -139,6 +142,9 @@ def parser() -> argparse.ArgumentParser:
     train.add_argument("--water-depth", type=float, help="depth [m] for a trial without one")
     train.add_argument("--set", dest="hyper_parameters", type=_hyper_parameter, action="append",
                        default=[], metavar="NAME=JSON", help="identifier hyper-parameter")
+    host = commands.add_parser("host-env", help="print and check what a non-Python host needs "
+                                                "to run an FMU")
+    host.add_argument("fmu")
     commands.add_parser("plants", help="list the plants")
     return main
 
@@ -212,6 +218,10 @@ def main(argv=None) -> int:
                 step=arguments.step) else 1
         elif arguments.command == "build-surrogate":
             print(build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native))
+        elif arguments.command == "host-env":
+            environment = host_env.inspect(arguments.fmu)
+            print("\n".join(environment.lines()))
+            return 1 if environment.missing else 0
         elif arguments.command == "build-plant":
             path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters),
                                    captive=arguments.captive)

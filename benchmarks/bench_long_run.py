@@ -1,0 +1,95 @@
+"""A million communication steps per FMU: memory before and after (no growth expected).
+
+    python benchmarks/bench_long_run.py [--steps 1000000] [--output benchmarks/results/long_run.json]
+
+For the tanker plant FMU, an mlp-lm surrogate FMU (pythonfmu + onnxruntime) and the same
+surrogate as a native FMU: one instance under fmpy, ``--steps`` steps of 0.1 s with a slowly
+varying rudder, resident set size (VmRSS of this process) after 1 % of the steps and at the
+end, and the wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from surrogates.datasets import make_dataset
+from surrogates.training import save, train_surrogate
+
+from results_file import write_results  # a benchmarks/ sibling
+
+STEP = 0.1
+
+
+def resident_megabytes() -> float:
+    with open("/proc/self/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return math.nan
+
+
+def long_run(fmu_path: Path, folder: Path, steps: int) -> dict:
+    description = read_model_description(str(fmu_path))
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    unzipped = extract(str(fmu_path), folder / fmu_path.stem)
+    fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
+                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="long")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([refs["initial_surge_speed"]], [7.0])
+    fmu.exitInitializationMode()
+    outputs = [refs[n] for n in ("u", "v", "r", "psi")]
+    rudder = [refs["rudder_command"]]
+    warm = max(1, steps // 100)
+    started = time.perf_counter()
+    for k in range(steps):
+        fmu.setReal(rudder, [0.3 * math.sin(k * STEP * 2.0 * math.pi / 600.0)])
+        fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
+        fmu.getReal(outputs)
+        if k + 1 == warm:
+            after_warm_up = resident_megabytes()
+    result = {"steps": steps, "wall_s": time.perf_counter() - started,
+              "rss_after_1_percent_mb": after_warm_up, "rss_at_end_mb": resident_megabytes()}
+    fmu.terminate()
+    fmu.freeInstance()
+    return result
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=1_000_000)
+    parser.add_argument("--output", default="benchmarks/results/long_run.json")
+    options = parser.parse_args(argv)
+    results = {"machine": platform.platform(), "fmus": {}}
+    with tempfile.TemporaryDirectory(prefix="vesselfmu-long-") as temporary:
+        folder = Path(temporary)
+        trained = train_surrogate("mlp-lm", make_dataset("random", samples=3000),
+                                  hyper_parameters={"max_epochs": 20})
+        save(trained, folder / "surrogate.onnx")
+        fmus = {"tanker plant FMU": build_plant_fmu("tanker", folder / "tanker.fmu"),
+                "mlp-lm surrogate FMU": build_surrogate_fmu(folder / "surrogate.onnx",
+                                                            folder / "surrogate.fmu"),
+                "mlp-lm surrogate, native": build_surrogate_fmu(
+                    folder / "surrogate.onnx", folder / "native.fmu", native=True)}
+        for name, path in fmus.items():
+            results["fmus"][name] = long_run(path, folder, options.steps)
+            row = results["fmus"][name]
+            print(f"{name:28s} {row['steps']} steps in {row['wall_s']:7.1f} s, RSS "
+                  f"{row['rss_after_1_percent_mb']:.1f} MB after 1 % -> {row['rss_at_end_mb']:.1f} "
+                  "MB at the end", flush=True)
+    write_results(results, options.output)
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -1,6 +1,7 @@
 """A million communication steps per FMU: memory before and after (no growth expected).
 
-    python benchmarks/bench_long_run.py [--steps 1000000] [--output benchmarks/results/long_run.json]
+    python benchmarks/bench_long_run.py [--steps 1000000]
+        [--output benchmarks/results/long_run.json]
 
 For the tanker plant FMU, an mlp-lm surrogate FMU (pythonfmu + onnxruntime) and the same
 surrogate as a native FMU: one instance under fmpy, ``--steps`` steps of 0.1 s with a slowly

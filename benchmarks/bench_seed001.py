@@ -33,11 +33,11 @@ import numpy as np
 from fmu_build.builder import build_plant_fmu
 from plants import get_plant
 from surrogates.captive import ForceSurrogate
-from surrogates.dynamics import Scaler
 from surrogates.identifiers import make_identifier
 from validation.pmm import fly_captive, seed001_matrix, split_runs
 
-from results_file import write_results  # a benchmarks/ sibling
+from results_file import write_results  # benchmarks/ siblings
+from scaled_model import ScaledModel
 
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
             "mlp-rprop": {"max_epochs": 3000, "patience": 200}}
@@ -59,23 +59,6 @@ def correlations(truth: np.ndarray, guess: np.ndarray) -> list[float]:
     return [float(np.corrcoef(truth[:, i], guess[:, i])[0, 1]) for i in range(truth.shape[1])]
 
 
-class InverseModel:
-    """Set 2: an identifier on standard-scaled inputs and outputs."""
-
-    def __init__(self, identifier):
-        self.identifier = identifier
-
-    def fit(self, x, y, validation):
-        self.x_scaler, self.y_scaler = Scaler().fit(x), Scaler().fit(y)
-        held_out = (self.x_scaler.transform(validation[0]), self.y_scaler.transform(validation[1]))
-        self.identifier.fit(self.x_scaler.transform(x), self.y_scaler.transform(y),
-                            validation=held_out)
-        return self
-
-    def predict(self, x):
-        return self.y_scaler.inverse(self.identifier.predict(self.x_scaler.transform(x)))
-
-
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/seed001.json")
@@ -93,7 +76,7 @@ def main(argv=None) -> dict:
                                                                 params.draft)),
         "set 2 (forces, path, n -> u, v, r)": (
             {role: inverse_arrays(runs, params.length) for role, runs in roles.items()},
-            ("u", "v", "r"), InverseModel),
+            ("u", "v", "r"), ScaledModel),
     }
     results = {"machine": platform.platform(), "runs": len(flown),
                "samples": {role: int(sum(len(r["forces"]) for r in runs))

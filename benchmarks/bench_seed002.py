@@ -25,10 +25,10 @@ import numpy as np
 
 from plants import get_plant
 from plants.integrators import simulate
-from surrogates.dynamics import Scaler
 from surrogates.identifiers import make_identifier
 
-from results_file import write_results  # a benchmarks/ sibling
+from results_file import write_results  # benchmarks/ siblings
+from scaled_model import ScaledModel
 
 STEP = 0.1
 SEED_LENGTH = 1.3  # m, seed 002's YL1300M
@@ -68,18 +68,8 @@ def one_step_arrays(states: np.ndarray):
     return features, targets
 
 
-class OneStepModel:
-    """A learner on standard-scaled features and targets, run free from a start state."""
-
-    def __init__(self, identifier):
-        self.identifier = identifier
-
-    def fit(self, x, y, validation):
-        self.x_scaler, self.y_scaler = Scaler().fit(x), Scaler().fit(y)
-        self.identifier.fit(self.x_scaler.transform(x), self.y_scaler.transform(y),
-                            validation=(self.x_scaler.transform(validation[0]),
-                                        self.y_scaler.transform(validation[1])))
-        return self
+class OneStepModel(ScaledModel):
+    """A learner of the one-step accelerations, run free from a start state."""
 
     def free_run(self, truth: np.ndarray) -> np.ndarray:
         """Track (N, 3: x, y, psi) from the recorded propeller speeds and the start state."""
@@ -88,8 +78,7 @@ class OneStepModel:
         track[0] = truth[0, 3:6]
         for k in range(len(truth) - 1):
             feature = np.concatenate([velocity, truth[k, 6:8]])[None, :]
-            acceleration = self.y_scaler.inverse(self.identifier.predict(
-                self.x_scaler.transform(feature)))[0]
+            acceleration = self.predict(feature)[0]
             new = velocity + STEP * acceleration
             mean = 0.5 * (velocity + new)
             psi = track[k, 2] + STEP * mean[2]

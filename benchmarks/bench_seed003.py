@@ -26,10 +26,10 @@ import numpy as np
 
 from plants import get_plant
 from plants.integrators import advance
-from surrogates.dynamics import Scaler
 from surrogates.identifiers import make_identifier
 
-from results_file import write_results  # a benchmarks/ sibling
+from results_file import write_results  # benchmarks/ siblings
+from scaled_model import ScaledModel
 
 STEP = 0.1
 CHANNELS = ("yaw", "pitch", "roll")
@@ -89,15 +89,11 @@ def main(argv=None) -> dict:
     results = {"machine": platform.platform(), "samples": n, "learners": {}}
     for learner, hyper in LEARNERS.items():
         print(f"training {learner}", file=sys.stderr, flush=True)
-        estimator = make_identifier(learner, **hyper)
-        x_scaler = Scaler(getattr(estimator, "preferred_scaling", "standard")).fit(x[train])
-        y_scaler = Scaler().fit(y[train])
+        model = ScaledModel(make_identifier(learner, **hyper))
         started = time.perf_counter()
-        estimator.fit(x_scaler.transform(x[train]), y_scaler.transform(y[train]),
-                      validation=(x_scaler.transform(x[validation]),
-                                  y_scaler.transform(y[validation])))
+        model.fit(x[train], y[train], validation=(x[validation], y[validation]))
         seconds = time.perf_counter() - started
-        guess = y_scaler.inverse(estimator.predict(x_scaler.transform(x[test])))
+        guess = model.predict(x[test])
         results["learners"][learner] = {"test_normalised_rss_percent": dict(zip(
             CHANNELS, normalised_rss(y[test], guess))), "training_seconds": seconds}
     mlp = results["learners"]["mlp-relu"]["test_normalised_rss_percent"]

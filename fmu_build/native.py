@@ -25,6 +25,8 @@ from pathlib import Path
 import onnx
 
 from plants import ConfigurationError
+from plants.surface import SURFACE_INITIAL_CONDITIONS
+from surrogates.datasets import STATE_NAMES
 
 from . import builder, interface
 from .model_description import model_description_xml
@@ -32,8 +34,7 @@ from .onnx_to_c import translate
 from .surrogate_slave import ENVELOPE_SLACK, FEATURES, MINIMUM_SPEED
 
 SLAVE_SOURCE = Path(__file__).with_name("native_surrogate.c")
-STATE_NAMES = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed")
-INITIAL_NAMES = ("initial_surge_speed", "initial_x", "initial_y", "initial_heading")
+INITIAL_NAMES = tuple(s.name for s in SURFACE_INITIAL_CONDITIONS)
 ROLES = {"input": 0, "parameter": 1, "initial": 2, "setting": 3}
 ROLE_OUTPUT = 4
 COMPILER_FLAGS = ("-O2", "-std=c99", "-shared", "-fPIC", "-fvisibility=hidden")

@@ -36,7 +36,8 @@ import numpy as np
 
 from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter, require_positive
 from .hydro import crossflow_drag
-from .surface import SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, bisect_root, speed_output
+from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES, bisect_root,
+                      speed_output)
 
 GRAVITY = 9.81
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
@@ -212,12 +213,7 @@ USV = Plant(
         "Seed 002: modified back-propagation identification of a twin-thruster USV",
     ),
     states=(
-        Signal("u", "m/s", "surge velocity (body x, forward)"),
-        Signal("v", "m/s", "sway velocity (body y, starboard)"),
-        Signal("r", "rad/s", "yaw rate (positive turning to starboard)"),
-        Signal("x", "m", "position north"),
-        Signal("y", "m", "position east"),
-        Signal("psi", "rad", "heading from north, clockwise positive, continuous (not wrapped)"),
+        *SURFACE_STATES[:6],  # u, v, r, x, y, psi of the midship origin
         Signal("port_thruster_speed", "rpm", "actual port propeller speed"),
         Signal("starboard_thruster_speed", "rpm", "actual starboard propeller speed"),
     ),

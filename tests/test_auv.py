@@ -28,7 +28,13 @@ def test_spheroid_mass_and_steady_straight_running():
     model = hull_model(P)
     assert model.mass == pytest.approx(4 / 3 * math.pi * 1026 * 0.8 * 0.095 ** 2, rel=1e-12)
     start, run = _run(20.0, 0.0, 0.0)
-    assert 1.5 < start[0] < 2.2  # REMUS-class cruise at 20 N
+    # Steady speed: 20 N equals the frontal drag 1/2 rho U^2 C_D (pi d^2 / 4), C_D = 0.42, plus the
+    # low-speed linear damping (m + A_11) / T_surge exp(-3 U) U, recomputed here from the docstring.
+    speed = start[0]
+    drag = 0.5 * 1026 * speed ** 2 * 0.42 * math.pi * 0.095 ** 2
+    damping = (model.rigid[0, 0] + model.added[0, 0]) / 20.0 * math.exp(-3 * speed) * speed
+    assert drag + damping == pytest.approx(20.0, rel=1e-9)
+    assert 1.5 < speed < 2.2  # REMUS-class cruise at 20 N
     assert abs(run[-1, 0] - start[0]) < 1e-6 and abs(run[-1, 8] - 20.0) < 1e-3
     assert abs(run[-1, 11]) < 1e-6  # no yaw without deflection (the heel couples a trace in)
 

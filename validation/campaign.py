@@ -19,7 +19,6 @@ from .cosim import FmuRunner, Run
 from .scenarios import DEEP_WATER, SIDES, Approach, TurningCircle, ZigZag
 
 STANDARD_DEPTH_RATIOS = (None, 2.0, 1.2)  # None: deep water
-SURFACE_VESSEL_INPUTS = ("rudder_command", "shaft_speed_command", "water_depth")
 
 
 @dataclass

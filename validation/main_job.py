@@ -21,6 +21,7 @@ from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
 from . import campaign, comparison, report, thresholds
+from .cosim import SURFACE_VESSEL_INPUTS
 from .pmm import run_pmm
 
 # Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains. The
@@ -67,9 +68,9 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     plant = plants.get_plant(plant_name)
     params = plant.default_parameters
-    if plant.input_names != campaign.SURFACE_VESSEL_INPUTS:
+    if plant.input_names != SURFACE_VESSEL_INPUTS:
         raise ConfigurationError(
-            f"vesselfmu run flies rudder manoeuvres (inputs {', '.join(campaign.SURFACE_VESSEL_INPUTS)}); "
+            f"vesselfmu run flies rudder manoeuvres (inputs {', '.join(SURFACE_VESSEL_INPUTS)}); "
             f"plant '{plant.name}' has the inputs {', '.join(plant.input_names)} and no campaign "
             f"yet: build its FMU with 'vesselfmu build-plant {plant.name}'")
     if surrogates is None:

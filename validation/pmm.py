@@ -35,6 +35,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from plants import get_plant
 from plants.atomic import write_bytes
+from plants.surface import bisect_root
 from plants.tanker import straight_line_speed
 from surrogates.captive import INPUT_NAMES, INPUT_UNITS, OUTPUT_NAMES, OUTPUT_UNITS, ForceSurrogate
 from surrogates.identifiers import make_identifier
@@ -128,16 +129,11 @@ def seed001_matrix(speeds_kn=(6.0, 11.0, 16.0), depth_ratios=(2.0, 1.2)) -> list
 
 def self_propulsion_speed(U: float, depth: float, params) -> float:
     """Shaft speed [rpm] whose straight-line speed is U at that depth (capped at the limit)."""
-    low, high = 1e-3, params.shaft_speed_limit
+    high = params.shaft_speed_limit
     if straight_line_speed(high, depth, params) <= U:
         return high
-    while high - low > 1e-9:
-        middle = 0.5 * (low + high)
-        if straight_line_speed(middle, depth, params) < U:
-            low = middle
-        else:
-            high = middle
-    return 0.5 * (low + high)
+    return bisect_root(lambda shaft: U - straight_line_speed(shaft, depth, params), 1e-3, high,
+                       f"no shaft speed reaches {U} m/s")
 
 
 def run_inputs(run: PMMRun, plant_name: str = "tanker"):

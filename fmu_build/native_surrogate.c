@@ -57,6 +57,13 @@ typedef struct {
 #define STATE_SIZE 8
 #define SERIAL_MAGIC 0x76666d75u /* "vfmu" */
 
+/* doStep is allowed only while STEPPING (after exitInitializationMode, before terminate). */
+typedef enum { INSTANTIATED, INITIALISING, STEPPING, TERMINATED } Phase;
+static const char *const PHASE_NAMES[] = {"instantiated", "initialising", "stepping",
+                                          "terminated"};
+/* Most sub-steps of max_integration_step one doStep may take (as the Python slave). */
+#define MAX_SUBSTEPS 1000000.0
+
 typedef struct {
     double values[VARIABLE_COUNT]; /* every variable by value reference (outputs included) */
     double state[STATE_SIZE];      /* u v r x y psi rudder_angle shaft_speed */
@@ -64,6 +71,7 @@ typedef struct {
     double time;
     int failed;
     int inside;
+    int phase; /* Phase: where the instance is in the FMI life cycle */
 } Snapshot;
 
 typedef struct {
@@ -271,17 +279,23 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_def
 }
 
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    initialise((Instance *)c, 0);
+    Instance *instance = c;
+    instance->now.phase = INITIALISING;
+    initialise(instance, 0);
     return fmi2OK;
 }
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *instance = c;
     instance->now.failed = !initialise(instance, 1);
+    instance->now.phase = STEPPING;
     return fmi2OK;
 }
 
-EXPORT fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
+    ((Instance *)c)->now.phase = TERMINATED;
+    return fmi2OK;
+}
 
 EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     set_starts((Instance *)c);
@@ -363,6 +377,12 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
     Instance *instance = c;
     double commands[3], state[STATE_SIZE], next[STATE_SIZE], rate[STATE_SIZE];
     const char *bad;
+    if (instance->now.phase != STEPPING) {
+        report(instance, fmi2Error, "do_step refused: the FMU is %s; doStep is allowed only "
+               "after exitInitializationMode and before terminate",
+               PHASE_NAMES[instance->now.phase]);
+        return fmi2Error;
+    }
     if (instance->now.failed) {
         report(instance, fmi2Error,
                "do_step refused: the FMU is in an error state (see earlier messages)");
@@ -378,13 +398,14 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
                current_time, step, bad);
         return fmi2Discard;
     }
-    double count = ceil(step / instance->now.values[MAX_STEP_VR] * (1.0 - 1e-9));
-    if (!(count >= 1.0)) count = 1.0;
-    if (count > 1e9) {
-        report(instance, fmi2Error, "do_step at t = %.17g s failed: step %g s needs more than "
-               "1e9 sub-steps of max_integration_step", current_time, step);
+    if (step / instance->now.values[MAX_STEP_VR] > MAX_SUBSTEPS) {
+        report(instance, fmi2Error, "do_step refused: communication step %g s needs more than "
+               "%.0f sub-steps of max_integration_step = %g s", step, MAX_SUBSTEPS,
+               instance->now.values[MAX_STEP_VR]);
         return fmi2Discard;
     }
+    double count = ceil(step / instance->now.values[MAX_STEP_VR] * (1.0 - 1e-9));
+    if (!(count >= 1.0)) count = 1.0;
     double dt = step / count;
     memcpy(state, instance->now.state, sizeof state);
     for (long k = 0; k < (long)count; ++k) {

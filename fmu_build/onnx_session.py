@@ -5,13 +5,33 @@ from __future__ import annotations
 
 import os
 
+from .slave_base import printf_safe
+
+
+class ModelResourceError(RuntimeError):
+    """The FMU's ONNX resource is missing, unreadable or not a model onnxruntime can run."""
+
 
 def open_session(resources: str, file_name: str):
-    """An inference session on ``resources/file_name``."""
-    import onnxruntime  # imported here: plant FMUs run on hosts without onnxruntime
+    """An inference session on ``resources/file_name``.
 
+    Raises :class:`ModelResourceError` (which makes fmi2Instantiate fail with that reason) when
+    onnxruntime is not installed or the file is missing or corrupted. The text carries no '%'
+    (C hosts format log messages with printf).
+    """
+    path = os.path.join(resources, file_name)
+    try:
+        import onnxruntime  # imported here: plant FMUs run on hosts without onnxruntime
+    except ImportError as error:
+        raise ModelResourceError(f"this surrogate FMU needs the Python package onnxruntime on "
+                                 f"the host: {error}") from None
+    if not os.path.isfile(path):
+        raise ModelResourceError(f"the FMU's model resource resources/{file_name} is missing")
     options = onnxruntime.SessionOptions()
     options.intra_op_num_threads = 1
     options.inter_op_num_threads = 1
-    return onnxruntime.InferenceSession(os.path.join(resources, file_name), options,
-                                        providers=["CPUExecutionProvider"])
+    try:
+        return onnxruntime.InferenceSession(path, options, providers=["CPUExecutionProvider"])
+    except Exception as error:  # noqa: BLE001 - onnxruntime raises its own exception types
+        raise ModelResourceError(printf_safe(f"the FMU's model resource resources/{file_name} "
+                                             f"is not a valid ONNX model: {error}")) from None

@@ -8,10 +8,14 @@ from the values; raises ValueError on impossible settings), ``_advance`` (the st
 communication step with held inputs) and ``_publish`` (outputs from the state).
 
 Errors never escape to the host: impossible settings are logged when initialisation ends and
-every later doStep answers fmi2Discard; a failing step (NaN input, depth below the limit,
-non-positive step) is logged and answered with fmi2Discard, leaving the state as it was. Log
-text never contains a raw '%' (C hosts pass it to printf). get/setFMUstate and serialisation
-cover the whole hidden state.
+every later doStep answers fmi2Discard; a failing step (NaN input, depth below the limit, a
+communication step that is not finite and > 0 or needs more than ``MAX_SUBSTEPS`` sub-steps) is
+logged and answered with fmi2Discard, leaving the state as it was. doStep outside the stepping
+phase (before exitInitializationMode, after terminate) is refused the same way. An unexpected
+exception inside the model is logged with its type and text, answered with fmi2Discard, and
+leaves the instance in an error state until it is reset (pythonfmu would otherwise answer
+fmi2Fatal, on which some hosts abort). Log text never contains a raw '%' (C hosts pass it to
+printf). get/setFMUstate and serialisation cover the whole hidden state.
 """
 
 from __future__ import annotations
@@ -25,7 +29,11 @@ import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from .interface import MAX_STEP_NAME
+
 CONFIG_FILE = "config.json"
+# Most sub-steps of max_integration_step one doStep may take (about a minute of a Python plant).
+MAX_SUBSTEPS = 1_000_000
 
 
 def printf_safe(text: str) -> str:
@@ -45,6 +53,7 @@ class VesselSlave(Fmi2Slave, ABC):
         self.outputs = {v["name"]: 0.0 for v in self.variables if v["causality"] == "output"}
         self.time = 0.0
         self.failed = False
+        self.phase = "instantiated"  # -> initialising -> stepping -> terminated
         for variable in self.variables:
             self.register_variable(self._scalar(variable))
 
@@ -89,11 +98,16 @@ class VesselSlave(Fmi2Slave, ABC):
     def _initialise(self, log_failure: bool) -> bool:
         try:
             self.state = self._start()
+            self._publish()
         except ValueError as error:
             if log_failure:
                 self.report(f"initialisation failed: {error}")
             return False
-        self._publish()
+        except Exception as error:  # noqa: BLE001 - a model bug must not reach the host
+            if log_failure:
+                self.report(f"initialisation failed: internal error {type(error).__name__}: "
+                            f"{error}")
+            return False
         return True
 
     # ---------------------------------------------------------------- FMI hooks
@@ -101,24 +115,48 @@ class VesselSlave(Fmi2Slave, ABC):
         self.time = float(start_time)
 
     def enter_initialization_mode(self):
+        self.phase = "initialising"
         self._initialise(log_failure=False)
 
     def exit_initialization_mode(self):
         self.failed = not self._initialise(log_failure=True)
+        self.phase = "stepping"
+
+    def terminate(self):
+        self.phase = "terminated"
+
+    def _step_refusal(self, step_size: float) -> str | None:
+        """Why a doStep of ``step_size`` seconds cannot be taken now, or None."""
+        if self.phase != "stepping":
+            return (f"do_step refused: the FMU is {self.phase}; doStep is allowed only after "
+                    "exitInitializationMode and before terminate")
+        if self.failed:
+            return "do_step refused: the FMU is in an error state (see earlier messages)"
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            return f"do_step refused: communication step {step_size} s must be finite and > 0"
+        max_step = self.values.get(MAX_STEP_NAME)
+        if max_step and step_size / max_step > MAX_SUBSTEPS:
+            return (f"do_step refused: communication step {step_size} s needs more than "
+                    f"{MAX_SUBSTEPS} sub-steps of {MAX_STEP_NAME} = {max_step} s")
+        return None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self.failed:
-            self.report("do_step refused: the FMU is in an error state (see earlier messages)")
-            return False
-        if not (math.isfinite(step_size) and step_size > 0.0):
-            self.report(f"do_step refused: communication step {step_size} s must be finite and > 0")
-            return False
         try:
+            refusal = self._step_refusal(step_size)
+            if refusal:
+                self.report(refusal)
+                return False
             state = self._advance(self.state, step_size)
             if not np.all(np.isfinite(state)):
                 raise ValueError("the state became non-finite")
         except ValueError as error:
             self.report(f"do_step at t = {current_time} s (step {step_size} s) failed: {error}")
+            return False
+        except Exception as error:  # noqa: BLE001 - a model bug must not reach the host
+            self.failed = True
+            self.report(f"do_step at t = {current_time} s: internal error "
+                        f"{type(error).__name__}: {error}; the FMU stays in an error state "
+                        "until it is reset")
             return False
         self.state = state
         self.time = current_time + step_size
@@ -135,12 +173,14 @@ class VesselSlave(Fmi2Slave, ABC):
 
     def _get_fmu_state(self):
         return {"values": dict(self.values), "state": [float(s) for s in self.state],
-                "time": self.time, "failed": self.failed, "extra": self._extra_state()}
+                "time": self.time, "failed": self.failed, "phase": self.phase,
+                "extra": self._extra_state()}
 
     def _set_fmu_state(self, saved):
         self.values = dict(saved["values"])
         self.time = float(saved["time"])
         self.failed = bool(saved["failed"])
+        self.phase = str(saved["phase"])
         self.state = np.array(saved["state"], dtype=float)
         self._restore_extra_state(saved["extra"])
         self._publish()

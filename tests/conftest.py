@@ -1,12 +1,39 @@
-"""Shared fixtures: one tanker plant FMU built per test session (a real FMU, run through fmpy)."""
+"""Shared fixtures, built once per test session: the tanker plant FMU, a small trained tanker
+surrogate (mlp-lm on 2500 random samples) and its pythonfmu and native surrogate FMUs."""
 
 from __future__ import annotations
 
 import pytest
 
-from fmu_build.builder import build_plant_fmu
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from surrogates.datasets import make_dataset
+from surrogates.training import save, train_surrogate
 
 
 @pytest.fixture(scope="session")
 def tanker_fmu(tmp_path_factory):
     return build_plant_fmu("tanker", tmp_path_factory.mktemp("fmu") / "tanker.fmu")
+
+
+@pytest.fixture(scope="session")
+def trained():
+    return train_surrogate("mlp-lm", make_dataset("random", samples=2500, seed=4),
+                           hyper_parameters={"max_epochs": 15})
+
+
+@pytest.fixture(scope="session")
+def model_file(trained, tmp_path_factory):
+    path = tmp_path_factory.mktemp("surrogate") / "model.onnx"
+    save(trained, path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def python_surrogate_fmu(model_file):
+    return build_surrogate_fmu(model_file, model_file.with_name("tanker_lm_python.fmu"))
+
+
+@pytest.fixture(scope="session")
+def native_surrogate_fmu(model_file):
+    return build_surrogate_fmu(model_file, model_file.with_name("tanker_lm_native.fmu"),
+                               native=True)

@@ -5,24 +5,50 @@ from __future__ import annotations
 import contextlib
 
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       free)
 
 
-@contextlib.contextmanager
-def open_fmu(path, start_values=None, instance_name="test", tmp_dir=None):
-    """Yield (fmu, references) after initialisation with ``start_values`` set in init mode."""
+def instantiate(path, instance_name="test", tmp_dir=None, messages=None):
+    """An instantiated FMU2Slave and its value references; log messages are appended to
+    ``messages`` as (status, text) when a list is given."""
     description = read_model_description(str(path))
     unzipdir = extract(str(path), tmp_dir)
     references = {v.name: v.valueReference for v in description.modelVariables}
     fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipdir,
                     modelIdentifier=description.coSimulation.modelIdentifier,
                     instanceName=instance_name)
-    fmu.instantiate()
+    if messages is None:
+        fmu.instantiate()
+        return fmu, references
+
+    def logger(_environment, _name, status, _category, message):
+        messages.append((status, message.decode()))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    fmu.instantiate(callbacks=callbacks, loggingOn=True)
+    fmu.callbacks_kept_alive = callbacks
+    return fmu, references
+
+
+def initialise(fmu, references, start_values=None):
+    """setupExperiment at t = 0 and initialisation with ``start_values`` set in init mode."""
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     if start_values:
         fmu.setReal([references[n] for n in start_values], list(start_values.values()))
     fmu.exitInitializationMode()
+
+
+@contextlib.contextmanager
+def open_fmu(path, start_values=None, instance_name="test", tmp_dir=None, messages=None):
+    """Yield (fmu, references) after initialisation with ``start_values`` set in init mode."""
+    fmu, references = instantiate(path, instance_name, tmp_dir, messages)
+    initialise(fmu, references, start_values)
     try:
         yield fmu, references
     finally:

@@ -1,54 +1,69 @@
-"""The FMUs in a non-Python host: our own C master (tests/c_master/master.c), compiled with gcc.
+"""The FMUs in the hosts users have: fmpy, libcosim (libcosimpy), ecos (ecospy) and our own C
+master (tests/c_master/master.c, compiled with gcc, loading the FMU binary with dlopen and
+calling the FMI 2.0 C API).
 
-The same step sequence (variable steps, changing inputs) is run through fmpy and through the C
-master, which loads the FMU binary with dlopen and calls the FMI 2.0 C API; the outputs must
-agree to 1e-9 relative. The native surrogate FMU needs nothing; the pythonfmu plant FMU needs
-the host's libpython preloaded and the Python packages on PYTHONPATH (what fmu.md measured).
+The same step sequence must give the same outputs in every host, to 1e-9 relative. libcosim and
+ecos step a fixed step size, so the cross-host sequence is fixed-step; fmpy against the C master
+is also run with variable steps. The native surrogate FMU needs nothing from the host; the
+pythonfmu FMUs need the host's libpython preloaded and the Python packages on PYTHONPATH in the C
+master (what fmu.md measured; libcosim and ecos run here inside this Python process, which has
+them). When a host package is missing the test is skipped, except under
+VESSELFMU_REQUIRE_HOSTS=1 (set by .ci/run), where it fails.
 """
 
 from __future__ import annotations
 
-import math
+import importlib
 import os
 import shutil
-import site
 import subprocess
 import sys
 import sysconfig
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
 
 from fmu_build.builder import build_surrogate_fmu
 from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
-from .fmu_driver import open_fmu, read
+from .host_drivers import (compile_master, python_host_environment, relative_difference,
+                           run_c_master, run_ecos, run_fmpy, run_libcosim)
 
-MASTER = Path(__file__).with_name("c_master") / "master.c"
 OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
+START = {"water_depth": 200.0, "shaft_speed_command": 70.0}
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+
+
+def _require(module):
+    try:
+        importlib.import_module(module)
+    except (ImportError, OSError) as error:  # ecospy raises OSError without libtbb12
+        if os.environ.get("VESSELFMU_REQUIRE_HOSTS") == "1":
+            raise
+        pytest.skip(f"host package {module} unavailable: {error}")
 
 
 @pytest.fixture(scope="module")
 def master(tmp_path_factory):
-    binary = tmp_path_factory.mktemp("master") / "master"
-    subprocess.run(["gcc", "-O2", "-o", str(binary), str(MASTER), "-ldl"], check=True)
-    return binary
+    return compile_master(tmp_path_factory.mktemp("master"))
 
 
-@pytest.fixture(scope="module")
-def native_fmu(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("native")
-    trained = train_surrogate("mlp-lm", make_dataset("random", samples=2500, seed=4),
-                              hyper_parameters={"max_epochs": 10})
-    save(trained, folder / "model.onnx")
-    return build_surrogate_fmu(folder / "model.onnx", folder / "native.fmu", native=True)
+@pytest.fixture(params=["plant", "python_surrogate", "native_surrogate"])
+def fmu(request):
+    name = "tanker_fmu" if request.param == "plant" else f"{request.param}_fmu"
+    return request.getfixturevalue(name)
 
 
-def _sequence(seed=3, steps=150):
+def _fixed_sequence(steps=600, hold=100):
+    rudders = np.random.default_rng(5).uniform(-0.6, 0.6, steps // hold + 1)
+    return [(0.1, {"rudder_command": float(rudders[k // hold])} if k % hold == 0 else {})
+            for k in range(steps)]
+
+
+def _variable_sequence(seed=3, steps=150):
     rng = np.random.default_rng(seed)
     return [(float(h), {"rudder_command": float(rudder), "shaft_speed_command": 70.0,
                         "water_depth": 200.0})
@@ -56,69 +71,52 @@ def _sequence(seed=3, steps=150):
                                  np.repeat(rng.uniform(-0.4, 0.4, steps // 10 + 1), 10))]
 
 
-def _with_fmpy(fmu, start, sequence):
-    rows = []
-    with open_fmu(fmu, start) as (instance, refs):
-        rows.append(list(read(instance, refs, OUTPUTS).values()))
-        t = 0.0
-        for h, inputs in sequence:
-            instance.setReal([refs[n] for n in inputs], list(inputs.values()))
-            instance.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-            t += h
-            rows.append(list(read(instance, refs, OUTPUTS).values()))
-    return np.array(rows)
+@pytest.mark.parametrize("host", ["libcosim", "ecos", "c-master"])
+def test_every_host_gives_the_results_of_fmpy(host, fmu, master, tmp_path):
+    sequence = _fixed_sequence()
+    reference, _ = run_fmpy(fmu, START, sequence, OUTPUTS)
+    if host == "c-master":
+        # A short resource URI: the heap layout on which pythonfmu 0.7.0 aborts a C host at
+        # exit unless the host leaves with _exit (see master.c).
+        with tempfile.TemporaryDirectory(prefix="v", dir="/tmp") as short:
+            rows, _ = run_c_master(master, fmu, START, sequence, OUTPUTS, Path(short),
+                                   None if "native" in fmu.name else python_host_environment())
+    else:
+        _require({"libcosim": "libcosimpy", "ecos": "ecospy"}[host])
+        rows, _ = {"libcosim": run_libcosim, "ecos": run_ecos}[host](fmu, START, sequence,
+                                                                     OUTPUTS)
+    assert np.max(np.abs(reference[:, 2])) > 2e-3  # the sequence turned the vessel [rad/s]
+    assert relative_difference(reference, rows) < 1e-9
 
 
-def _with_c_master(master, fmu, start, sequence, folder, environment=None):
-    description = read_model_description(str(fmu))
-    refs = {v.name: v.valueReference for v in description.modelVariables}
-    unzipped = Path(extract(str(fmu), str(folder / "unzipped")))
-    library = unzipped / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
-    lines = ["START " + " ".join([str(len(start))] + [f"{refs[n]} {v!r}" for n, v in
-                                                        start.items()])]
-    for h, inputs in sequence:
-        lines.append(f"STEP {h!r} {len(inputs)} " + " ".join(f"{refs[n]} {v!r}"
-                                                             for n, v in inputs.items()))
-    done = subprocess.run([str(master), str(library), description.guid,
-                           (unzipped / "resources").as_uri(), ",".join(str(refs[n])
-                                                                        for n in OUTPUTS)],
-                          input="\n".join(lines) + "\n", capture_output=True, text=True,
-                          timeout=300, env=environment)
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert "STATUS" not in done.stdout, done.stdout[:500]
-    return np.array([[float(v) for v in line.split(",")] for line in done.stdout.split()])
+def test_a_refused_step_stops_libcosim_and_is_held_over_by_ecos(tanker_fmu, capfd):
+    """Neither host crashes on fmi2Discard (water_depth below the draft for one step): libcosim
+    logs the FMU's reason and stops the execution with an error; ecos goes on, the FMU's state
+    held over the refused steps."""
+    sequence = [(0.1, {}), (0.1, {"water_depth": 10.0}), (0.1, {}),
+                (0.1, {"water_depth": 200.0}), (0.1, {})]
+    _require("libcosimpy")
+    with pytest.raises(RuntimeError, match="libcosim step failed.*ERROR"):
+        run_libcosim(tanker_fmu, START, sequence, OUTPUTS)
+    assert "failed: water_depth = 10.0 m" in capfd.readouterr().out  # libcosim logs to stdout
+    _require("ecospy")
+    rows, _ = run_ecos(tanker_fmu, START, sequence, OUTPUTS)
+    x = rows[:, OUTPUTS.index("x")]
+    assert x[0] == x[1] == x[2] < x[3] < x[4]
 
 
-def _agree(reference, candidate):
-    assert reference.shape == candidate.shape
-    scale = np.max(np.abs(reference), axis=0) + 1e-12
-    return float(np.max(np.abs(reference - candidate) / scale))
+def test_variable_steps_in_the_c_master_equal_fmpy(master, tanker_fmu, native_surrogate_fmu,
+                                                   tmp_path):
+    sequence = _variable_sequence()
+    for fmu, environment in ((native_surrogate_fmu, None),
+                             (tanker_fmu, python_host_environment())):
+        reference, _ = run_fmpy(fmu, START, sequence, OUTPUTS)
+        rows, _ = run_c_master(master, fmu, START, sequence, OUTPUTS, tmp_path / fmu.stem,
+                               environment)
+        assert relative_difference(reference, rows) < 1e-12
 
 
-def test_native_surrogate_fmu_in_the_c_master_equals_fmpy(master, native_fmu, tmp_path):
-    start = {"water_depth": 200.0, "shaft_speed_command": 70.0}
-    sequence = _sequence()
-    assert _agree(_with_fmpy(native_fmu, start, sequence),
-                  _with_c_master(master, native_fmu, start, sequence, tmp_path,
-                                 environment={"PATH": os.environ.get("PATH", "")})) == 0.0
-
-
-def test_python_plant_fmu_in_the_c_master_equals_fmpy(master, tanker_fmu, tmp_path):
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
-    if not libpython.exists():
-        pytest.skip(f"this Python has no shared libpython ({libpython})")
-    environment = {"PATH": os.environ.get("PATH", ""), "LD_PRELOAD": str(libpython),
-                   "PYTHONHOME": sys.base_prefix,
-                   "PYTHONPATH": os.pathsep.join(site.getsitepackages())}
-    start = {"water_depth": 200.0, "shaft_speed_command": 70.0}
-    sequence = _sequence(steps=60)
-    fmpy_rows = _with_fmpy(tanker_fmu, start, sequence)
-    c_rows = _with_c_master(master, tanker_fmu, start, sequence, tmp_path, environment)
-    assert _agree(fmpy_rows, c_rows) < 1e-12
-    assert math.isclose(c_rows[0, 0], fmpy_rows[0, 0], rel_tol=0.0)
-
-
-def test_host_env_names_what_a_c_host_needs(tanker_fmu, native_fmu, tmp_path):
+def test_host_env_names_what_a_c_host_needs(tanker_fmu, native_surrogate_fmu, tmp_path):
     def host_env(path):
         return subprocess.run([sys.executable, "-m", "validation.cli", "host-env", str(path)],
                               capture_output=True, text=True)
@@ -128,7 +126,7 @@ def test_host_env_names_what_a_c_host_needs(tanker_fmu, native_fmu, tmp_path):
     libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
     assert f"export LD_PRELOAD={libpython}" in plant.stdout
     assert f"export PYTHONHOME={sys.base_prefix}" in plant.stdout and "numpy" in plant.stdout
-    native = host_env(native_fmu)
+    native = host_env(native_surrogate_fmu)
     assert native.returncode == 0 and "libc and libm only" in native.stdout
     (tmp_path / "bad.fmu").write_bytes(b"nope")
     bad = host_env(tmp_path / "bad.fmu")
@@ -136,7 +134,8 @@ def test_host_env_names_what_a_c_host_needs(tanker_fmu, native_fmu, tmp_path):
 
 
 def test_rebuilding_a_surrogate_from_the_same_data_and_seed_is_identical(tmp_path):
-    """Determinism: same data and random_state -> the same ONNX bytes, FMU bytes and results."""
+    """Determinism: same data and random_state -> the same ONNX bytes, FMU bytes and results
+    (bit for bit; likewise two native FMUs built from them)."""
     data = make_dataset("random", samples=2000, seed=9)
     paths = []
     for name in ("a", "b"):
@@ -145,7 +144,11 @@ def test_rebuilding_a_surrogate_from_the_same_data_and_seed_is_identical(tmp_pat
         paths.append(build_surrogate_fmu(tmp_path / f"{name}.onnx", tmp_path / f"{name}.fmu"))
     assert (tmp_path / "a.onnx").read_bytes() == (tmp_path / "b.onnx").read_bytes()
     assert paths[0].read_bytes() == paths[1].read_bytes()
-    start = {"water_depth": 300.0}
-    sequence = _sequence(steps=40)
-    np.testing.assert_array_equal(_with_fmpy(paths[0], start, sequence),
-                                  _with_fmpy(paths[1], start, sequence))
+    natives = [build_surrogate_fmu(tmp_path / f"{name}.onnx", tmp_path / f"{name}_c.fmu",
+                                   native=True) for name in ("a", "b")]
+    assert natives[0].read_bytes() == natives[1].read_bytes()
+    sequence = _variable_sequence(steps=40)
+    for pair in (paths, natives):
+        first, second = (run_fmpy(path, {"water_depth": 300.0}, sequence, OUTPUTS)[0]
+                         for path in pair)
+        np.testing.assert_array_equal(first, second)

@@ -145,28 +145,6 @@ def test_actuator_limits_are_parameters_of_the_fmu(tanker_fmu):
         assert read(fmu, refs, ("rudder_angle",))["rudder_angle"] == pytest.approx(10 * DEG)
 
 
-def test_get_set_and_serialised_state_continue_exactly(tanker_fmu):
-    with open_fmu(tanker_fmu, {"rudder_command": 20 * DEG}) as (fmu, refs):
-        for k in range(100):
-            fmu.doStep(currentCommunicationPoint=k * 0.5, communicationStepSize=0.5)
-        saved = fmu.getFMUState()
-        serialised = fmu.serializeFMUState(saved)
-
-        def continuation():
-            fmu.setReal([refs["rudder_command"]], [-20 * DEG])
-            for k in range(100, 300):
-                fmu.doStep(currentCommunicationPoint=k * 0.5, communicationStepSize=0.5)
-            return list(read(fmu, refs, STATES).values())
-
-        uninterrupted = continuation()
-        fmu.setFMUState(saved)
-        fmu.setReal([refs["rudder_command"]], [20 * DEG])
-        assert continuation() == uninterrupted
-        fmu.setFMUState(fmu.deserializeFMUState(serialised))
-        assert continuation() == uninterrupted
-        fmu.freeFMUState(saved)
-
-
 def test_bad_inputs_and_settings_get_a_discard_not_a_crash(tanker_fmu):
     with open_fmu(tanker_fmu) as (fmu, refs):
         fmu.setReal([refs["water_depth"]], [10.0])

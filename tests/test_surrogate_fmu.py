@@ -12,42 +12,22 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       free)
 from fmpy.validation import validate_fmu
 
 from fmu_build.builder import build_surrogate_fmu
 from plants import ConfigurationError
-from surrogates.datasets import STATE_NAMES, make_dataset
+from surrogates.datasets import STATE_NAMES
 from surrogates.dynamics import free_run
-from surrogates.training import save, train_surrogate
 
-from .fmu_driver import open_fmu, read
+from .fmu_driver import initialise, instantiate, open_fmu, read
 
 DEG = math.pi / 180
 
 
-@pytest.fixture(scope="module")
-def trained():
-    return train_surrogate("mlp-lm", make_dataset("random", samples=2500, seed=4),
-                           hyper_parameters={"max_epochs": 15})
-
-
-@pytest.fixture(scope="module")
-def model_file(trained, tmp_path_factory):
-    path = tmp_path_factory.mktemp("surrogate") / "model.onnx"
-    save(trained, path)
-    return path
-
-
-@pytest.fixture(scope="module", params=["python", "native"])
-def surrogate_fmu(request, model_file):
-    native = request.param == "native"
-    return build_surrogate_fmu(model_file, model_file.with_name(f"tanker_lm_{request.param}.fmu"),
-                               native=native)
+@pytest.fixture(params=["python", "native"])
+def surrogate_fmu(request):
+    return request.getfixturevalue(f"{request.param}_surrogate_fmu")
 
 
 def _variables(path):
@@ -95,24 +75,8 @@ def test_outputs_equal_the_python_free_run(surrogate_fmu, trained):
 
 def test_leaving_the_envelope_is_reported(surrogate_fmu, trained):
     messages = []
-    description = read_model_description(str(surrogate_fmu))
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=extract(str(surrogate_fmu)),
-                    modelIdentifier=description.coSimulation.modelIdentifier,
-                    instanceName="envelope")
-    refs = {v.name: v.valueReference for v in description.modelVariables}
-
-    def logger(_env, _name, status, _category, message):
-        messages.append((status, message.decode()))
-
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    fmu.instantiate(callbacks=callbacks, loggingOn=True)
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.setReal([refs["initial_surge_speed"], refs["water_depth"]], [5.0, 300.0])
-    fmu.exitInitializationMode()
+    fmu, refs = instantiate(surrogate_fmu, "envelope", messages=messages)
+    initialise(fmu, refs, {"initial_surge_speed": 5.0, "water_depth": 300.0})
     fmu.setReal([refs["water_depth"]], [19.0])  # z = 34: far shallower than any training data
     fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
     assert fmu.getReal([refs["in_envelope"]]) == [0.0]

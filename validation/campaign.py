@@ -7,6 +7,7 @@ equilibrium at the approach shaft speed.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import sys
 import time
@@ -44,13 +45,16 @@ class Result:
 
     def as_dict(self) -> dict:
         scenario = self.scenario
+        approach = scenario.approach
         return {
             "scenario": scenario.name, "kind": scenario.kind,
             "side": getattr(scenario, "side", None),
             "rudder_deg": getattr(scenario, "rudder", None),
             "heading_deg": getattr(scenario, "heading", None),
-            "water_depth_m": scenario.approach.water_depth, "depth_ratio": self.depth_ratio,
-            "shaft_speed_rpm": scenario.approach.shaft_speed,
+            "water_depth_m": getattr(approach, "water_depth", None),
+            "depth_ratio": self.depth_ratio,
+            "shaft_speed_rpm": getattr(approach, "shaft_speed", None),
+            "approach": dataclasses.asdict(approach),
             "approach_speed_m_s": self.run.approach_speed,
             "duration_s": float(self.run.series["time"][-1]),
             "communication_step_s": self.run.step,
@@ -112,17 +116,27 @@ def measure(run: Run, length: float, depth_ratio: float | None) -> Result:
     scenario = run.scenario
     deep = depth_ratio is None or depth_ratio > criteria.DEEP_WATER_DEPTH_RATIO
     speed = run.approach_speed
+    imo = getattr(scenario, "imo", True)  # IMO MSC.137(76) is for ships, not small craft
+    checks = []
     if scenario.kind == "turning_circle":
         values = metrics.turning_circle_metrics(run.series, length, scenario.side_sign)
-        checks = criteria.evaluate("turning_circle", values, length, speed, deep)
+        if imo:
+            checks = criteria.evaluate("turning_circle", values, length, speed, deep)
     elif scenario.kind == "zigzag":
         values = metrics.zigzag_metrics(run.series, run.executes, scenario.heading,
                                         scenario.side_sign)
         name = {(10.0, 10.0): "zigzag10", (20.0, 20.0): "zigzag20"}.get(
             (scenario.rudder, scenario.heading))
         checks = criteria.evaluate(name, values, length, speed, deep) if name else []
+    elif scenario.kind == "vertical_zigzag":
+        values = metrics.zigzag_metrics(run.series, run.executes, scenario.pitch,
+                                        scenario.side_sign, angle="theta")
+    elif scenario.kind == "spiral":
+        values = metrics.spiral_metrics(run.series, scenario.levels, scenario.hold)
     else:
-        values, checks = {}, []
+        values = {}
+    if "z" in run.series.dtype.names:
+        values.update(metrics.depth_metrics(run.series))
     return Result(run=run, depth_ratio=depth_ratio, metrics=values, criteria=checks)
 
 

@@ -205,8 +205,7 @@ def main(argv=None) -> int:
     try:
         if arguments.command == "run":
             run_main_job(arguments.plant, arguments.output, step=arguments.step,
-                         manoeuvres=arguments.manoeuvres or STANDARD_MANOEUVRES,
-                         depth_ratios=arguments.depth_ratios)
+                         manoeuvres=arguments.manoeuvres, depth_ratios=arguments.depth_ratios)
         elif arguments.command == "train":
             _train(arguments)
         elif arguments.command == "validate":

@@ -1,10 +1,12 @@
 """Fly scenarios on FMUs through fmpy's FMI 2.0 co-simulation binding.
 
 :class:`FmuRunner` extracts and parses an FMU once and runs each scenario on a fresh instance:
-set the approach (parameters and inputs) during initialisation, then step with a fixed
-communication step, the scenario's controller choosing the rudder command between steps from the
-FMU's outputs. Results are numpy structured arrays indexed by variable name, like fmpy's own
-(``run.series["psi"]``); row k holds the outputs at t_k and the inputs held over [t_k, t_k+1).
+set the approach (``scenario.approach.start_values()``: parameters and inputs) during
+initialisation, then step with a fixed communication step, the scenario's controller choosing the
+inputs between steps from the FMU's outputs (``controller.inputs(time, outputs)``). A scenario
+names the variables it needs in ``scenario.interface`` (inputs, outputs). Results are numpy
+structured arrays indexed by variable name, like fmpy's own (``run.series["psi"]``): every output
+and every input of the FMU; row k holds the outputs at t_k and the inputs held over [t_k, t_k+1).
 """
 
 from __future__ import annotations
@@ -23,8 +25,6 @@ from plants import ConfigurationError
 
 SURFACE_VESSEL_OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 SURFACE_VESSEL_INPUTS = ("rudder_command", "shaft_speed_command", "water_depth")
-PSI, YAW_RATE = SURFACE_VESSEL_OUTPUTS.index("psi"), SURFACE_VESSEL_OUTPUTS.index("r")
-OPTIONAL_OUTPUTS = ("in_envelope",)  # recorded when the FMU has them (surrogates)
 
 
 class SimulationError(RuntimeError):
@@ -48,7 +48,7 @@ class Run:
 
 
 class FmuRunner:
-    """An FMU with the surface-vessel interface, loaded once, flying scenarios on new instances."""
+    """An FMU loaded once, flying scenarios on new instances."""
 
     def __init__(self, fmu_path, step: float = 0.1, parameters: dict | None = None):
         if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
@@ -60,17 +60,14 @@ class FmuRunner:
             self.model_description = read_model_description(self.fmu_path)
         except Exception as error:  # fmpy raises bare exceptions for unreadable archives
             raise ConfigurationError(f"cannot read FMU {self.fmu_path}: {error}") from error
-        self.references = {v.name: v.valueReference for v in self.model_description.modelVariables}
-        missing = [n for n in SURFACE_VESSEL_INPUTS + SURFACE_VESSEL_OUTPUTS
-                   if n not in self.references]
-        if missing:
-            raise ConfigurationError(f"FMU {self.fmu_path} lacks the surface-vessel variables "
-                                     f"{', '.join(missing)}")
+        variables = self.model_description.modelVariables
+        self.references = {v.name: v.valueReference for v in variables}
+        self.starts = {v.name: float(v.start) for v in variables if v.start is not None}
+        self.inputs = tuple(v.name for v in variables if v.causality == "input")
+        self.outputs = tuple(v.name for v in variables if v.causality == "output")
         unknown = sorted(set(self.parameters) - set(self.references))
         if unknown:
             raise ConfigurationError(f"FMU {self.fmu_path} has no variable(s) {', '.join(unknown)}")
-        self.outputs = SURFACE_VESSEL_OUTPUTS + tuple(n for n in OPTIONAL_OUTPUTS
-                                                      if n in self.references)
         self._unzipdir = extract(self.fmu_path, tempfile.mkdtemp(prefix="vesselfmu-fmu-"))
         self._instances = 0
 
@@ -83,25 +80,32 @@ class FmuRunner:
     def __exit__(self, *exc):
         self.close()
 
+    def check(self, scenario) -> None:
+        """Raise ConfigurationError unless the FMU has the variables ``scenario`` needs."""
+        inputs, outputs = scenario.interface
+        missing = [n for n in inputs if n not in self.inputs]
+        missing += [n for n in outputs if n not in self.outputs]
+        if missing:
+            raise ConfigurationError(f"FMU {self.fmu_path} lacks the variables "
+                                     f"{', '.join(missing)} that {scenario.name} needs")
+
     def run(self, scenario, tolerate_failure: bool = False) -> Run:
         """Fly ``scenario`` from its approach until its controller is finished or time runs out.
 
         A refused step raises :class:`SimulationError`, or with ``tolerate_failure`` ends the
         run there (``Run.failure`` says why): a diverging surrogate is a result, not a crash.
         """
+        self.check(scenario)
         controller = scenario.controller()
-        approach = scenario.approach
         self._instances += 1
         fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
                         modelIdentifier=self.model_description.coSimulation.modelIdentifier,
                         instanceName=f"{scenario.name}_{self._instances}")
         outputs = [self.references[n] for n in self.outputs]
-        rudder_reference = self.references["rudder_command"]
-        settings = {**self.parameters, "initial_surge_speed": approach.initial_surge_speed,
-                    "shaft_speed_command": approach.shaft_speed,
-                    "water_depth": approach.water_depth, "rudder_command": 0.0}
+        settings = {**self.parameters, **scenario.approach.start_values()}
+        held = {n: settings.get(n, self.starts.get(n, 0.0)) for n in self.inputs}
         steps = int(math.ceil(scenario.max_duration / self.step - 1e-9))
-        rows = np.zeros((steps + 1, 1 + len(self.outputs) + 3))
+        rows = np.zeros((steps + 1, 1 + len(self.outputs) + len(self.inputs)))
         failure = None
         try:
             fmu.instantiate()
@@ -111,15 +115,15 @@ class FmuRunner:
                 fmu.setReal([self.references[n] for n in settings], list(settings.values()))
                 fmu.exitInitializationMode()
                 values = fmu.getReal(outputs)
-                heading0 = values[PSI]
                 k = 0
                 while True:
                     time = k * self.step
-                    rudder = controller.command(time, values[PSI] - heading0, values[YAW_RATE])
-                    rows[k] = (time, *values, rudder, approach.shaft_speed, approach.water_depth)
+                    changes = controller.inputs(time, dict(zip(self.outputs, values)))
+                    held.update(changes)
+                    rows[k] = (time, *values, *held.values())
                     if controller.finished or k == steps:
                         break
-                    fmu.setReal([rudder_reference], [rudder])
+                    fmu.setReal([self.references[n] for n in changes], list(changes.values()))
                     try:
                         fmu.doStep(currentCommunicationPoint=time, communicationStepSize=self.step)
                     except FMICallException as error:
@@ -134,7 +138,7 @@ class FmuRunner:
                 fmu.freeInstance()
         except Exception as error:  # fmpy raises FMICallException (an Exception) on bad status
             raise SimulationError(f"{scenario.name} on {self.fmu_path} failed: {error}") from error
-        names = ("time",) + self.outputs + SURFACE_VESSEL_INPUTS
+        names = ("time",) + self.outputs + self.inputs
         series = np.rec.fromarrays(rows[:k + 1].T, names=",".join(names))
         return Run(scenario=scenario, series=np.asarray(series), executes=controller.executes,
                    step=self.step, failure=failure)

@@ -6,6 +6,7 @@ Output folder (written atomically): the FMUs and ONNX files, report.md, report.j
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -20,9 +21,10 @@ from plants.atomic import atomic_directory
 from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
-from . import campaign, comparison, report, thresholds
+from . import campaign, comparison, report, thresholds, vehicle_report
 from .cosim import SURFACE_VESSEL_INPUTS
 from .pmm import run_pmm
+from .thrust_scenarios import thrust_campaign
 
 # Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains. The
 # recipes and seed 001's PMM matrix are defined for the tanker (its shaft speeds, draft and
@@ -57,22 +59,27 @@ def approach_shaft_speed(plant) -> float:
 
 
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
-                 step: float = 0.1, manoeuvres=campaign.STANDARD_MANOEUVRES,
-                 depth_ratios=None, surrogates=None, pmm: bool = True, progress=None) -> dict:
+                 step: float = 0.1, manoeuvres=None, depth_ratios=None, surrogates=None,
+                 pmm: bool = True, progress=None) -> dict:
     """Build, fly and report; returns the report header (with the wall time in seconds).
 
-    ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides);
-    ``depth_ratios`` are h/T values, None meaning deep water (default: the standard ratios the
-    plant accepts); ``surrogates`` default to :data:`DEFAULT_SURROGATES` of the plant.
+    ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides;
+    default :data:`campaign.STANDARD_MANOEUVRES`); ``depth_ratios`` are h/T values, None meaning
+    deep water (default: the standard ratios the plant accepts); ``surrogates`` default to
+    :data:`DEFAULT_SURROGATES` of the plant. A plant steered by thrust (usv, auv) flies its own
+    campaign instead (:func:`run_thrust_campaign`).
     """
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     plant = plants.get_plant(plant_name)
     params = plant.default_parameters
     if plant.input_names != SURFACE_VESSEL_INPUTS:
-        raise ConfigurationError(
-            f"vesselfmu run flies rudder manoeuvres (inputs {', '.join(SURFACE_VESSEL_INPUTS)}); "
-            f"plant '{plant.name}' has the inputs {', '.join(plant.input_names)} and no campaign "
-            f"yet: build its FMU with 'vesselfmu build-plant {plant.name}'")
+        if manoeuvres or depth_ratios:
+            raise ConfigurationError(
+                f"plant '{plant.name}' is steered by thrust and flies its own campaign "
+                f"({', '.join(s.name for _, s in thrust_campaign(plant.name))}); manoeuvres and "
+                "depth ratios apply to rudder-steered ships")
+        return run_thrust_campaign(plant, output, step, progress)
+    manoeuvres = manoeuvres or campaign.STANDARD_MANOEUVRES
     if surrogates is None:
         surrogates = DEFAULT_SURROGATES.get(plant.name, ())
     pairs = campaign.standard_scenarios(params, approach_shaft_speed(plant),
@@ -80,11 +87,7 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
     started = time.perf_counter()
     output = Path(output)
     with atomic_directory(output) as folder:
-        fmu_name = f"{plant.name}.fmu"
-        progress(f"building {fmu_name}")
-        fmu_path = build_plant_fmu(plant.name, folder / fmu_name)
-        progress(f"flying {len(pairs)} scenarios on {fmu_name} through fmpy")
-        results = campaign.fly(fmu_path, pairs, params.length, step=step, progress=progress)
+        fmu_name, fmu_path, results = _build_and_fly(plant, folder, pairs, step, progress)
         header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,
                   "vesselfmu_version": package_version(), "length_m": params.length,
                   "draft_m": params.draft, "shaft_speed_rpm": pairs[0][1].approach.shaft_speed,
@@ -118,6 +121,38 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
                 handle.write("\n" + "\n".join(sections))
             document["surrogates"] = documents
             (folder / "report.json").write_text(report.json_text(document))
+        header["wall_time_s"] = time.perf_counter() - started
+    progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
+    return header
+
+
+def _build_and_fly(plant, folder: Path, pairs, step: float, progress):
+    """Build the plant's FMU in ``folder`` and fly ``pairs`` on it: (file name, path, results)."""
+    fmu_name = f"{plant.name}.fmu"
+    progress(f"building {fmu_name}")
+    fmu_path = build_plant_fmu(plant.name, folder / fmu_name)
+    progress(f"flying {len(pairs)} scenarios on {fmu_name} through fmpy")
+    results = campaign.fly(fmu_path, pairs, plant.default_parameters.length, step=step,
+                           progress=progress)
+    return fmu_name, fmu_path, results
+
+
+def run_thrust_campaign(plant, output, step: float, progress) -> dict:
+    """The main job of a vehicle steered by thrust (USV, AUV): its plant FMU and campaign of
+    :func:`validation.thrust_scenarios.thrust_campaign` flown through fmpy, and the report."""
+    pairs = thrust_campaign(plant.name)
+    length = plant.default_parameters.length
+    started = time.perf_counter()
+    output = Path(output)
+    with atomic_directory(output) as folder:
+        fmu_name, _, results = _build_and_fly(plant, folder, pairs, step, progress)
+        approach = pairs[0][1].approach
+        header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,
+                  "vesselfmu_version": package_version(), "length_m": length,
+                  "approach": ", ".join(f"{k} = {v:g}" for k, v in
+                                        dataclasses.asdict(approach).items()),
+                  "communication_step_s": step}
+        header = vehicle_report.write_report(results, folder, header)
         header["wall_time_s"] = time.perf_counter() - started
     progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
     return header

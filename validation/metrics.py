@@ -105,13 +105,16 @@ def turning_circle_metrics(series, length: float, side_sign: float) -> dict:
     return result
 
 
-def zigzag_metrics(series, executes, heading: float, first_sign: float) -> dict:
+def zigzag_metrics(series, executes, heading: float, first_sign: float,
+                   angle: str = "psi") -> dict:
     """Overshoots, initial turning time and track, time to check yaw and period of a zig-zag.
 
     ``executes`` are the (time, rudder) orders of the run, the first at time zero; ``heading`` is
     the trigger angle [deg]; ``first_sign`` +1 when the first execute is to starboard. Overshoot k
     is the heading excess beyond ``heading`` after execute k + 1 (first overshoot: after the second
     execute). The period is the time between the second and the fourth execute's trigger crossings.
+    ``angle`` is the series watched: the heading "psi", or the pitch angle "theta" of a vertical
+    zig-zag (overshoots then in pitch, "time to check yaw" the time to check the pitch).
     """
     t = series["time"]
     if len(t) < 2:  # the run failed at its first step: nothing to measure
@@ -119,7 +122,7 @@ def zigzag_metrics(series, executes, heading: float, first_sign: float) -> dict:
                 "initial_turning_time": None, "initial_turning_distance": None,
                 "time_to_check_yaw": None, "period": None,
                 "execute_times": [when for when, _ in executes]}
-    change = np.degrees(series["psi"] - series["psi"][0])
+    change = np.degrees(series[angle] - series[angle][0])
     distance = np.concatenate([[0.0], np.cumsum(0.5 * (series["speed"][1:] + series["speed"][:-1])
                                                 * np.diff(t))])
     indices = [min(int(np.searchsorted(t, when - 1e-9)), len(t) - 1) for when, _ in executes]
@@ -149,6 +152,31 @@ def zigzag_metrics(series, executes, heading: float, first_sign: float) -> dict:
         "execute_times": [when for when, _ in executes],
     }
 
+
+
+def spiral_metrics(series, levels, hold: float) -> dict:
+    """Steady yaw rate [deg/s] at each differential level of a spiral test (the mean over the
+    last quarter of each ``hold`` seconds) and the loop width: the largest difference [deg/s]
+    between the two visits of one level (down and up); 0 for a directionally stable craft."""
+    t, r = series["time"], np.degrees(series["r"])
+    rates = []
+    for k in range(len(levels)):
+        window = (t >= (k + 0.75) * hold - 1e-9) & (t <= (k + 1) * hold + 1e-9)
+        rates.append(float(np.mean(r[window])) if np.any(window) else None)
+    visits = {}
+    for level, rate in zip(levels, rates):
+        visits.setdefault(level, []).append(rate)
+    widths = [abs(a - b) for a, b in (v for v in visits.values() if len(v) == 2)
+              if a is not None and b is not None]
+    return {"levels": list(levels), "steady_yaw_rates": rates,
+            "loop_width": max(widths) if widths else None}
+
+
+def depth_metrics(series) -> dict:
+    """Depth change [m] over a run of a submersible: at the end and the largest (z down)."""
+    change = series["z"] - series["z"][0]
+    return {"depth_change": float(change[-1]),
+            "largest_depth_change": float(change[np.argmax(np.abs(change))])}
 
 
 def error_metrics(reference: np.ndarray, prediction: np.ndarray) -> dict:

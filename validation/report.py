@@ -130,7 +130,7 @@ def plot_turning_tracks(results, path: Path, length: float) -> bool:
         for r in (r for r in turns if r.depth_label == label):
             s = r.series
             axis.plot(s["y"] / length, s["x"] / length, color=SIDE_STYLE.get(_side(r)),
-                      label=f"{r.scenario.rudder:g} deg {_side(r)}")
+                      label=r.scenario.name)
             tactical = r.metrics["tactical_diameter_per_length"]
             if tactical is not None:
                 axis.axvline(tactical * r.scenario.side_sign,

@@ -12,9 +12,14 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from plants import ConfigurationError
 
+from .cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
+
+# What every rudder manoeuvre needs of an FMU: (inputs, outputs).
+SURFACE_VESSEL_INTERFACE = (SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS)
 SIDES = ("starboard", "port")
 DEEP_WATER = 1000.0
 
@@ -47,6 +52,12 @@ class Approach:
             raise ConfigurationError("initial_surge_speed must be >= 0 m/s (0: equilibrium), got "
                                      f"{self.initial_surge_speed!r}")
 
+    def start_values(self) -> dict:
+        """Values set before initialisation ends: the approach, rudder amidships."""
+        return {"initial_surge_speed": self.initial_surge_speed,
+                "shaft_speed_command": self.shaft_speed, "water_depth": self.water_depth,
+                "rudder_command": 0.0}
+
 
 @dataclass(frozen=True)
 class TurningCircle:
@@ -62,6 +73,7 @@ class TurningCircle:
     approach: Approach = field(default_factory=Approach)
 
     kind = "turning_circle"
+    interface = SURFACE_VESSEL_INTERFACE
 
     def __post_init__(self):
         _side_sign(self.side)
@@ -101,6 +113,7 @@ class ZigZag:
     approach: Approach = field(default_factory=Approach)
 
     kind = "zigzag"
+    interface = SURFACE_VESSEL_INTERFACE
 
     def __post_init__(self):
         _side_sign(self.side)
@@ -133,6 +146,7 @@ class StraightRun:
     approach: Approach = field(default_factory=Approach)
 
     kind = "straight"
+    interface = SURFACE_VESSEL_INTERFACE
 
     def __post_init__(self):
         _positive("duration", self.duration, "s")
@@ -149,16 +163,52 @@ class StraightRun:
         return ConstantRudder(0.0, math.inf)
 
 
-class RudderController(ABC):
-    """Gives the rudder command [rad] for the next step from the time and the outputs so far.
+class Channel(NamedTuple):
+    """What a steering controller sets and watches: its input, the angle and that angle's rate."""
 
-    ``executes`` records (time [s], rudder command [rad]) of every rudder order; ``finished``
-    tells the harness that the manoeuvre is complete.
+    command: str
+    angle: str
+    rate: str
+
+
+HEADING = Channel("rudder_command", "psi", "r")
+
+
+class Controller(ABC):
+    """Chooses the FMU inputs for the next step from the time and the outputs so far.
+
+    ``executes`` records (time [s], order) of every steering order; ``finished`` tells the
+    harness that the manoeuvre is complete.
     """
 
     def __init__(self):
         self.executes: list[tuple[float, float]] = []
         self.finished = False
+
+    @abstractmethod
+    def inputs(self, time: float, outputs: dict) -> dict:
+        """The inputs to set (name -> value) for the step from ``time`` [s]; only changes."""
+
+
+class RudderController(Controller):
+    """Gives the rudder command [rad] for the next step from the time and the outputs so far.
+
+    ``executes`` records (time [s], rudder command [rad]) of every rudder order. ``channel``
+    names the steering input and the angle watched: the rudder and heading by default; a thrust
+    deflection and the heading or pitch angle for vehicles steered by thrust.
+    """
+
+    def __init__(self, channel: Channel = HEADING):
+        super().__init__()
+        self.channel = channel
+        self.initial_angle = None
+
+    def inputs(self, time: float, outputs: dict) -> dict:
+        """The harness's call: the input to set for the next step from the FMU's outputs."""
+        angle, rate = outputs[self.channel.angle], outputs[self.channel.rate]
+        if self.initial_angle is None:
+            self.initial_angle = angle
+        return {self.channel.command: self.command(time, angle - self.initial_angle, rate)}
 
     @abstractmethod
     def command(self, time: float, heading_change: float, yaw_rate: float) -> float:
@@ -168,8 +218,8 @@ class RudderController(ABC):
 class ConstantRudder(RudderController):
     """One rudder order at time zero; finished once |heading change| reaches ``stop_change``."""
 
-    def __init__(self, rudder: float, stop_change: float):
-        super().__init__()
+    def __init__(self, rudder: float, stop_change: float, channel: Channel = HEADING):
+        super().__init__(channel)
         self.rudder = rudder
         self.stop_change = stop_change
 
@@ -184,8 +234,9 @@ class ConstantRudder(RudderController):
 class ZigZagRudder(RudderController):
     """Heading-triggered rudder reversals; finished at the heading extremum after the last order."""
 
-    def __init__(self, rudder: float, trigger: float, first_sign: float, executes: int):
-        super().__init__()
+    def __init__(self, rudder: float, trigger: float, first_sign: float, executes: int,
+                 channel: Channel = HEADING):
+        super().__init__(channel)
         self.rudder = rudder
         self.trigger = trigger
         self.sign = first_sign
@@ -235,6 +286,8 @@ class Replay:
     step: float
     executes: tuple
     approach: Approach
+
+    interface = SURFACE_VESSEL_INTERFACE
 
     @property
     def kind(self) -> str:

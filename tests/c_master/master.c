@@ -7,13 +7,17 @@
  * one line per step "STEP h n vr value ..." (inputs set, then doStep of h seconds). After
  * initialisation and after each step it prints the requested outputs, comma separated, with 17
  * significant digits. A status other than fmi2OK is printed as a line "STATUS s" and the run
- * goes on; log messages go to standard error. Exit code 0 when the FMU never crashed the host.
+ * goes on; log messages go to standard error. The last line, "SECONDS=t", is the time spent in
+ * the FMU's SetReal, DoStep and GetReal calls of the steps (not in reading or printing). Exit
+ * code 0 when the FMU never crashed the host.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
+#include <unistd.h>
 
 typedef void *fmi2Component;
 typedef unsigned int fmi2ValueReference;
@@ -35,6 +39,12 @@ static void logger(void *environment, const char *name, fmi2Status status, const
     vfprintf(stderr, message, arguments);
     fprintf(stderr, "\n");
     va_end(arguments);
+}
+
+static double now(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
 static void *symbol(void *library, const char *name) {
@@ -89,13 +99,13 @@ int main(int argc, char **argv) {
         outputs[n_outputs++] = (fmi2ValueReference)strtoul(token, NULL, 10);
 
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    fmi2Component instance = instantiate("c_master", 1, argv[2], argv[3], &callbacks, 0, 0);
+    fmi2Component instance = instantiate("c_master", 1, argv[2], argv[3], &callbacks, 0, 1);
     if (!instance) {
         fprintf(stderr, "fmi2Instantiate failed\n");
         return 4;
     }
     fmi2ValueReference vr[MAX_INPUTS];
-    double value[MAX_INPUTS], result[MAX_OUTPUTS], time = 0.0, h;
+    double value[MAX_INPUTS], result[MAX_OUTPUTS], time = 0.0, h, seconds = 0.0, began;
     char word[16];
     int n;
     setup(instance, 0, 0.0, 0.0, 0, 0.0);
@@ -104,21 +114,29 @@ int main(int argc, char **argv) {
         return 5;
     set_real(instance, vr, (size_t)n, value);
     exit_init(instance);
+    fmi2Status status = get_real(instance, outputs, n_outputs, result);
     while (1) {
-        fmi2Status status = get_real(instance, outputs, n_outputs, result);
         if (status != 0) printf("STATUS %d\n", status);
         for (size_t i = 0; i < n_outputs; ++i)
             printf(i ? ",%.17g" : "%.17g", result[i]);
         printf("\n");
         if (scanf("%15s %lf", word, &h) != 2 || strcmp(word, "STEP") != 0) break;
         if ((n = read_values(vr, value)) < 0) return 5;
+        began = now();
         set_real(instance, vr, (size_t)n, value);
-        status = do_step(instance, time, h, 1);
-        if (status != 0) printf("STATUS %d\n", status);
+        fmi2Status step_status = do_step(instance, time, h, 1);
+        status = get_real(instance, outputs, n_outputs, result);
+        seconds += now() - began;
+        if (step_status != 0) printf("STATUS %d\n", step_status);
         else time += h;
     }
+    printf("SECONDS=%.9f\n", seconds);
     terminate(instance);
     free_instance(instance);
-    dlclose(library);
-    return 0;
+    /* pythonfmu 0.7.0's library destructor (finalizePythonInterpreter) reads an object that the
+     * exit handlers have already freed; depending on the heap layout that aborts the process at
+     * exit (measured: resource URIs of 55 characters or fewer). The instance is freed: leave
+     * without running library destructors. */
+    fflush(NULL);
+    _exit(0);
 }

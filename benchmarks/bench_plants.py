@@ -1,0 +1,91 @@
+"""Every plant: the step cost of its FMU under fmpy and the wall time of its campaign.
+
+    python benchmarks/bench_plants.py [--steps 20000] [--output benchmarks/results/plants.json]
+
+Per plant (tanker, kvlcc2, usv, auv): its plant FMU (pythonfmu) stepped ``--steps`` times by
+0.1 s in a low-level fmpy loop (doStep and getReal of every output, inputs at their start
+values), median of 3, microseconds per step; and the wall time of `vesselfmu run --plant NAME`
+without surrogates and PMM (build the FMU, fly the plant's campaign, write the report), with the
+number of scenarios flown and the seconds simulated.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from fmu_build.builder import build_plant_fmu
+from plants import PLANTS
+from validation.main_job import run_main_job
+
+from results_file import write_results  # a benchmarks/ sibling
+
+STEP = 0.1
+
+
+def step_microseconds(fmu_path: Path, folder: Path, steps: int, repeats: int = 3) -> list:
+    description = read_model_description(str(fmu_path))
+    outputs = [v.valueReference for v in description.modelVariables if v.causality == "output"]
+    unzipped = extract(str(fmu_path), str(folder / fmu_path.stem))
+    timings = []
+    for repeat in range(repeats):
+        fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
+                        modelIdentifier=description.coSimulation.modelIdentifier,
+                        instanceName=f"bench{repeat}")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        started = time.perf_counter()
+        for k in range(steps):
+            fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
+            fmu.getReal(outputs)
+        timings.append((time.perf_counter() - started) / steps * 1e6)
+        fmu.terminate()
+        fmu.freeInstance()
+    return timings
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--output", default="benchmarks/results/plants.json")
+    args = parser.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as scratch:
+        folder = Path(scratch)
+        for name in sorted(PLANTS):
+            fmu = build_plant_fmu(name, folder / f"{name}.fmu")
+            timings = step_microseconds(fmu, folder, args.steps)
+            started = time.perf_counter()
+            run_main_job(name, folder / f"{name}-job", surrogates=(), pmm=False,
+                         progress=lambda text: None)
+            campaign_seconds = time.perf_counter() - started
+            runs = json.loads((folder / f"{name}-job" / "report.json").read_text())["runs"]
+            rows.append({"plant": name, "us_per_step": statistics.median(timings),
+                         "step_runs_us": timings, "campaign_wall_s": campaign_seconds,
+                         "scenarios": len(runs),
+                         "simulated_s": sum(run["duration_s"] for run in runs)})
+            print(f"  {name}: {rows[-1]['us_per_step']:.1f} us/step, campaign "
+                  f"{campaign_seconds:.1f} s", flush=True)
+    print("\n| plant | fmpy loop [us/step] | campaign scenarios | simulated [s] | "
+          "campaign wall [s] |\n|---|---|---|---|---|")
+    for row in rows:
+        print(f"| {row['plant']} | {row['us_per_step']:.1f} | {row['scenarios']} | "
+              f"{row['simulated_s']:.0f} | {row['campaign_wall_s']:.1f} |")
+    write_results({"machine": platform.platform(), "python": platform.python_version(),
+                   "steps": args.steps, "step_s": STEP, "rows": rows}, args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

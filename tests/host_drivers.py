@@ -1,0 +1,169 @@
+"""One step sequence, four co-simulation hosts: fmpy, libcosim (libcosimpy), ecos (ecospy) and
+our own C master (tests/c_master/master.c). Used by tests/test_hosts.py and
+benchmarks/bench_hosts.py.
+
+A sequence is ``start`` (values set before initialisation ends) and a list of steps
+``(h, inputs)``: the inputs are set, then one doStep of h seconds. Every driver returns the
+outputs after each step, one row per step (shape (steps, len(outputs))), and the wall time
+[s] of the stepping loop. libcosim and ecos step a fixed step size: their sequences must use one
+h throughout.
+"""
+
+from __future__ import annotations
+
+import os
+import site
+import subprocess
+import sys
+import sysconfig
+import time
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+
+from .fmu_driver import open_fmu
+
+MASTER_SOURCE = Path(__file__).with_name("c_master") / "master.c"
+HOSTS = ("fmpy", "libcosim", "ecos", "c-master")
+
+
+def value_references(fmu) -> dict:
+    return {v.name: v.valueReference for v in read_model_description(str(fmu)).modelVariables}
+
+
+def fixed_step(sequence) -> float:
+    """The one step size of a fixed-step sequence (ValueError if it changes)."""
+    sizes = {h for h, _ in sequence}
+    if len(sizes) != 1:
+        raise ValueError(f"this host steps a fixed step size; the sequence has {sorted(sizes)}")
+    return sizes.pop()
+
+
+def run_fmpy(fmu, start, sequence, outputs):
+    rows = []
+    with open_fmu(fmu, start) as (instance, refs):
+        output_refs = [refs[n] for n in outputs]
+        t, began = 0.0, time.perf_counter()
+        for h, inputs in sequence:
+            if inputs:
+                instance.setReal([refs[n] for n in inputs], list(inputs.values()))
+            instance.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            t += h
+            rows.append(instance.getReal(output_refs))
+        seconds = time.perf_counter() - began
+    return np.array(rows), seconds
+
+
+def run_libcosim(fmu, start, sequence, outputs):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    refs = value_references(fmu)
+    execution = CosimExecution.from_step_size(round(fixed_step(sequence) * 1e9))  # ns
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name="vessel"))
+    override = CosimManipulator.create_override()
+    execution.add_manipulator(override)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    for name, value in start.items():
+        execution.real_initial_value(index, refs[name], float(value))
+    output_refs = [refs[n] for n in outputs]
+    rows, began = [], time.perf_counter()
+    for _, inputs in sequence:
+        if inputs:
+            override.slave_real_values(index, [refs[n] for n in inputs], list(inputs.values()))
+        if not execution.step(1):
+            raise RuntimeError(f"libcosim step failed: {execution.status()}")
+        rows.append(observer.last_real_values(index, output_refs))
+    seconds = time.perf_counter() - began
+    return np.array(rows), seconds
+
+
+def run_ecos(fmu, start, sequence, outputs):
+    from ecospy.EcosSimulation import EcosSimulation
+    from ecospy.EcosSimulationStructure import EcosSimulationStructure
+    from ecospy.lib import EcosLib
+
+    EcosLib.set_log_level("warn")
+    with EcosSimulationStructure() as structure:
+        structure.add_model("vessel", str(fmu))
+        structure.add_parameter_set("start", {f"vessel::{n}": float(v) for n, v in start.items()})
+        with EcosSimulation(structure=structure, step_size=fixed_step(sequence)) as simulation:
+            if not simulation.init(parameter_set="start"):
+                raise RuntimeError(f"ecos init failed: {EcosLib.get_last_error()}")
+            rows, began = [], time.perf_counter()
+            for _, inputs in sequence:
+                for name, value in inputs.items():
+                    simulation.set_real(f"vessel::{name}", float(value))
+                simulation.step(1)
+                rows.append([simulation.get_real(f"vessel::{n}") for n in outputs])
+            seconds = time.perf_counter() - began
+            simulation.terminate()
+    return np.array(rows), seconds
+
+
+def compile_master(folder: Path) -> Path:
+    binary = Path(folder) / "master"
+    subprocess.run(["gcc", "-O2", "-o", str(binary), str(MASTER_SOURCE), "-ldl"], check=True)
+    return binary
+
+
+def python_host_environment() -> dict:
+    """What a C host needs for our pythonfmu FMUs (fmu.md): this Python's libpython preloaded,
+    its home and its packages."""
+    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    if not libpython.exists():
+        raise RuntimeError(f"this Python has no shared libpython ({libpython}) for a C host")
+    return {"PATH": os.environ.get("PATH", ""), "LD_PRELOAD": str(libpython),
+            "PYTHONHOME": sys.base_prefix,
+            "PYTHONPATH": os.pathsep.join(site.getsitepackages())}
+
+
+def c_master_process(master, fmu, start, lines, outputs, folder, environment=None):
+    """Run the C master on ``fmu`` with the step ``lines`` (see master.c); the finished process."""
+    description = read_model_description(str(fmu))
+    refs = {v.name: v.valueReference for v in description.modelVariables}
+    unzipped = Path(extract(str(fmu), str(Path(folder) / "unzipped")))
+    library = unzipped / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
+    header = "START " + " ".join([str(len(start))] + [f"{refs[n]} {float(v)!r}"
+                                                       for n, v in start.items()])
+    return subprocess.run([str(master), str(library), description.guid,
+                           (unzipped / "resources").as_uri(),
+                           ",".join(str(refs[n]) for n in outputs)],
+                          input="\n".join([header, *lines]) + "\n", capture_output=True,
+                          text=True, timeout=600,
+                          env=environment or {"PATH": os.environ.get("PATH", "")})
+
+
+def step_lines(fmu, sequence) -> list[str]:
+    refs = value_references(fmu)
+    return [f"STEP {h!r} {len(inputs)} " + " ".join(f"{refs[n]} {float(v)!r}"
+                                                     for n, v in inputs.items())
+            for h, inputs in sequence]
+
+
+def run_c_master(master, fmu, start, sequence, outputs, folder, environment=None):
+    """Rows after each step, and the master's own timing of its loop (without process start)."""
+    done = c_master_process(master, fmu, start, step_lines(fmu, sequence), outputs, folder,
+                            environment)
+    if done.returncode != 0 or "STATUS" in done.stdout:
+        raise RuntimeError(f"C master failed ({done.returncode}): {done.stdout[:300]} "
+                           f"{done.stderr[-1500:]}")
+    lines = done.stdout.split()
+    seconds = float(lines[-1].removeprefix("SECONDS="))
+    rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:-1]])
+    return rows, seconds
+
+
+def relative_difference(reference, candidate) -> float:
+    """max |candidate - reference| / max |reference| over each output, worst output."""
+    reference, candidate = np.asarray(reference), np.asarray(candidate)
+    if reference.shape != candidate.shape:
+        raise ValueError(f"shapes differ: {reference.shape} vs {candidate.shape}")
+    scale = np.max(np.abs(reference), axis=0) + 1e-300
+    return float(np.max(np.abs(reference - candidate) / scale))

@@ -1,0 +1,110 @@
+"""The campaigns of the vehicles steered by thrust, flown on their plant FMUs through fmpy: the
+USV's differential-thrust turns and spiral, the AUV's vectored-thrust turns and vertical
+zig-zags; and `vesselfmu run --plant usv|auv`."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from fmu_build.builder import build_plant_fmu
+from plants import ConfigurationError, get_plant
+from validation.campaign import fly
+from validation.cosim import FmuRunner
+from validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach,
+                                         VectoredTurn, VerticalZigZag, thrust_campaign)
+
+
+def _fly(fmu, scenarios, plant):
+    return fly(fmu, [(None, s) for s in scenarios], get_plant(plant).default_parameters.length,
+               progress=lambda text: None)
+
+
+@pytest.fixture(scope="module")
+def usv_fmu(tmp_path_factory):
+    return build_plant_fmu("usv", tmp_path_factory.mktemp("usv") / "usv.fmu")
+
+
+@pytest.fixture(scope="module")
+def auv_fmu(tmp_path_factory):
+    return build_plant_fmu("auv", tmp_path_factory.mktemp("auv") / "auv.fmu")
+
+
+def _kinematic_radius_check(metrics, series):
+    """In the steady turn, speed = yaw rate x radius of the fitted circle."""
+    radius = metrics["steady_turning_diameter"] / 2.0
+    speed = float(series["speed"][-1])
+    return speed / (math.radians(metrics["steady_yaw_rate"]) * radius)
+
+
+def test_usv_differential_turns_mirror_and_tighten_with_the_differential(usv_fmu):
+    results = _fly(usv_fmu, [DifferentialTurn(differential=d, side=s)
+                             for d in (50.0, 100.0) for s in ("starboard", "port")], "usv")
+    half, full = results[0].metrics, results[2].metrics
+    for starboard, port in ((results[0], results[1]), (results[2], results[3])):
+        assert port.metrics["tactical_diameter"] == pytest.approx(
+            starboard.metrics["tactical_diameter"], rel=1e-6)
+        assert starboard.series["psi"][-1] > 0 > port.series["psi"][-1]
+        assert _kinematic_radius_check(starboard.metrics, starboard.series) == pytest.approx(
+            1.0, abs=0.02)
+    assert full["tactical_diameter"] < half["tactical_diameter"]
+    assert full["steady_yaw_rate"] > half["steady_yaw_rate"] > 0.0
+    assert all(not r.criteria for r in results)  # IMO criteria are for ships
+
+
+def test_usv_spiral_is_antisymmetric_monotonic_and_without_a_loop(usv_fmu):
+    (result,) = _fly(usv_fmu, [Spiral(largest=60.0, step=30.0, hold=40.0)], "usv")
+    metrics = result.metrics
+    assert metrics["levels"] == [60.0, 30.0, 0.0, -30.0, -60.0, -30.0, 0.0, 30.0, 60.0]
+    rates = metrics["steady_yaw_rates"]
+    assert rates[0] > rates[1] > abs(rates[2]) and rates[2] == pytest.approx(0.0, abs=1e-6)
+    assert rates[3] == pytest.approx(-rates[1], rel=1e-6)
+    assert metrics["loop_width"] < 1e-3  # the Otter is directionally stable
+    ports = result.series["port_thruster_command"]
+    assert ports.max() == pytest.approx(800.0) and ports.min() == pytest.approx(200.0)
+
+
+def test_auv_vectored_turns_and_vertical_zigzags(auv_fmu):
+    results = _fly(auv_fmu, [VectoredTurn(deflection=15.0), VectoredTurn(deflection=30.0),
+                             VerticalZigZag(first="dive"), VerticalZigZag(first="rise")], "auv")
+    gentle, hard, dive, rise = (r.metrics for r in results)
+    assert hard["tactical_diameter"] < gentle["tactical_diameter"]
+    assert _kinematic_radius_check(hard, results[1].series) == pytest.approx(1.0, abs=0.03)
+    assert results[0].series["z"][0] == pytest.approx(20.0)  # the approach depth
+    for zigzag in (dive, rise):
+        assert zigzag["first_overshoot"] > 0.0 and zigzag["second_overshoot"] > 0.0
+        assert len(zigzag["execute_times"]) == 5
+    assert dive["largest_depth_change"] > 0.3 and rise["largest_depth_change"] < -0.3
+    assert dive["first_overshoot"] == pytest.approx(rise["first_overshoot"], rel=0.05)
+
+
+def test_a_scenario_needs_its_variables(usv_fmu):
+    with FmuRunner(usv_fmu) as runner:
+        with pytest.raises(ConfigurationError, match="lacks the variables thrust_command"):
+            runner.run(VectoredTurn(approach=ThrustApproach()))
+    with pytest.raises(ConfigurationError, match="allowed: usv, auv"):
+        thrust_campaign("tanker")
+    with pytest.raises(ConfigurationError, match="differential must be in"):
+        DifferentialTurn(differential=250.0)
+    with pytest.raises(ConfigurationError, match="allowed: dive, rise"):
+        VerticalZigZag(first="sink")
+
+
+@pytest.mark.parametrize("plant, tables", [("usv", ("## Turning circles", "## Spiral")),
+                                           ("auv", ("## Turning circles", "## Vertical zig"))])
+def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
+    output = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-m", "validation.cli", "run", "--plant", plant,
+                           "-o", str(output)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    report = (output / "report.md").read_text()
+    assert all(table in report for table in tables)
+    document = json.loads((output / "report.json").read_text())
+    assert [run["scenario"] for run in document["runs"]] == [
+        s.name for _, s in thrust_campaign(plant)]
+    assert all((output / name).stat().st_size > 10_000 for name in document["plots"])
+    assert (output / f"{plant}.fmu").exists()

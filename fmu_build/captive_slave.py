@@ -13,7 +13,7 @@ from abc import abstractmethod
 
 import numpy as np
 
-from .onnx_session import open_session
+from .onnx_session import session_or_reason
 from .slave_base import VesselSlave
 
 KINEMATICS = ("u", "v", "r", "u_dot", "v_dot", "r_dot")
@@ -81,11 +81,14 @@ class CaptiveSurrogateSlave(CaptiveSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.session = open_session(self.resources, self.config["model"])
+        self.session, self.unavailable = session_or_reason(self.resources, self.config["model"])
         self.draft = float(self.config["draft"])
         self._initialise(log_failure=False)
 
     def _forces(self):
+        if self.session is None:
+            self.error = self.unavailable
+            return (math.nan,) * 3
         row = np.array([[self.values[n] for n in INPUTS]])
         if not np.all(np.isfinite(row)) or not row[0, -1] > self.draft:
             error = (f"inputs must be finite with water_depth above the draft ({self.draft} m), "

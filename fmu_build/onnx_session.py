@@ -12,12 +12,23 @@ class ModelResourceError(RuntimeError):
     """The FMU's ONNX resource is missing, unreadable or not a model onnxruntime can run."""
 
 
+def session_or_reason(resources: str, file_name: str):
+    """(session, None), or (None, why) when the model cannot be loaded.
+
+    A slave keeps the reason and refuses to initialise and to step with it, rather than failing
+    fmi2Instantiate: libcosim and ecos crash on a NULL instance (measured).
+    """
+    try:
+        return open_session(resources, file_name), None
+    except ModelResourceError as error:
+        return None, str(error)
+
+
 def open_session(resources: str, file_name: str):
     """An inference session on ``resources/file_name``.
 
-    Raises :class:`ModelResourceError` (which makes fmi2Instantiate fail with that reason) when
-    onnxruntime is not installed or the file is missing or corrupted. The text carries no '%'
-    (C hosts format log messages with printf).
+    Raises :class:`ModelResourceError` when onnxruntime is not installed or the file is missing
+    or corrupted. The text carries no '%' (C hosts format log messages with printf).
     """
     path = os.path.join(resources, file_name)
     try:

@@ -14,7 +14,9 @@ logged and answered with fmi2Discard, leaving the state as it was. doStep outsid
 phase (before exitInitializationMode, after terminate) is refused the same way. An unexpected
 exception inside the model is logged with its type and text, answered with fmi2Discard, and
 leaves the instance in an error state until it is reset (pythonfmu would otherwise answer
-fmi2Fatal, on which some hosts abort). Log text never contains a raw '%' (C hosts pass it to
+fmi2Fatal, on which some hosts abort). A model that cannot be loaded (``unavailable``: a missing
+or corrupted ONNX resource) still instantiates, logs why when initialisation ends and refuses
+every step (libcosim and ecos crash when fmi2Instantiate returns NULL). Log text never contains a raw '%' (C hosts pass it to
 printf). get/setFMUstate and serialisation cover the whole hidden state.
 """
 
@@ -54,6 +56,7 @@ class VesselSlave(Fmi2Slave, ABC):
         self.time = 0.0
         self.failed = False
         self.phase = "instantiated"  # -> initialising -> stepping -> terminated
+        self.unavailable = None  # why the model cannot run at all (its ONNX resource), or None
         for variable in self.variables:
             self.register_variable(self._scalar(variable))
 
@@ -97,6 +100,8 @@ class VesselSlave(Fmi2Slave, ABC):
 
     def _initialise(self, log_failure: bool) -> bool:
         try:
+            if self.unavailable:
+                raise ValueError(self.unavailable)
             self.state = self._start()
             self._publish()
         except ValueError as error:

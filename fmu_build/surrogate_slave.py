@@ -17,7 +17,7 @@ import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from .interface import MAX_STEP_NAME
-from .onnx_session import open_session
+from .onnx_session import session_or_reason
 from .slave_base import VesselSlave
 
 FEATURES = ("u", "v", "r", "rudder_angle", "shaft_speed", "depth_parameter")
@@ -31,7 +31,7 @@ class SurrogateSlave(VesselSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.session = open_session(self.resources, self.config["model"])
+        self.session, self.unavailable = session_or_reason(self.resources, self.config["model"])
         self.draft = float(self.config["draft"])
         self.envelope = [self.config["envelope"][name] for name in FEATURES]
         self.inside = True

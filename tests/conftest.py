@@ -3,6 +3,9 @@ surrogate (mlp-lm on 2500 random samples) and its pythonfmu and native surrogate
 
 from __future__ import annotations
 
+import os
+import sys
+
 import pytest
 
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
@@ -37,3 +40,18 @@ def python_surrogate_fmu(model_file):
 def native_surrogate_fmu(model_file):
     return build_surrogate_fmu(model_file, model_file.with_name("tanker_lm_native.fmu"),
                                native=True)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config.vesselfmu_exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """End the test process with pytest's status, without library destructors: this process
+    has loaded many pythonfmu 0.7.0 FMUs, whose library destructor reads freed memory at exit
+    and now and then aborts a process whose work is done (README, Hosts)."""
+    if hasattr(config, "vesselfmu_exit_status"):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(config.vesselfmu_exit_status)

@@ -56,6 +56,10 @@ def run_fmpy(fmu, start, sequence, outputs):
 
 
 def run_libcosim(fmu, start, sequence, outputs):
+    # libcosim calls the FMU from its worker threads. When onnxruntime is first imported on one
+    # of them (by a pythonfmu surrogate FMU), the process aborts at exit with a corrupted heap
+    # (measured: 6 of 8 runs); imported here, on the host's main thread, never (8 of 8).
+    import onnxruntime  # noqa: F401
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator

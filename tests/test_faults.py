@@ -271,6 +271,7 @@ def _injected_surrogate(python_surrogate_fmu, tmp_path):
 
 
 EXCEPTION_CHECK = """
+import os
 import sys
 from fmpy.fmi1 import FMICallException
 from tests.fmu_driver import open_fmu, read
@@ -284,6 +285,9 @@ with open_fmu(sys.argv[1], {start!r}, messages=messages) as (instance, refs):
     print("U", read(instance, refs, ("u",))["u"])
 for status, text in messages:
     print("LOG", status, text)
+# pythonfmu 0.7.0 may abort at exit (README, Hosts): leave without library destructors.
+sys.stdout.flush()
+os._exit(0)
 """
 
 
@@ -318,23 +322,28 @@ def test_an_exception_and_percent_signs_reach_a_c_host_safely(tanker_fmu, tmp_pa
     assert "error state" in done.stderr
 
 
-@pytest.mark.parametrize("damage", ["missing", "corrupted"])
-def test_a_missing_or_corrupted_onnx_resource(damage, python_surrogate_fmu,
-                                              native_surrogate_fmu, tmp_path):
+def _damaged_onnx(fmu_path, target, damage):
     def edit(name, data):
         if name.endswith(".onnx"):
             return None if damage == "missing" else b"not a model: 100% garbage"
         return data
+    return _rebuilt(fmu_path, target, edit)
 
-    python_fmu = _rebuilt(python_surrogate_fmu, tmp_path / "python.fmu", edit)
+
+@pytest.mark.parametrize("damage", ["missing", "corrupted"])
+def test_a_missing_or_corrupted_onnx_resource(damage, python_surrogate_fmu,
+                                              native_surrogate_fmu, tmp_path):
+    """The pythonfmu surrogate instantiates (libcosim and ecos crash on a failed fmi2Instantiate:
+    tests/test_hosts.py), says why when initialisation ends and refuses every step."""
+    python_fmu = _damaged_onnx(python_surrogate_fmu, tmp_path / "python.fmu", damage)
     messages = []
-    with pytest.raises(Exception, match="Failed to instantiate"):
-        instantiate(python_fmu, messages=messages)
-    reason = ("is missing" if damage == "missing" else "is not a valid ONNX model")
-    assert any(f"resources/model.onnx {reason}" in text for _, text in messages), messages
-    assert not any("%" in text for _, text in messages)
+    with open_fmu(python_fmu, START, messages=messages) as (instance, _):
+        reason = "is missing" if damage == "missing" else "is not a valid ONNX model"
+        assert any(status == ERROR and "initialisation failed: the FMU's model resource "
+                   f"resources/model.onnx {reason}" in text for status, text in messages), messages
+        _refused(instance, messages, "error state")
     # The native FMU carries the network compiled in: the ONNX copy is documentation only.
-    native_fmu = _rebuilt(native_surrogate_fmu, tmp_path / "native.fmu", edit)
+    native_fmu = _damaged_onnx(native_surrogate_fmu, tmp_path / "native.fmu", damage)
     commands = {"rudder_command": 10 * DEG}
     np.testing.assert_array_equal(_run(native_fmu, START, commands, 20),
                                   _run(native_surrogate_fmu, START, commands, 20))

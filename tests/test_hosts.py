@@ -20,6 +20,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -103,6 +104,40 @@ def test_a_refused_step_stops_libcosim_and_is_held_over_by_ecos(tanker_fmu, capf
     rows, _ = run_ecos(tanker_fmu, START, sequence, OUTPUTS)
     x = rows[:, OUTPUTS.index("x")]
     assert x[0] == x[1] == x[2] < x[3] < x[4]
+
+
+HOST_SURVIVAL = """
+import os
+import sys
+from tests.host_drivers import run_ecos, run_libcosim
+try:
+    {{"libcosim": run_libcosim, "ecos": run_ecos}}[sys.argv[2]](
+        sys.argv[1], {start!r}, [(0.1, {{}})] * 3, ("u",))
+except Exception as error:
+    print("HOST ERROR", error)
+print("SURVIVED")
+# pythonfmu 0.7.0 may abort at exit (README, Hosts): leave without library destructors.
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+@pytest.mark.parametrize("host", ["libcosim", "ecos"])
+def test_a_surrogate_without_its_onnx_resource_does_not_crash_the_host(host,
+                                                                     python_surrogate_fmu,
+                                                                     tmp_path):
+    """In a fresh process, in case it crashes (as both did when fmi2Instantiate failed): the
+    host gets the refusal and the process ends normally."""
+    _require({"libcosim": "libcosimpy", "ecos": "ecospy"}[host])
+    damaged = tmp_path / "no_onnx.fmu"
+    with zipfile.ZipFile(python_surrogate_fmu) as source, zipfile.ZipFile(damaged, "w") as copy:
+        for info in source.infolist():
+            if not info.filename.endswith(".onnx"):
+                copy.writestr(info, source.read(info))
+    done = subprocess.run([sys.executable, "-c", HOST_SURVIVAL.format(start=START), str(damaged),
+                           host], capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).parents[1])
+    assert done.returncode == 0 and "SURVIVED" in done.stdout, done.stdout + done.stderr[-1500:]
 
 
 def test_variable_steps_in_the_c_master_equal_fmpy(master, tanker_fmu, native_surrogate_fmu,

@@ -87,7 +87,7 @@ def test_fmus_run_on_a_python_without_vesselfmu(main_job, tmp_path):
     subprocess.run([python, "-m", "pip", "install", "-q", "numpy", "fmpy", "onnxruntime"],
                    check=True, timeout=600)
     script = textwrap.dedent(f"""
-        import importlib.util, json, sys
+        import importlib.util, json, os, sys
         import fmpy, numpy as np
         assert importlib.util.find_spec("plants") is None, "vesselfmu must not be importable"
         assert importlib.util.find_spec("surrogates") is None
@@ -95,7 +95,9 @@ def test_fmus_run_on_a_python_without_vesselfmu(main_job, tmp_path):
             ("rudder_command", float), ("shaft_speed_command", float), ("water_depth", float)])
         result = fmpy.simulate_fmu(sys.argv[1], stop_time=100.0, output_interval=1.0,
                                    input=inputs, start_values={{"initial_surge_speed": 7.0}})
-        print(json.dumps({{n: float(result[n][-1]) for n in result.dtype.names}}))
+        print(json.dumps({{n: float(result[n][-1]) for n in result.dtype.names}}), flush=True)
+        # pythonfmu 0.7.0 may abort at exit (README, Hosts): leave without library destructors.
+        os._exit(0)
     """)
     clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 import plants
@@ -237,5 +238,18 @@ def main(argv=None) -> int:
     return 0
 
 
+def entry_point() -> None:
+    """The `vesselfmu` command: :func:`main`, then leave without running library destructors.
+
+    pythonfmu 0.7.0's library destructor (finalizePythonInterpreter) reads memory that the exit
+    handlers have already freed (valgrind, in fmpy as in C hosts); now and then that aborts the
+    process after its work is done. Everything is written and closed by then (atomically).
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry_point()

@@ -54,6 +54,7 @@ class VesselSlave(Fmi2Slave, ABC):
         self.values = {v["name"]: v["start"] for v in self.variables if v["start"] is not None}
         self.outputs = {v["name"]: 0.0 for v in self.variables if v["causality"] == "output"}
         self.time = 0.0
+        self.state = np.zeros(0)  # until an initialisation succeeds
         self.failed = False
         self.phase = "instantiated"  # -> initialising -> stepping -> terminated
         self.unavailable = None  # why the model cannot run at all (its ONNX resource), or None

@@ -59,7 +59,7 @@ def run_libcosim(fmu, start, sequence, outputs):
     # libcosim calls the FMU from its worker threads. When onnxruntime is first imported on one
     # of them (by a pythonfmu surrogate FMU), the process aborts at exit with a corrupted heap
     # (measured: 6 of 8 runs); imported here, on the host's main thread, never (8 of 8).
-    import onnxruntime  # noqa: F401
+    import onnxruntime  # noqa: F401  (imported for its side effect)
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator

@@ -3,16 +3,29 @@
     python benchmarks/bench_seed002.py [--output benchmarks/results/seed002.json]
 
 Training data: the USV plant (Otter parameters, no current) under random multi-level commands
-of both thrusters over their whole range (holds of 2-10 s, 3000 s at 10 Hz). Each learner
-(``mlp-momentum``: seed 002's momentum back-propagation with a linearly decaying rate;
-``mlp-bp``: plain back-propagation; sigmoid hidden layer of M = N + K + 5 = 13 units, the same
-epochs) learns the one-step dynamics (u, v, r, port and starboard propeller speed) ->
-(u_dot, v_dot, r_dot) (mean over the 0.1 s step); the track (x, y, psi) is integrated from the
-predicted velocities. Test: seed 002's cases (Table 1: one thruster at +-a with the other at 0,
-and both at +-a), for a = 100, 500 and 1000 rpm scaled to this plant's range (x 0.9715: its
-astern limit is 971.5 rpm), each a 30 s free run from rest, never in the training data.
-Printed: the standard deviation of the track error in x and y per case for both learners, like
-seed 002's Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length.
+of both thrusters over their whole range, each direction to its own limit (holds of 2-10 s; in
+a third (0.33) of the holds both thrusters share one level, otherwise the levels are
+independent; 3000 s at 10 Hz). Independent levels alone almost never put both propellers near
+full ahead or full astern together, so the straight runs at +-1000 rpm (2.96 and -1.72 m/s)
+lay outside the training speeds (-1.52..2.55 m/s) and were extrapolated. Each learner
+(``mlp-momentum``: seed 002's momentum back-propagation with a linearly decaying rate from
+eta_max 0.9 to 0.01; ``mlp-bp``: plain back-propagation at a constant 0.5; sigmoid hidden layer
+of M = N + K + 5 = 13 units, the same 30000 full-batch epochs) learns the one-step dynamics
+(u, v, r at sample k, port and starboard propeller speeds averaged over the step,
+(n_k + n_k+1) / 2) -> (u_dot, v_dot, r_dot) (mean over the 0.1 s step), on the first 90 % of
+the record and its port-starboard mirror image (the plant is symmetric about its centreline:
+(u, -v, -r, starboard, port) -> (u_dot, -v_dot, -r_dot); validation: the last 10 %, not
+mirrored). The propeller time constant equals the step, so after a command change the speed
+at sample k alone does not determine the step's thrust: with n_k only, even a quartic
+polynomial leaves 4 / 3 / 15 % of the u_dot / v_dot / r_dot variance unexplained (0.5 / 0.6 / 3
+% with the step mean), and the network's fit was held at that floor. The propeller speeds are
+measured inputs (seed 002's two rpms), not targets; the free run reads them from the recorded
+test run. The track (x, y, psi) is integrated from the predicted velocities. Test: seed 002's
+cases (Table 1: one thruster at +-a with the other at 0, and both at +-a), for a = 100, 500 and
+1000 rpm scaled to this plant's range (x 0.9715: its astern limit is 971.5 rpm), each a 30 s
+free run from rest, never in the training data. Printed: the standard deviation of the track
+error in x and y per case for both learners, like seed 002's Table 2 (0.028-0.325 m on its
+1.3 m craft), and the errors per vehicle length.
 """
 
 from __future__ import annotations
@@ -36,34 +49,50 @@ SEED_TABLE = {  # seed 002 Table 2: (traditional x, y), (modified x, y) [m]
     100: ((0.055, 0.033), (0.048, 0.028)), 500: ((0.139, 0.151), (0.121, 0.147)),
     1000: ((0.147, 0.325), (0.133, 0.287)), -100: ((0.062, 0.103), (0.044, 0.088)),
     -500: ((0.118, 0.103), (0.105, 0.096)), -1000: ((0.138, 0.289), (0.115, 0.244))}
-LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.5, "max_epochs": 6000, "patience": 6000},
-            "mlp-momentum": {"hidden": (13,), "eta_max": 0.5, "eta_min": 0.01,
-                             "momentum": 0.9, "max_epochs": 6000, "patience": 6000}}
+EPOCHS = 30000
+LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.5, "max_epochs": EPOCHS, "patience": EPOCHS},
+            "mlp-momentum": {"hidden": (13,), "eta_max": 0.9, "eta_min": 0.01,
+                             "momentum": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS}}
 
 
-def training_commands(seconds: float = 3000.0, seed: int = 0, limit: float = 971.0):
-    """Random multi-level commands of both thrusters (independent holds of 2-10 s)."""
+def training_commands(seconds: float = 3000.0, seed: int = 0, ahead: float = 992.0,
+                      astern: float = 971.0, common: float = 0.33):
+    """Random multi-level commands of both thrusters in [-astern, ahead] rpm, holds of 2-10 s;
+    with probability ``common`` a hold gives both thrusters the same level."""
     rng = np.random.default_rng(seed)
     samples = int(seconds / STEP)
-    columns = []
-    for _ in range(2):
-        column, k = np.empty(samples), 0
-        while k < samples:
-            hold = int(rng.uniform(2.0, 10.0) / STEP)
-            column[k:k + hold] = rng.uniform(-limit, limit)
-            k += hold
-        columns.append(column)
+    levels, k = np.empty((samples, 2)), 0
+    while k < samples:
+        hold = int(rng.uniform(2.0, 10.0) / STEP)
+        if rng.uniform() < common:
+            levels[k:k + hold] = rng.uniform(-astern, ahead)
+        else:
+            levels[k:k + hold] = rng.uniform(-astern, ahead, 2)
+        k += hold
     zeros = np.zeros(samples)
-    return np.column_stack([columns[0], columns[1], zeros, zeros])
+    return np.column_stack([levels[:samples], zeros, zeros])
 
 
 def at_rest() -> np.ndarray:
     return np.zeros(8)
 
 
+def step_features(velocity: np.ndarray, speeds: np.ndarray, next_speeds: np.ndarray):
+    """(u, v, r) at sample k and the propeller speeds averaged over the step k -> k + 1."""
+    return np.concatenate([velocity, 0.5 * (speeds + next_speeds)], axis=-1)
+
+
+def mirrored(features: np.ndarray, targets: np.ndarray):
+    """The port-starboard mirror images of one-step samples: (u, -v, -r, starboard, port) ->
+    (u_dot, -v_dot, -r_dot). The plant is symmetric about its centreline (no current)."""
+    return (features[:, [0, 1, 2, 4, 3]] * np.array([1.0, -1.0, -1.0, 1.0, 1.0]),
+            targets * np.array([1.0, -1.0, -1.0]))
+
+
 def one_step_arrays(states: np.ndarray):
-    """Features (u, v, r, port, starboard speeds) and mean accelerations over each step."""
-    features = states[:-1][:, [0, 1, 2, 6, 7]]
+    """Features (u, v, r, step-mean port and starboard speeds) and mean accelerations over each
+    step."""
+    features = step_features(states[:-1, :3], states[:-1, 6:8], states[1:, 6:8])
     targets = np.diff(states[:, :3], axis=0) / STEP
     return features, targets
 
@@ -77,7 +106,7 @@ class OneStepModel(ScaledModel):
         track = np.zeros((len(truth), 3))
         track[0] = truth[0, 3:6]
         for k in range(len(truth) - 1):
-            feature = np.concatenate([velocity, truth[k, 6:8]])[None, :]
+            feature = step_features(velocity, truth[k, 6:8], truth[k + 1, 6:8])[None, :]
             acceleration = self.predict(feature)[0]
             new = velocity + STEP * acceleration
             mean = 0.5 * (velocity + new)
@@ -108,10 +137,13 @@ def main(argv=None) -> dict:
     plant = get_plant("usv")
     params = plant.default_parameters
     scale = params.thruster_astern_limit / 1000.0
-    commands = training_commands(limit=0.999 * params.thruster_astern_limit)
+    commands = training_commands(ahead=params.thruster_speed_limit,
+                                 astern=params.thruster_astern_limit)
     states = simulate(plant, params, at_rest(), commands, STEP, 0.02)
     x, y = one_step_arrays(states)
     cut = int(0.9 * len(x))
+    mirror_x, mirror_y = mirrored(x[:cut], y[:cut])
+    train_x, train_y = np.concatenate([x[:cut], mirror_x]), np.concatenate([y[:cut], mirror_y])
     tests = {}
     for level, cases in seed_cases(scale).items():
         for name, (port, starboard) in cases.items():
@@ -122,7 +154,7 @@ def main(argv=None) -> dict:
     for learner, hyper in LEARNERS.items():
         print(f"training {learner}", file=sys.stderr, flush=True)
         model = OneStepModel(make_identifier(learner, **hyper)).fit(
-            x[:cut], y[:cut], validation=(x[cut:], y[cut:]))
+            train_x, train_y, validation=(x[cut:], y[cut:]))
         for name, (level, truth) in tests.items():
             error = model.free_run(truth) - truth[:, 3:6]
             entry = results["cases"].setdefault(name, {"level_rpm": level})

@@ -1,11 +1,16 @@
 """Seed 003's experiment on the vectored-thrust AUV: wide ReLU MLP against a linear model.
 
     python benchmarks/bench_seed003.py [--output benchmarks/results/seed003.json] [--seconds 2000]
+                                       [--seed 0]
 
 Data: the AUV plant at 10 Hz under random thrust (5-40 N, holds of 5-30 s) and random yaw and
 pitch deflections (+-30 deg, holds of 2-10 s; the pitch command is trimmed by -theta so the
 vehicle does not loop). Seed 003's 13 features: phi, theta, psi, u, v, w, p, q, r, the two
-deflections (its servo positions), the thrust and the thrust command (its two rpms). Targets:
+deflections (its servo positions), the thrust and the thrust command (its two rpms). psi is the
+heading as a compass reports it, wrapped into [-pi, pi]: the plant's psi state is unwrapped and
+drifts by whole turns (the last 10 % of a 2000 s record lies at -42..-33 rad, outside the
+-24..22 rad of the first 80 %), which the MLP, scaled to [0, 1] on the training range, would have
+to extrapolate; with no current the heading does not enter the dynamics. Targets:
 the yaw, pitch and roll accelerations at the next sample (one step ahead, from the plant, not
 among the inputs). Contiguous 80/10/10 split. ``mlp-relu`` (one wide ReLU layer, exponential
 rate decay, patience, two-phase restart; inputs scaled to [0, 1]) against ``linear``
@@ -18,6 +23,7 @@ model's RSS on each channel.
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 import sys
 import time
@@ -62,8 +68,9 @@ def record(seconds: float, seed: int = 0):
     for k in range(samples):
         command = np.array([thrust[k], yaw[k], float(np.clip(pitch[k] - state[10], -limit,
                                                              limit))])
-        rows.append(np.concatenate([state[9:12], state[0:6], state[13:15], [state[12],
-                                                                            command[0]]]))
+        heading = math.remainder(state[11], 2.0 * math.pi)  # compass heading, [-pi, pi]
+        rows.append(np.concatenate([state[9:11], [heading], state[0:6], state[13:15],
+                                    [state[12], command[0]]]))
         state = advance(plant, params, state, command, STEP, 0.02)
         rate = plant.derivatives(state, command, params)
         accelerations.append([rate[5], rate[4], rate[3]])
@@ -80,13 +87,15 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/seed003.json")
     parser.add_argument("--seconds", type=float, default=2000.0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random commands")
     options = parser.parse_args(argv)
     print(f"recording {options.seconds:g} s of the AUV at 10 Hz", file=sys.stderr, flush=True)
-    x, y = record(options.seconds)
+    x, y = record(options.seconds, options.seed)
     n = len(x)
     train, validation, test = slice(0, int(0.8 * n)), slice(int(0.8 * n), int(0.9 * n)), \
         slice(int(0.9 * n), n)
-    results = {"machine": platform.platform(), "samples": n, "learners": {}}
+    results = {"machine": platform.platform(), "samples": n, "seed": options.seed,
+               "learners": {}}
     for learner, hyper in LEARNERS.items():
         print(f"training {learner}", file=sys.stderr, flush=True)
         model = ScaledModel(make_identifier(learner, **hyper))

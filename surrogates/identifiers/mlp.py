@@ -134,7 +134,8 @@ class TorchMLP(Identifier, ABC):
             carry_on = stopper.update(epoch, network, loss, predict)
             stopper.history[-1]["train_mse"] = train_loss
             if progress:
-                progress(epoch / self.max_epochs, f"epoch {epoch}/{self.max_epochs} train "
+                budget = self._epoch_budget()
+                progress(epoch / budget, f"epoch {epoch}/{budget} train "
                          f"{train_loss:.3g} validation {loss:.3g}")
             return carry_on
 
@@ -149,6 +150,10 @@ class TorchMLP(Identifier, ABC):
                                                  else stopper.best_score),
                          "parameters": int(sum(p.numel() for p in network.parameters()))}
         return self
+
+    def _epoch_budget(self) -> int:
+        """Most epochs :meth:`_train` may run (for progress)."""
+        return self.max_epochs
 
     @abstractmethod
     def _train(self, network, x, y, end_epoch, stopper: EarlyStopping) -> int:

@@ -3,7 +3,9 @@
 One hidden layer of ReLU units (2500 in seed 003), inputs scaled to [0, 1], minibatches (1000),
 Adam with rate alpha = alpha_0 decay^(epoch / decay_epochs). Patience: every new best validation
 loss extends training to at least ``patience`` epochs past it. Phase 2 restarts from the best
-weights of phase 1 with the lower ``second_rate`` and the same patience rule.
+weights of phase 1 with the lower ``second_rate`` and the same patience rule. Each phase has
+its own budget of ``max_epochs`` epochs (a phase 1 that uses its whole budget still leaves
+phase 2 its epochs).
 """
 
 from __future__ import annotations
@@ -36,6 +38,9 @@ class ReluMLP(TorchMLP):
         check_positive("decay_epochs", self.decay_epochs, integer=True)
         check_positive("batch_size", self.batch_size, integer=True)
 
+    def _epoch_budget(self) -> int:
+        return 2 * self.max_epochs
+
     def _train(self, network, x, y, end_epoch, stopper) -> int:
         generator = torch.Generator().manual_seed(self.random_state)
         epoch = 0
@@ -45,7 +50,8 @@ class ReluMLP(TorchMLP):
             optimiser = torch.optim.Adam(network.parameters(), lr=rate)
             schedule = torch.optim.lr_scheduler.LambdaLR(
                 optimiser, lambda e: self.decay ** (e / self.decay_epochs))
-            while epoch < self.max_epochs:
+            phase_end = epoch + self.max_epochs
+            while epoch < phase_end:
                 order = torch.randperm(len(x), generator=generator)
                 total = 0.0
                 for start in range(0, len(x), self.batch_size):

@@ -35,6 +35,15 @@ def _positive(name: str, value: float, unit: str) -> None:
         raise ConfigurationError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
 
 
+def check_turn(turn) -> None:
+    """Validate a turning circle's ``side``, ``heading_change`` [deg] and ``max_duration`` [s]."""
+    _side_sign(turn.side)
+    _positive("max_duration", turn.max_duration, "s")
+    if not turn.heading_change >= 360.0:
+        raise ConfigurationError("heading_change must be at least 360 deg (steady turn "
+                                 f"measured over a full circle), got {turn.heading_change}")
+
+
 @dataclass(frozen=True)
 class Approach:
     """Steady straight approach: shaft speed [rpm], water depth [m], initial surge speed [m/s]."""
@@ -76,12 +85,8 @@ class TurningCircle:
     interface = SURFACE_VESSEL_INTERFACE
 
     def __post_init__(self):
-        _side_sign(self.side)
+        check_turn(self)
         _positive("rudder", self.rudder, "deg")
-        _positive("max_duration", self.max_duration, "s")
-        if not self.heading_change >= 360.0:
-            raise ConfigurationError("heading_change must be at least 360 deg (steady turn "
-                                     f"measured over a full circle), got {self.heading_change}")
 
     @property
     def side_sign(self) -> float:

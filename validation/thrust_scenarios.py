@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from plants import ConfigurationError
 
 from .scenarios import (SIDES, Channel, ConstantRudder, Controller, ZigZagRudder, _positive,
-                        _side_sign)
+                        _side_sign, check_turn)
 
 USV_INTERFACE = (("port_thruster_command", "starboard_thruster_command"),
                  ("u", "v", "r", "x", "y", "psi", "speed"))
@@ -107,8 +107,21 @@ class DifferentialStaircase(Controller):
                 "starboard_thruster_command": self.mean - level}
 
 
+class ThrustTurn:
+    """What the turning circles of thrust-steered craft share (subclasses are dataclasses with
+    ``side``, ``heading_change`` [deg] and ``max_duration`` [s])."""
+
+    kind = "turning_circle"
+    imo = False
+
+    @property
+    def side_sign(self) -> float:
+        """+1 for a turn to starboard, -1 to port."""
+        return _side_sign(self.side)
+
+
 @dataclass(frozen=True)
-class DifferentialTurn:
+class DifferentialTurn(ThrustTurn):
     """USV turning circle: the outer thruster at the approach speed, the inner one slowed by
     ``differential`` percent of it (100: stopped; up to 200: reversed), until the heading has
     changed by ``heading_change`` [deg]."""
@@ -119,20 +132,13 @@ class DifferentialTurn:
     max_duration: float = 900.0
     approach: ThrusterApproach = field(default_factory=ThrusterApproach)
 
-    kind = "turning_circle"
     interface = USV_INTERFACE
-    imo = False
 
     def __post_init__(self):
-        _side_sign(self.side)
+        check_turn(self)
         if not (isinstance(self.differential, (int, float)) and 0 < self.differential <= 200):
             raise ConfigurationError("differential must be in (0, 200] percent of the approach "
                                      f"thruster speed, got {self.differential!r}")
-        _positive("max_duration", self.max_duration, "s")
-
-    @property
-    def side_sign(self) -> float:
-        return _side_sign(self.side)
 
     @property
     def name(self) -> str:
@@ -192,7 +198,7 @@ class Spiral:
 
 
 @dataclass(frozen=True)
-class VectoredTurn:
+class VectoredTurn(ThrustTurn):
     """AUV turning circle at a constant yaw deflection [deg] of the thrust vector."""
 
     deflection: float = 20.0
@@ -201,18 +207,11 @@ class VectoredTurn:
     max_duration: float = 900.0
     approach: ThrustApproach = field(default_factory=ThrustApproach)
 
-    kind = "turning_circle"
     interface = AUV_INTERFACE
-    imo = False
 
     def __post_init__(self):
-        _side_sign(self.side)
+        check_turn(self)
         _positive("deflection", self.deflection, "deg")
-        _positive("max_duration", self.max_duration, "s")
-
-    @property
-    def side_sign(self) -> float:
-        return _side_sign(self.side)
 
     @property
     def name(self) -> str:

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from validation import criteria
-from validation.metrics import crossing, extremum, fit_circle, turning_circle_metrics, zigzag_metrics
+from validation.metrics import (crossing, depth_metrics, extremum, fit_circle, spiral_metrics,
+                                turning_circle_metrics, zigzag_metrics)
 
 
 def circle_track(radius, speed, side, heading0=0.3, duration=None, dt=0.7):
@@ -107,3 +108,25 @@ def test_a_zigzag_that_failed_at_its_first_step_has_no_metrics():
                                names="time,psi,speed")
     m = zigzag_metrics(series, [(0.0, 1.0)], 10.0, 1.0)
     assert m["first_overshoot"] is None and m["overshoots"] == [] and m["period"] is None
+
+
+def test_spiral_takes_the_mean_of_each_hold_s_last_quarter_and_measures_the_loop():
+    levels, hold = (40.0, 0.0, -40.0, 0.0, 40.0), 20.0
+    t = np.arange(0.0, hold * len(levels) + 1e-9, 0.5)
+    # The output at the end of a hold is the response to that hold's level (inputs are held
+    # over [t_k, t_k+1)).
+    step = np.clip(np.ceil(t / hold).astype(int) - 1, 0, len(levels) - 1)
+    steady = np.array([4.0, 0.5, -4.0, -0.5, 4.0])[step]  # deg/s: a loop of 1 deg/s at 0
+    settling = np.exp(-(t - step * hold) / 2.0)  # each hold starts away from its steady rate
+    r = np.radians(steady + 3.0 * settling)
+    series = np.rec.fromarrays([t, r], names="time,r")
+    metrics = spiral_metrics(series, levels, hold)
+    assert metrics["steady_yaw_rates"] == pytest.approx(
+        [4.0, 0.5, -4.0, -0.5, 4.0], abs=3.0 * math.exp(-7.5))
+    assert metrics["loop_width"] == pytest.approx(1.0, abs=0.01)
+
+
+def test_depth_metrics_give_the_final_and_the_largest_change_with_their_sign():
+    z = 20.0 + np.array([0.0, 0.5, 1.5, -2.5, -1.0])
+    metrics = depth_metrics(np.rec.fromarrays([z], names="z"))
+    assert metrics == {"depth_change": -1.0, "largest_depth_change": -2.5}

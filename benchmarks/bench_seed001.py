@@ -9,14 +9,26 @@ each trainer (mlp-lm, mlp-rprop) and network ((10) and (10, 8, 5) sigmoid units)
 * set 1: kinematics (u, v, r, their rates, rudder, shaft speed, depth) -> X, Y, N, through the
   prime-system force surrogate (:class:`surrogates.captive.ForceSurrogate`);
 * set 2: forces X, Y, N, the sway position y and heading psi relative to the carriage, the
-  propeller speed and depth -> u, v, r (seed 001's inverse model; standard scaling of every
-  column). Seed 001 fed the carriage positions x, y; here the surge position relative to the
-  carriage is zero by construction and the propeller speed (at the self-propulsion point of the
-  carriage speed) carries the speed information instead: without it, a run at zero drift has
-  no force that tells 6 kn from 16 kn;
+  propeller speed, depth and carriage speed U -> u, v, r (seed 001's inverse model). Seed 001
+  fed the carriage positions x, y; here the surge position relative to the carriage is zero by
+  construction, and the speed information x carries enters as the carriage speed U (the test's
+  set point, dx/dt) and the propeller speed (at the self-propulsion point of U): without them, a
+  run at zero drift has no force that tells 6 kn from 16 kn. As in set 1 the network works in
+  the prime system (:class:`PrimeInverse`): inputs X/(U^2 L^2), Y/(U^2 L^2), N/(U^2 L^3), y/L,
+  psi, n L/U, z = T/(h - T) and the Froude number; outputs u/U, v/U, r L/U (standard scaling of
+  every column). In dimensional units the yaw rate of a 6 kn run is a third of a 16 kn one's and
+  the forces a ninth, so one network had to learn three different maps; in prime units the
+  speeds share one map (LM (10, 8, 5) yaw-rate r: 0.971-0.994 -> >= 0.996).
 
-and prints Pearson r on the training, validation and test runs per output, like seed 001's
-Tables 5 and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995.
+Rprop (trainrp's step settings) gets 20,000 full-batch epochs and a patience of 2,000: with
+3,000 it was still improving at the last epoch (set 1, (10): best epoch 3,000, X validation
+r 0.991; with 20,000: 0.9985). LM keeps 200 epochs and a patience of 20.
+
+Prints Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
+and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Set 2 with one hidden layer of 10
+units misses it for the yaw rate: that network cannot represent the inverse map even on its own
+training data (yaw-rate r about 0.97-0.98 when fitted to all 126 runs), as in seed 001's Table 6,
+where (10) gave r = 0.962-0.973 for v and r.
 """
 
 from __future__ import annotations
@@ -37,22 +49,58 @@ from surrogates.identifiers import make_identifier
 from validation.pmm import fly_captive, seed001_matrix, split_runs
 
 from results_file import write_results  # benchmarks/ siblings
-from scaled_model import ScaledModel
+from surrogates.dynamics import GRAVITY, Scaler
 
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
-            "mlp-rprop": {"max_epochs": 3000, "patience": 200}}
+            "mlp-rprop": {"max_epochs": 20000, "patience": 2000}}
 NETWORKS = ((10,), (10, 8, 5))
 
 
 def inverse_arrays(results, length: float):
-    """Set 2: (X, Y, N, y, psi, shaft speed, depth) inputs and (u, v, r) targets of flown runs."""
+    """Set 2: (X, Y, N, y, psi, shaft speed, depth, carriage speed U) inputs and (u, v, r)
+    targets of flown runs."""
     inputs, targets = [], []
     for result in results:
         path = result["run"].carriage_path(length)
         inputs.append(np.column_stack([result["forces"], path["y"], path["psi"],
-                                       result["inputs"][:, 7], result["inputs"][:, 8]]))
+                                       result["inputs"][:, 7], result["inputs"][:, 8],
+                                       np.full(len(result["forces"]), result["run"].speed)]))
         targets.append(result["inputs"][:, :3])
     return np.concatenate(inputs), np.concatenate(targets)
+
+
+class PrimeInverse:
+    """Set 2's network in the prime system of the carriage speed U (column 7 of the inputs):
+    inputs X/(U^2 L^2), Y/(U^2 L^2), N/(U^2 L^3), y/L, psi, n L/U, T/(h - T), U/sqrt(g L);
+    outputs u/U, v/U, r L/U; every column standardised. ``fit`` early-stops on ``validation``."""
+
+    def __init__(self, identifier, length: float, draft: float):
+        self.identifier, self.length, self.draft = identifier, length, draft
+
+    def network_inputs(self, x):
+        L, U = self.length, x[:, 7]
+        return np.column_stack([x[:, 0] / (U * L) ** 2, x[:, 1] / (U * L) ** 2,
+                                x[:, 2] / (U * U * L ** 3), x[:, 3] / L, x[:, 4],
+                                x[:, 5] / 60.0 * L / U, self.draft / (x[:, 6] - self.draft),
+                                U / np.sqrt(GRAVITY * L)])
+
+    def output_scale(self, x):
+        return np.column_stack([x[:, 7], x[:, 7], x[:, 7] / self.length])
+
+    def fit(self, x, y, validation):
+        self.x_scaler = Scaler().fit(self.network_inputs(x))
+        self.y_scaler = Scaler().fit(y / self.output_scale(x))
+        xv, yv = validation
+        self.identifier.fit(
+            self.x_scaler.transform(self.network_inputs(x)),
+            self.y_scaler.transform(y / self.output_scale(x)),
+            validation=(self.x_scaler.transform(self.network_inputs(xv)),
+                        self.y_scaler.transform(yv / self.output_scale(xv))))
+        return self
+
+    def predict(self, x):
+        scaled = self.x_scaler.transform(self.network_inputs(x))
+        return self.y_scaler.inverse(self.identifier.predict(scaled)) * self.output_scale(x)
 
 
 def correlations(truth: np.ndarray, guess: np.ndarray) -> list[float]:
@@ -74,9 +122,10 @@ def main(argv=None) -> dict:
                     np.concatenate([r["forces"] for r in runs])) for role, runs in roles.items()},
             ("X", "Y", "N"), lambda identifier: ForceSurrogate(identifier, params.length,
                                                                 params.draft)),
-        "set 2 (forces, path, n -> u, v, r)": (
+        "set 2 (forces, path, n, U -> u, v, r)": (
             {role: inverse_arrays(runs, params.length) for role, runs in roles.items()},
-            ("u", "v", "r"), ScaledModel),
+            ("u", "v", "r"), lambda identifier: PrimeInverse(identifier, params.length,
+                                                              params.draft)),
     }
     results = {"machine": platform.platform(), "runs": len(flown),
                "samples": {role: int(sum(len(r["forces"]) for r in runs))

@@ -9,8 +9,8 @@ independent; 3000 s at 10 Hz). Independent levels alone almost never put both pr
 full ahead or full astern together, so the straight runs at +-1000 rpm (2.96 and -1.72 m/s)
 lay outside the training speeds (-1.52..2.55 m/s) and were extrapolated. Each learner
 (``mlp-momentum``: seed 002's momentum back-propagation with a linearly decaying rate from
-eta_max 0.9 to 0.01; ``mlp-bp``: plain back-propagation at a constant 0.5; sigmoid hidden layer
-of M = N + K + 5 = 13 units, the same 30000 full-batch epochs) learns the one-step dynamics
+eta_max 0.9 to 0.01; ``mlp-bp``: plain back-propagation at the same rate 0.9, held; sigmoid
+hidden layer of M = N + K + 5 = 13 units, the same 30000 full-batch epochs) learns the one-step dynamics
 (u, v, r at sample k, port and starboard propeller speeds averaged over the step,
 (n_k + n_k+1) / 2) -> (u_dot, v_dot, r_dot) (mean over the 0.1 s step), on the first 90 % of
 the record and its port-starboard mirror image (the plant is symmetric about its centreline:
@@ -50,7 +50,7 @@ SEED_TABLE = {  # seed 002 Table 2: (traditional x, y), (modified x, y) [m]
     1000: ((0.147, 0.325), (0.133, 0.287)), -100: ((0.062, 0.103), (0.044, 0.088)),
     -500: ((0.118, 0.103), (0.105, 0.096)), -1000: ((0.138, 0.289), (0.115, 0.244))}
 EPOCHS = 30000
-LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.5, "max_epochs": EPOCHS, "patience": EPOCHS},
+LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS},
             "mlp-momentum": {"hidden": (13,), "eta_max": 0.9, "eta_min": 0.01,
                              "momentum": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS}}
 

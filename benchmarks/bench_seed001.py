@@ -16,19 +16,22 @@ each trainer (mlp-lm, mlp-rprop) and network ((10) and (10, 8, 5) sigmoid units)
   run at zero drift has no force that tells 6 kn from 16 kn. As in set 1 the network works in
   the prime system (:class:`PrimeInverse`): inputs X/(U^2 L^2), Y/(U^2 L^2), N/(U^2 L^3), y/L,
   psi, n L/U, z = T/(h - T) and the Froude number; outputs u/U, v/U, r L/U (standard scaling of
-  every column). In dimensional units the yaw rate of a 6 kn run is a third of a 16 kn one's and
-  the forces a ninth, so one network had to learn three different maps; in prime units the
+  every column). In dimensional units the yaw rate of a 6 kn run is 3/8 of a 16 kn one's and
+  the forces 1/7, so one network had to learn three different maps; in prime units the
   speeds share one map (LM (10, 8, 5) yaw-rate r: 0.971-0.994 -> >= 0.996).
 
-Rprop (trainrp's step settings) gets 20,000 full-batch epochs and a patience of 2,000: with
-3,000 it was still improving at the last epoch (set 1, (10): best epoch 3,000, X validation
-r 0.991; with 20,000: 0.9985). LM keeps 200 epochs and a patience of 20.
+Rprop (trainrp's step settings) gets 20,000 full-batch epochs and keeps the weights of the best
+validation epoch (patience = budget): with 3,000 epochs it was still improving at the last one
+(set 1, (10): best epoch 3,000, X validation r 0.991; with 20,000: 0.9985), and a patience of
+2,000 stopped set 2's (10, 8, 5) on a plateau at epoch 6,886 (yaw-rate validation r 0.9936;
+its best validation epoch over 20,000 is 19,924: 0.9952). LM keeps 200 epochs, patience 20.
 
 Prints Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
-and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Set 2 with one hidden layer of 10
-units misses it for the yaw rate: that network cannot represent the inverse map even on its own
-training data (yaw-rate r about 0.97-0.98 when fitted to all 126 runs), as in seed 001's Table 6,
-where (10) gave r = 0.962-0.973 for v and r.
+and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: set 1 and set 2's
+(10, 8, 5) networks meet it; set 2 with one hidden layer of 10 units does not (yaw rate r
+0.86-0.98, sway speed 0.970-0.995): that network cannot represent the inverse map even on its
+own data (yaw-rate r 0.96-0.98 fitted to all 126 runs, 150-600 LM epochs), as in seed 001's
+Table 6, where (10) gave r = 0.962-0.973 for v and r.
 """
 
 from __future__ import annotations
@@ -52,7 +55,7 @@ from results_file import write_results  # benchmarks/ siblings
 from surrogates.dynamics import GRAVITY, Scaler
 
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
-            "mlp-rprop": {"max_epochs": 20000, "patience": 2000}}
+            "mlp-rprop": {"max_epochs": 20000, "patience": 20000}}
 NETWORKS = ((10,), (10, 8, 5))
 
 
@@ -144,10 +147,10 @@ def main(argv=None) -> dict:
                     for role, (x, y) in arrays.items():
                         row[role] = correlations(y, model.predict(x))[index]
                     results["rows"].append(row)
-    print(f"{'set':36s} {'output':6s} {'hidden':10s} {'trainer':10s} {'train r':>9s} "
+    print(f"{'set':38s} {'output':6s} {'hidden':10s} {'trainer':10s} {'train r':>9s} "
           f"{'valid. r':>9s} {'test r':>9s}")
     for row in results["rows"]:
-        print(f"{row['set']:36s} {row['output']:6s} {str(tuple(row['hidden'])):10s} "
+        print(f"{row['set']:38s} {row['output']:6s} {str(tuple(row['hidden'])):10s} "
               f"{row['trainer']:10s} {row['train']:9.5f} {row['validation']:9.5f} "
               f"{row['test']:9.5f}")
     worst = min(min(row[role] for role in ("train", "validation", "test"))

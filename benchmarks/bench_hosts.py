@@ -65,7 +65,7 @@ def main(argv=None) -> int:
         folder = Path(scratch)
         master = compile_master(folder)
         for label, fmu in build_fmus(folder).items():
-            environment = None if "native" in label else python_host_environment()
+            environment = None if "native" in label else python_host_environment(fmu)
             runners = {"fmpy": run_fmpy, "libcosim": run_libcosim, "ecos": run_ecos,
                        "c-master": lambda f, s, q, o: run_c_master(master, f, s, q, o,
                                                                    folder / "c", environment)}

@@ -1,8 +1,10 @@
-"""A minimal fmpy-level master used by the tests: instantiate, initialise, step, read."""
+"""A minimal fmpy-level master used by the tests (instantiate, initialise, step, read), and
+damaged copies of FMUs for the fault tests."""
 
 from __future__ import annotations
 
 import contextlib
+import zipfile
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
@@ -58,3 +60,23 @@ def open_fmu(path, start_values=None, instance_name="test", tmp_dir=None, messag
 
 def read(fmu, references, names):
     return dict(zip(names, fmu.getReal([references[n] for n in names])))
+
+
+def rebuilt(fmu_path, target, edit):
+    """A copy of ``fmu_path`` whose members are passed through ``edit(name, bytes)`` (None
+    leaves the member out)."""
+    with zipfile.ZipFile(fmu_path) as source, zipfile.ZipFile(target, "w") as copy:
+        for info in source.infolist():
+            data = edit(info.filename, source.read(info))
+            if data is not None:
+                copy.writestr(info, data)
+    return target
+
+
+def damaged_onnx(fmu_path, target, damage):
+    """A copy of a surrogate FMU whose ONNX resource is "missing" or "corrupted"."""
+    def edit(name, data):
+        if name.endswith(".onnx"):
+            return None if damage == "missing" else b"not a model: 100% garbage"
+        return data
+    return rebuilt(fmu_path, target, edit)

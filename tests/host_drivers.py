@@ -12,15 +12,14 @@ h throughout.
 from __future__ import annotations
 
 import os
-import site
 import subprocess
-import sys
-import sysconfig
 import time
 from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
+
+from fmu_build import host_env
 
 from .fmu_driver import open_fmu
 
@@ -117,15 +116,13 @@ def compile_master(folder: Path) -> Path:
     return binary
 
 
-def python_host_environment() -> dict:
-    """What a C host needs for our pythonfmu FMUs (fmu.md): this Python's libpython preloaded,
-    its home and its packages."""
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
-    if not libpython.exists():
-        raise RuntimeError(f"this Python has no shared libpython ({libpython}) for a C host")
-    return {"PATH": os.environ.get("PATH", ""), "LD_PRELOAD": str(libpython),
-            "PYTHONHOME": sys.base_prefix,
-            "PYTHONPATH": os.pathsep.join(site.getsitepackages())}
+def python_host_environment(fmu) -> dict:
+    """What a C host needs for a pythonfmu FMU, as `vesselfmu host-env` gives it (this Python's
+    libpython preloaded, its home and its packages), plus PATH."""
+    needs = host_env.inspect(fmu)
+    if needs.missing:
+        raise RuntimeError(f"{fmu} cannot run in a C host here: {'; '.join(needs.missing)}")
+    return {"PATH": os.environ.get("PATH", ""), **needs.variables}
 
 
 def c_master_process(master, fmu, start, lines, outputs, folder, environment=None):

@@ -14,7 +14,6 @@ import re
 import resource
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,9 @@ from fmu_build.builder import build_plant_fmu
 from fmu_build.slave_base import MAX_SUBSTEPS
 from plants import get_plant
 
-from .fmu_driver import initialise, instantiate, open_fmu, read
-from .host_drivers import compile_master, c_master_process, python_host_environment
+from .fmu_driver import damaged_onnx, initialise, instantiate, open_fmu, read, rebuilt
+from .host_drivers import (c_master_process, compile_master, python_host_environment,
+                           run_fmpy)
 
 STATES = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed")
 DEG = math.pi / 180
@@ -43,13 +43,10 @@ def fmu(request):
     return request.getfixturevalue(name)
 
 
-def _run(fmu_path, start, commands, steps, h=0.5, name="run"):
-    """States after ``steps`` doSteps of ``h`` with ``commands`` held (one instance)."""
-    with open_fmu(fmu_path, start, name) as (instance, refs):
-        instance.setReal([refs[n] for n in commands], list(commands.values()))
-        for k in range(steps):
-            instance.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
-        return np.array(instance.getReal([refs[n] for n in STATES]))
+def _run(fmu_path, start, commands, steps, h=0.5, outputs=STATES):
+    """``outputs`` after ``steps`` doSteps of ``h`` with ``commands`` held (one instance)."""
+    rows, _ = run_fmpy(fmu_path, start, [(h, commands)] + [(h, {})] * (steps - 1), outputs)
+    return rows[-1]
 
 
 def _refused(instance, messages, pattern, t=0.0, h=0.5):
@@ -60,16 +57,6 @@ def _refused(instance, messages, pattern, t=0.0, h=0.5):
     logged = messages[count:]
     assert any(status == ERROR and re.search(pattern, text) for status, text in logged), logged
     assert not any("%" in text for _, text in messages)
-
-
-def _rebuilt(fmu_path, target, edit):
-    """A copy of ``fmu_path`` whose members are passed through ``edit(name, bytes)``."""
-    with zipfile.ZipFile(fmu_path) as source, zipfile.ZipFile(target, "w") as copy:
-        for info in source.infolist():
-            data = edit(info.filename, source.read(info))
-            if data is not None:
-                copy.writestr(info, data)
-    return target
 
 
 def test_nan_and_inf_inputs_are_refused_and_the_state_kept(fmu):
@@ -112,14 +99,8 @@ def test_thruster_commands_far_beyond_the_limits_saturate_and_nan_is_refused(pla
                  for name, limit in limited.items()}
     states = [v.name for v in get_plant(plant).states]
 
-    def run(commands):
-        with open_fmu(path, {}, plant) as (instance, refs):
-            instance.setReal([refs[n] for n in commands], list(commands.values()))
-            for k in range(50):
-                instance.doStep(currentCommunicationPoint=k * 0.2, communicationStepSize=0.2)
-            return np.array(instance.getReal([refs[n] for n in states]))
-
-    np.testing.assert_array_equal(run(extreme), run(at_limits))
+    np.testing.assert_array_equal(_run(path, {}, extreme, 50, h=0.2, outputs=states),
+                                  _run(path, {}, at_limits, 50, h=0.2, outputs=states))
     messages = []
     with open_fmu(path, {}, plant, messages=messages) as (instance, refs):
         for name in extreme:
@@ -217,7 +198,7 @@ def test_state_round_trip_mid_manoeuvre_continues_exactly(fmu):
 
 def test_two_instances_of_one_fmu_are_independent(fmu):
     port, starboard = ({"rudder_command": a * DEG} for a in (-25, 10))
-    alone = [_run(fmu, START, c, 100, name=n) for c, n in ((port, "a"), (starboard, "b"))]
+    alone = [_run(fmu, START, c, 100) for c in (port, starboard)]
     with open_fmu(fmu, START, "a") as (first, refs), open_fmu(fmu, START, "b") as (second, _):
         first.setReal([refs["rudder_command"]], list(port.values()))
         second.setReal([refs["rudder_command"]], list(starboard.values()))
@@ -257,7 +238,7 @@ def _injected_plant(tanker_fmu, tmp_path):
             return data.replace(b"def derivatives(", f"def derivatives(*_a, **_k):\n    raise "
                                 f"RuntimeError({INJECTED!r})\n\n\ndef _derivatives(".encode(), 1)
         return data
-    return _rebuilt(tanker_fmu, tmp_path / "failing_plant.fmu", edit)
+    return rebuilt(tanker_fmu, tmp_path / "failing_plant.fmu", edit)
 
 
 def _injected_surrogate(python_surrogate_fmu, tmp_path):
@@ -267,7 +248,7 @@ def _injected_surrogate(python_surrogate_fmu, tmp_path):
                                 f"        raise RuntimeError({INJECTED!r})\n\n"
                                 f"    def _unused(self, state".encode(), 1)
         return data
-    return _rebuilt(python_surrogate_fmu, tmp_path / "failing_surrogate.fmu", edit)
+    return rebuilt(python_surrogate_fmu, tmp_path / "failing_surrogate.fmu", edit)
 
 
 EXCEPTION_CHECK = """
@@ -315,19 +296,11 @@ def test_an_exception_and_percent_signs_reach_a_c_host_safely(tanker_fmu, tmp_pa
     failing = _injected_plant(tanker_fmu, tmp_path)
     master = compile_master(tmp_path)
     done = c_master_process(master, failing, START, ["STEP 0.5 0", "STEP 0.5 0"], ("u",),
-                            tmp_path, python_host_environment())
+                            tmp_path, python_host_environment(failing))
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.count("STATUS 2") == 2
     assert "internal error RuntimeError: injected 100 percent failure" in done.stderr
     assert "error state" in done.stderr
-
-
-def _damaged_onnx(fmu_path, target, damage):
-    def edit(name, data):
-        if name.endswith(".onnx"):
-            return None if damage == "missing" else b"not a model: 100% garbage"
-        return data
-    return _rebuilt(fmu_path, target, edit)
 
 
 @pytest.mark.parametrize("damage", ["missing", "corrupted"])
@@ -335,7 +308,7 @@ def test_a_missing_or_corrupted_onnx_resource(damage, python_surrogate_fmu,
                                               native_surrogate_fmu, tmp_path):
     """The pythonfmu surrogate instantiates (libcosim and ecos crash on a failed fmi2Instantiate:
     tests/test_hosts.py), says why when initialisation ends and refuses every step."""
-    python_fmu = _damaged_onnx(python_surrogate_fmu, tmp_path / "python.fmu", damage)
+    python_fmu = damaged_onnx(python_surrogate_fmu, tmp_path / "python.fmu", damage)
     messages = []
     with open_fmu(python_fmu, START, messages=messages) as (instance, _):
         reason = "is missing" if damage == "missing" else "is not a valid ONNX model"
@@ -343,7 +316,7 @@ def test_a_missing_or_corrupted_onnx_resource(damage, python_surrogate_fmu,
                    f"resources/model.onnx {reason}" in text for status, text in messages), messages
         _refused(instance, messages, "error state")
     # The native FMU carries the network compiled in: the ONNX copy is documentation only.
-    native_fmu = _damaged_onnx(native_surrogate_fmu, tmp_path / "native.fmu", damage)
+    native_fmu = damaged_onnx(native_surrogate_fmu, tmp_path / "native.fmu", damage)
     commands = {"rudder_command": 10 * DEG}
     np.testing.assert_array_equal(_run(native_fmu, START, commands, 20),
                                   _run(native_surrogate_fmu, START, commands, 20))

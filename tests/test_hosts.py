@@ -20,7 +20,6 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +29,7 @@ from fmu_build.builder import build_surrogate_fmu
 from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
+from .fmu_driver import damaged_onnx
 from .host_drivers import (compile_master, python_host_environment, relative_difference,
                            run_c_master, run_ecos, run_fmpy, run_libcosim)
 
@@ -81,7 +81,7 @@ def test_every_host_gives_the_results_of_fmpy(host, fmu, master, tmp_path):
         # exit unless the host leaves with _exit (see master.c).
         with tempfile.TemporaryDirectory(prefix="v", dir="/tmp") as short:
             rows, _ = run_c_master(master, fmu, START, sequence, OUTPUTS, Path(short),
-                                   None if "native" in fmu.name else python_host_environment())
+                                   None if "native" in fmu.name else python_host_environment(fmu))
     else:
         _require({"libcosim": "libcosimpy", "ecos": "ecospy"}[host])
         rows, _ = {"libcosim": run_libcosim, "ecos": run_ecos}[host](fmu, START, sequence,
@@ -129,11 +129,7 @@ def test_a_surrogate_without_its_onnx_resource_does_not_crash_the_host(host,
     """In a fresh process, in case it crashes (as both did when fmi2Instantiate failed): the
     host gets the refusal and the process ends normally."""
     _require({"libcosim": "libcosimpy", "ecos": "ecospy"}[host])
-    damaged = tmp_path / "no_onnx.fmu"
-    with zipfile.ZipFile(python_surrogate_fmu) as source, zipfile.ZipFile(damaged, "w") as copy:
-        for info in source.infolist():
-            if not info.filename.endswith(".onnx"):
-                copy.writestr(info, source.read(info))
+    damaged = damaged_onnx(python_surrogate_fmu, tmp_path / "no_onnx.fmu", "missing")
     done = subprocess.run([sys.executable, "-c", HOST_SURVIVAL.format(start=START), str(damaged),
                            host], capture_output=True, text=True, timeout=300,
                           cwd=Path(__file__).parents[1])
@@ -144,7 +140,7 @@ def test_variable_steps_in_the_c_master_equal_fmpy(master, tanker_fmu, native_su
                                                    tmp_path):
     sequence = _variable_sequence()
     for fmu, environment in ((native_surrogate_fmu, None),
-                             (tanker_fmu, python_host_environment())):
+                             (tanker_fmu, python_host_environment(tanker_fmu))):
         reference, _ = run_fmpy(fmu, START, sequence, OUTPUTS)
         rows, _ = run_c_master(master, fmu, START, sequence, OUTPUTS, tmp_path / fmu.stem,
                                environment)

@@ -20,39 +20,26 @@ import tempfile
 import time
 from pathlib import Path
 
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import read_model_description
 
-from fmu_build.builder import build_plant_fmu
-from plants import PLANTS
-from validation.main_job import run_main_job
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests package
 
-from results_file import write_results  # a benchmarks/ sibling
+from fmu_build.builder import build_plant_fmu  # noqa: E402
+from plants import PLANTS  # noqa: E402
+from tests.host_drivers import run_fmpy  # noqa: E402
+from validation.main_job import run_main_job  # noqa: E402
+
+from results_file import write_results  # noqa: E402  (a benchmarks/ sibling)
 
 STEP = 0.1
 
 
-def step_microseconds(fmu_path: Path, folder: Path, steps: int, repeats: int = 3) -> list:
-    description = read_model_description(str(fmu_path))
-    outputs = [v.valueReference for v in description.modelVariables if v.causality == "output"]
-    unzipped = extract(str(fmu_path), str(folder / fmu_path.stem))
-    timings = []
-    for repeat in range(repeats):
-        fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
-                        modelIdentifier=description.coSimulation.modelIdentifier,
-                        instanceName=f"bench{repeat}")
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        started = time.perf_counter()
-        for k in range(steps):
-            fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
-            fmu.getReal(outputs)
-        timings.append((time.perf_counter() - started) / steps * 1e6)
-        fmu.terminate()
-        fmu.freeInstance()
-    return timings
+def step_microseconds(fmu_path: Path, steps: int, repeats: int = 3) -> list:
+    """The fmpy loop of tests/host_drivers.py (doStep, getReal of every output), per step."""
+    outputs = [v.name for v in read_model_description(str(fmu_path)).modelVariables
+               if v.causality == "output"]
+    return [run_fmpy(fmu_path, {}, [(STEP, {})] * steps, outputs)[1] / steps * 1e6
+            for _ in range(repeats)]
 
 
 def main(argv=None) -> int:
@@ -65,7 +52,7 @@ def main(argv=None) -> int:
         folder = Path(scratch)
         for name in sorted(PLANTS):
             fmu = build_plant_fmu(name, folder / f"{name}.fmu")
-            timings = step_microseconds(fmu, folder, args.steps)
+            timings = step_microseconds(fmu, args.steps)
             started = time.perf_counter()
             run_main_job(name, folder / f"{name}-job", surrogates=(), pmm=False,
                          progress=lambda text: None)

@@ -44,6 +44,13 @@ def check_turn(turn) -> None:
                                  f"measured over a full circle), got {turn.heading_change}")
 
 
+def check_executes(executes) -> None:
+    """A zig-zag needs an integer number of orders, at least three (two overshoots)."""
+    if not (isinstance(executes, int) and executes >= 3):
+        raise ConfigurationError(f"executes must be an integer >= 3 (first and second "
+                                 f"overshoot need three), got {executes!r}")
+
+
 @dataclass(frozen=True)
 class Approach:
     """Steady straight approach: shaft speed [rpm], water depth [m], initial surge speed [m/s]."""
@@ -125,9 +132,7 @@ class ZigZag:
         _positive("rudder", self.rudder, "deg")
         _positive("heading", self.heading, "deg")
         _positive("max_duration", self.max_duration, "s")
-        if not (isinstance(self.executes, int) and self.executes >= 3):
-            raise ConfigurationError(f"executes must be an integer >= 3 (first and second "
-                                     f"overshoot need three), got {self.executes!r}")
+        check_executes(self.executes)
 
     @property
     def side_sign(self) -> float:

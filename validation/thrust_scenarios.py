@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from plants import ConfigurationError
 
 from .scenarios import (SIDES, Channel, ConstantRudder, Controller, ZigZagRudder, _positive,
-                        _side_sign, check_turn)
+                        _side_sign, check_executes, check_turn)
 
 USV_INTERFACE = (("port_thruster_command", "starboard_thruster_command"),
                  ("u", "v", "r", "x", "y", "psi", "speed"))
@@ -246,8 +246,7 @@ class VerticalZigZag:
         _positive("deflection", self.deflection, "deg")
         _positive("pitch", self.pitch, "deg")
         _positive("max_duration", self.max_duration, "s")
-        if not (isinstance(self.executes, int) and self.executes >= 3):
-            raise ConfigurationError(f"executes must be an integer >= 3, got {self.executes!r}")
+        check_executes(self.executes)
 
     @property
     def side_sign(self) -> float:

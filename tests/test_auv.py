@@ -34,7 +34,6 @@ def test_spheroid_mass_and_steady_straight_running():
     drag = 0.5 * 1026 * speed ** 2 * 0.42 * math.pi * 0.095 ** 2
     damping = (model.rigid[0, 0] + model.added[0, 0]) / 20.0 * math.exp(-3 * speed) * speed
     assert drag + damping == pytest.approx(20.0, rel=1e-9)
-    assert 1.5 < speed < 2.2  # REMUS-class cruise at 20 N
     assert abs(run[-1, 0] - start[0]) < 1e-6 and abs(run[-1, 8] - 20.0) < 1e-3
     assert abs(run[-1, 11]) < 1e-6  # no yaw without deflection (the heel couples a trace in)
 

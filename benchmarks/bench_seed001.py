@@ -52,7 +52,8 @@ from surrogates.identifiers import make_identifier
 from validation.pmm import fly_captive, seed001_matrix, split_runs
 
 from results_file import write_results  # benchmarks/ siblings
-from surrogates.dynamics import GRAVITY, Scaler
+from surrogates.dynamics import Scaler
+from surrogates.vehicles import GRAVITY
 
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
             "mlp-rprop": {"max_epochs": 20000, "patience": 20000}}

@@ -40,7 +40,7 @@ def onnx_microseconds(model: bytes, surrogate, repeats: int = 2000) -> float:
     session = ort.InferenceSession(model, providers=["CPUExecutionProvider"])
     feed = {"state": np.array([[8.0, 0.1, 0.001, 0.0, 0.0, 0.0, 0.1, 80.0]]),
             "command": np.array([[0.2, 80.0, 100.0]]), "dt": np.array([[0.1]]),
-            "actuator": surrogate.actuators.vector()[None, :]}
+            "actuator": surrogate.actuator_vector}
     timings = []
     for _ in range(repeats):
         started = time.perf_counter()

@@ -104,6 +104,7 @@ CONVENTIONS = ("body axes x forward, y starboard; earth x north, y east; psi clo
                "units, shaft speeds in rpm")
 SURROGATE_KEYS = ("vesselfmu.plant", "vesselfmu.identifier", "vesselfmu.envelope",
                   "vesselfmu.draft", "vesselfmu.inputs")
+DYNAMIC_KEYS = ("vesselfmu.vehicle", "vesselfmu.actuators")
 
 
 def model_card(plant, params) -> dict:
@@ -293,13 +294,17 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path, native: bool
                                                    "draft": meta["vesselfmu.draft"]},
                         variables=interface.captive_variables(), card=card,
                         resources={"model.onnx": model}, output=output, direct_feedthrough=True)
+    missing = [k for k in DYNAMIC_KEYS if k not in meta]
+    if missing:
+        raise ConfigurationError(f"{model_path} is not a dynamic vesselfmu surrogate of this "
+                                 f"version: metadata lacks {', '.join(missing)}; retrain it")
     plant, params = surrogate_interface(meta)
     card = surrogate_card(meta, plant, params, "Python 3 with numpy and onnxruntime; pythonfmu's "
                                                "binary loads the host's libpython")
     title = card["title"]
     config = {"model": "model.onnx", "actuators": meta["vesselfmu.actuators"],
               "actuator_names": list(meta["vesselfmu.inputs"]["actuator"]),
-              "draft": meta["vesselfmu.draft"], "envelope": meta["vesselfmu.envelope"]}
+              "vehicle": meta["vesselfmu.vehicle"], "envelope": meta["vesselfmu.envelope"]}
     return _package(stem=f"{plant.name}_{identifier['name'].replace('-', '_')}", title=title,
                     model_name=f"vesselfmu {identifier['name']} surrogate of {plant.name}",
                     slave="surrogate_slave.SurrogateSlave",

@@ -1,15 +1,17 @@
 /* The generic native co-simulation slave for vesselfmu surrogates (FMI 2.0, C99).
  *
  * Compiled by fmu_build/native.py together with a generated "model.h" that defines the variable
- * table (value references, starts, causalities), the surrogate's draft, training envelope and
- * actuator settings, and step_graph(): the surrogate's ONNX step graph translated to C (state,
- * command, dt, actuator -> next_state, state_derivative). Behaviour is that of the Python
+ * table (value references, starts, causalities), the vehicle layout (state size, which initial
+ * conditions set which states, which actuator states start at their saturated command, lower
+ * bounds on inputs), the training envelope and actuator settings, and step_graph(): the
+ * surrogate's ONNX step graph translated to C (state, command, dt, actuator -> next_state,
+ * state_derivative, features). Behaviour is that of the Python
  * surrogate slave (fmu_build/surrogate_slave.py, fmu_build/slave_base.py):
  *  - the communication step is split into equal RK4 sub-steps of at most max_integration_step;
  *  - initial_surge_speed = 0 starts on the surrogate's straight-line equilibrium (grid search for
  *    the first decelerating speed, then bisection on the surge acceleration);
  *  - bad settings are logged when initialisation ends and every later doStep is refused with
- *    fmi2Discard; a failing step (non-finite input, depth not above the draft, non-positive step,
+ *    fmi2Discard; a failing step (non-finite input, an input below its bound, non-positive step,
  *    non-finite state) is logged and answered with fmi2Discard, leaving the state unchanged;
  *  - in_envelope is 1 while the features lie within the training ranges (2 percent slack), and a
  *    warning is logged when they leave;
@@ -54,7 +56,6 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
-#define STATE_SIZE 8
 #define SERIAL_MAGIC 0x76666d75u /* "vfmu" */
 
 /* doStep is allowed only while STEPPING (after exitInitializationMode, before terminate). */
@@ -66,7 +67,7 @@ static const char *const PHASE_NAMES[] = {"instantiated", "initialising", "stepp
 
 typedef struct {
     double values[VARIABLE_COUNT]; /* every variable by value reference (outputs included) */
-    double state[STATE_SIZE];      /* u v r x y psi rudder_angle shaft_speed */
+    double state[STATE_SIZE];      /* the imitated plant's states, in its order */
     double actuators[ACTUATOR_COUNT];
     double time;
     int failed;
@@ -98,52 +99,57 @@ static void report(Instance *instance, fmi2Status status, const char *format, ..
 /* ------------------------------------------------------------------ model */
 static int finite_positive(double value) { return isfinite(value) && value > 0.0; }
 
-static const char *check_commands(const Instance *instance, double commands[3]) {
+static const char *check_commands(const Instance *instance, double commands[INPUT_COUNT]) {
     static char reason[256];
-    for (int i = 0; i < 3; ++i) commands[i] = instance->now.values[INPUT_VR[i]];
-    for (int i = 0; i < 3; ++i)
+    for (int i = 0; i < INPUT_COUNT; ++i) commands[i] = instance->now.values[INPUT_VR[i]];
+    for (int i = 0; i < INPUT_COUNT; ++i)
         if (!isfinite(commands[i])) {
-            snprintf(reason, sizeof reason, "inputs must be finite numbers, got [%g, %g, %g]",
-                     commands[0], commands[1], commands[2]);
+            snprintf(reason, sizeof reason, "inputs must be finite numbers, got %s = %g",
+                     INPUT_NAMES[i], commands[i]);
             return reason;
         }
-    if (!(commands[2] > DRAFT)) {
-        snprintf(reason, sizeof reason, "water_depth = %g m must exceed the draft (%g m)",
-                 commands[2], DRAFT);
-        return reason;
+    for (int i = 0; i < BOUND_COUNT; ++i) {
+        double value = commands[BOUND_INPUT[i]];
+        if (BOUND_STRICT[i] ? !(value > BOUND_LOWER[i]) : !(value >= BOUND_LOWER[i])) {
+            snprintf(reason, sizeof reason, "%s = %g must %s %g: %s", INPUT_NAMES[BOUND_INPUT[i]],
+                     value, BOUND_STRICT[i] ? "exceed" : "be at least", BOUND_LOWER[i],
+                     BOUND_WHY[i]);
+            return reason;
+        }
     }
     return NULL;
 }
 
 static void run_graph(const Instance *instance, const double state[STATE_SIZE],
-                      const double commands[3], double dt, double next[STATE_SIZE],
-                      double rate[STATE_SIZE]) {
-    step_graph(state, commands, &dt, instance->now.actuators, next, rate);
+                      const double commands[INPUT_COUNT], double dt, double next[STATE_SIZE],
+                      double rate[STATE_SIZE], double features[FEATURE_COUNT]) {
+    step_graph(state, commands, &dt, instance->now.actuators, next, rate, features);
 }
 
-static double surge_acceleration(const Instance *instance, double u, double shaft,
-                                 const double commands[3]) {
-    double state[STATE_SIZE] = {u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, shaft}, next[STATE_SIZE],
-           rate[STATE_SIZE];
-    run_graph(instance, state, commands, 1e-3, next, rate);
+static double surge_acceleration(const Instance *instance, const double start[STATE_SIZE],
+                                 double u, const double commands[INPUT_COUNT]) {
+    double state[STATE_SIZE], next[STATE_SIZE], rate[STATE_SIZE], features[FEATURE_COUNT];
+    memcpy(state, start, sizeof state);
+    state[0] = u;
+    run_graph(instance, state, commands, 1e-3, next, rate, features);
     return rate[0];
 }
 
 /* The stable straight-line speed: the first accelerating-to-decelerating crossing on a grid of
  * 61 speeds from 0.1 m/s to 1.5 times the fastest speed seen in training, then bisection. */
-static int straight_line_speed(const Instance *instance, double shaft, const double commands[3],
-                               double *speed) {
+static int straight_line_speed(const Instance *instance, const double start[STATE_SIZE],
+                               const double commands[INPUT_COUNT], double *speed) {
     const int points = 61;
     double high_end = 1.5 * ENVELOPE_HIGH[0], previous_u = MINIMUM_SPEED;
-    int previous = surge_acceleration(instance, previous_u, shaft, commands) > 0.0;
+    int previous = surge_acceleration(instance, start, previous_u, commands) > 0.0;
     for (int i = 1; i < points; ++i) {
         double u = MINIMUM_SPEED + (high_end - MINIMUM_SPEED) * i / (points - 1);
-        int accelerating = surge_acceleration(instance, u, shaft, commands) > 0.0;
+        int accelerating = surge_acceleration(instance, start, u, commands) > 0.0;
         if (previous && !accelerating) {
             double low = previous_u, high = u;
             while (high - low > 1e-10) {
                 double middle = 0.5 * (low + high);
-                if (surge_acceleration(instance, middle, shaft, commands) > 0.0) low = middle;
+                if (surge_acceleration(instance, start, middle, commands) > 0.0) low = middle;
                 else high = middle;
             }
             *speed = 0.5 * (low + high);
@@ -156,9 +162,9 @@ static int straight_line_speed(const Instance *instance, double shaft, const dou
 }
 
 static void check_envelope(Instance *instance, const double state[STATE_SIZE],
-                           const double commands[3]) {
-    double point[FEATURE_COUNT] = {state[0], state[1], state[2], state[6], state[7],
-                                   DRAFT / (commands[2] - DRAFT)};
+                           const double commands[INPUT_COUNT]) {
+    double next[STATE_SIZE], rate[STATE_SIZE], point[FEATURE_COUNT];
+    run_graph(instance, state, commands, 0.0, next, rate, point);
     int outside = -1;
     for (int i = 0; i < FEATURE_COUNT && outside < 0; ++i) {
         double slack = ENVELOPE_SLACK * (ENVELOPE_HIGH[i] - ENVELOPE_LOW[i]);
@@ -173,16 +179,24 @@ static void check_envelope(Instance *instance, const double state[STATE_SIZE],
 }
 
 static void publish(Instance *instance) {
+    double square = 0.0;
     for (int i = 0; i < STATE_SIZE; ++i)
         instance->now.values[STATE_VR[i]] = instance->now.state[i];
-    instance->now.values[SPEED_VR] = hypot(instance->now.state[0], instance->now.state[1]);
+    for (int i = 0; i < SPEED_COUNT; ++i)
+        square += instance->now.state[SPEED_STATE[i]] * instance->now.state[SPEED_STATE[i]];
+    instance->now.values[SPEED_VR] = sqrt(square);
     instance->now.values[ENVELOPE_VR] = instance->now.inside ? 1.0 : 0.0;
+}
+
+/* A start bound: the actuator setting INDEX times VALUE, or the constant VALUE (INDEX < 0). */
+static double start_bound(const Instance *instance, int index, double value) {
+    return index >= 0 ? value * instance->now.actuators[index] : value;
 }
 
 /* The initial state from the current values; returns NULL or the reason it is impossible. */
 static const char *start(Instance *instance) {
     static char reason[256];
-    double *values = instance->now.values, commands[3], surge;
+    double *values = instance->now.values, commands[INPUT_COUNT], state[STATE_SIZE], surge;
     const char *bad;
     if (!finite_positive(values[MAX_STEP_VR])) {
         snprintf(reason, sizeof reason, "max_integration_step must be a finite number > 0 s, "
@@ -199,21 +213,28 @@ static const char *start(Instance *instance) {
         instance->now.actuators[i] = ACTUATOR_VR[i] >= 0 ? values[ACTUATOR_VR[i]]
                                                          : ACTUATOR_DEFAULT[i];
     if ((bad = check_commands(instance, commands))) return bad;
-    double shaft = fmin(fmax(commands[1], 0.0), instance->now.actuators[SHAFT_LIMIT_INDEX]);
-    surge = values[INITIAL_VR[0]];
+    memset(state, 0, sizeof state);
+    for (int i = 0; i < START_COUNT; ++i)
+        state[START_STATE[i]] = fmin(
+            fmax(commands[START_INPUT[i]],
+                 start_bound(instance, START_LOW_INDEX[i], START_LOW_VALUE[i])),
+            start_bound(instance, START_HIGH_INDEX[i], START_HIGH_VALUE[i]));
+    for (int i = 0; i < INITIAL_COUNT; ++i) state[INITIAL_STATE[i]] = values[INITIAL_VR[i]];
+    surge = values[SURGE_VR];
     if (!(isfinite(surge) && surge >= 0.0)) {
         snprintf(reason, sizeof reason, "initial_surge_speed must be >= 0 m/s (0: equilibrium), "
                  "got %g", surge);
         return reason;
     }
-    if (surge == 0.0 && !straight_line_speed(instance, shaft, commands, &surge)) {
-        snprintf(reason, sizeof reason, "the surrogate has no straight-line equilibrium between "
-                 "%g and %.3g m/s at %g rpm; set initial_surge_speed > 0", MINIMUM_SPEED,
-                 1.5 * ENVELOPE_HIGH[0], shaft);
-        return reason;
+    if (surge == 0.0) {
+        if (!straight_line_speed(instance, state, commands, &surge)) {
+            snprintf(reason, sizeof reason, "the surrogate has no straight-line equilibrium "
+                     "between %g and %.3g m/s for the inputs set; set initial_surge_speed > 0",
+                     MINIMUM_SPEED, 1.5 * ENVELOPE_HIGH[0]);
+            return reason;
+        }
+        state[0] = surge;
     }
-    double state[STATE_SIZE] = {surge, 0.0, 0.0, values[INITIAL_VR[1]], values[INITIAL_VR[2]],
-                                values[INITIAL_VR[3]], 0.0, shaft};
     memcpy(instance->now.state, state, sizeof state);
     instance->now.inside = 1;
     check_envelope(instance, state, commands);
@@ -375,7 +396,8 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
                              fmi2Boolean no_set_prior) {
     (void)no_set_prior;
     Instance *instance = c;
-    double commands[3], state[STATE_SIZE], next[STATE_SIZE], rate[STATE_SIZE];
+    double commands[INPUT_COUNT], state[STATE_SIZE], next[STATE_SIZE], rate[STATE_SIZE],
+           features[FEATURE_COUNT];
     const char *bad;
     if (instance->now.phase != STEPPING) {
         report(instance, fmi2Error, "do_step refused: the FMU is %s; doStep is allowed only "
@@ -409,7 +431,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
     double dt = step / count;
     memcpy(state, instance->now.state, sizeof state);
     for (long k = 0; k < (long)count; ++k) {
-        run_graph(instance, state, commands, dt, next, rate);
+        run_graph(instance, state, commands, dt, next, rate, features);
         memcpy(state, next, sizeof state);
     }
     for (int i = 0; i < STATE_SIZE; ++i)

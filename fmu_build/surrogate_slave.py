@@ -1,12 +1,15 @@
-"""The one generic co-simulation slave for every trained surrogate (ONNX step graph).
+"""The one generic co-simulation slave for every trained dynamic surrogate (ONNX step graph).
 
 ``resources/config.json`` holds the variable table (the imitated plant's interface plus
-``in_envelope``), the ONNX file name, the actuator settings, draft and training envelope. One
-onnxruntime session per instance is created at instantiation. Each communication step is split
-into equal sub-steps of at most ``max_integration_step`` seconds, one call of the graph each
-(the graph holds the whole RK4 step: scaling, network, kinematics and actuators).
-``initial_surge_speed`` = 0 starts on the surrogate's own straight-line equilibrium (bisection
-on its surge acceleration) for the shaft speed command and depth set before initialisation ends.
+``in_envelope``), the ONNX file name, the actuator settings, the training envelope and the
+vehicle layout (:meth:`surrogates.vehicles.Vehicle.as_dict`: state names, which initial
+conditions set which states, which actuator states start at their saturated command, lower
+bounds on inputs). One onnxruntime session per instance is created at instantiation. Each
+communication step is split into equal sub-steps of at most ``max_integration_step`` seconds,
+one call of the graph each (the graph holds the whole RK4 step: features, scaling, network,
+kinematics and actuators). ``initial_surge_speed`` = 0 starts on the surrogate's own
+straight-line equilibrium (bisection on its surge acceleration) for the inputs set before
+initialisation ends.
 """
 
 from __future__ import annotations
@@ -20,7 +23,6 @@ from .interface import MAX_STEP_NAME
 from .onnx_session import session_or_reason
 from .slave_base import VesselSlave
 
-FEATURES = ("u", "v", "r", "rudder_angle", "shaft_speed", "depth_parameter")
 # Slack on the training ranges before a state counts as outside the envelope (of each range).
 ENVELOPE_SLACK = 0.02
 MINIMUM_SPEED = 0.1  # m/s: the slowest straight-line speed searched
@@ -32,36 +34,47 @@ class SurrogateSlave(VesselSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.session, self.unavailable = session_or_reason(self.resources, self.config["model"])
-        self.draft = float(self.config["draft"])
-        self.envelope = [self.config["envelope"][name] for name in FEATURES]
+        self.vehicle = self.config["vehicle"]
+        self.state_names = self.vehicle["states"]
+        self.envelope = [self.config["envelope"][name] for name in self.vehicle["features"]]
+        self.input_names = [v["name"] for v in self.variables if v["role"] == "input"]
         self.inside = True
         self._initialise(log_failure=False)
 
     # ---------------------------------------------------------------- helpers
-    def _actuators(self) -> np.ndarray:
+    def _settings(self) -> dict:
         settings = {**self.config["actuators"], **self.values_of("parameter")}
         for name, value in settings.items():
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value}")
-        return np.array([[settings[name] for name in self.config["actuator_names"]]])
+        return settings
 
     def _commands(self) -> np.ndarray:
         commands = self.input_vector()
         if not np.all(np.isfinite(commands)):
             raise ValueError(f"inputs must be finite numbers, got {commands.tolist()}")
-        if not commands[2] > self.draft:
-            raise ValueError(f"water_depth = {commands[2]} m must exceed the draft "
-                             f"({self.draft} m)")
+        for bound in self.vehicle["input_bounds"]:
+            value = commands[self.input_names.index(bound["name"])]
+            if not (value > bound["lower"] if bound["strict"] else value >= bound["lower"]):
+                relation = "exceed" if bound["strict"] else "be at least"
+                raise ValueError(f"{bound['name']} = {value:g} must {relation} "
+                                 f"{bound['lower']:g}: {bound['why']}")
         return commands[None, :]
 
     def _run(self, state: np.ndarray, commands: np.ndarray, dt: float):
         return self.session.run(None, {"state": state[None, :], "command": commands,
                                        "dt": np.array([[dt]]), "actuator": self.actuators})
 
-    def _straight_line_speed(self, shaft_speed: float, commands: np.ndarray) -> float:
+    def _bound(self, bound, settings: dict) -> float:
+        if isinstance(bound, str):
+            return -settings[bound[1:]] if bound.startswith("-") else settings[bound]
+        return float(bound)
+
+    def _straight_line_speed(self, state: np.ndarray, commands: np.ndarray) -> float:
         def surge_acceleration(u):
-            state = np.array([u, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, shaft_speed])
-            return self._run(state, commands, 1e-3)[1][0, 0]
+            trial = state.copy()
+            trial[0] = u
+            return self._run(trial, commands, 1e-3)[1][0, 0]
 
         # The first crossing from accelerating to decelerating on a grid over the speeds seen in
         # training (and half again), refined by bisection: the stable straight-line speed.
@@ -70,8 +83,8 @@ class SurrogateSlave(VesselSlave):
         crossings = [i for i in range(60) if signs[i] and not signs[i + 1]]
         if not crossings:
             raise ValueError(f"the surrogate has no straight-line equilibrium between "
-                             f"{grid[0]:g} and {grid[-1]:.3g} m/s at {shaft_speed} rpm; set "
-                             "initial_surge_speed > 0")
+                             f"{grid[0]:g} and {grid[-1]:.3g} m/s for the inputs "
+                             f"{commands[0].tolist()}; set initial_surge_speed > 0")
         low, high = grid[crossings[0]], grid[crossings[0] + 1]
         while high - low > 1e-10:
             middle = 0.5 * (low + high)
@@ -82,11 +95,9 @@ class SurrogateSlave(VesselSlave):
         return 0.5 * (low + high)
 
     def _check_envelope(self, state: np.ndarray, commands: np.ndarray) -> None:
-        depth = commands[0, 2]
-        point = (state[0], state[1], state[2], state[6], state[7],
-                 self.draft / (depth - self.draft))
+        point = self._run(state, commands, 0.0)[2][0]
         outside = [(name, value, low, high) for name, value, (low, high) in
-                   zip(FEATURES, point, self.envelope)
+                   zip(self.vehicle["features"], point, self.envelope)
                    if not (low - ENVELOPE_SLACK * (high - low) <= value
                            <= high + ENVELOPE_SLACK * (high - low))]
         if outside and self.inside:
@@ -101,18 +112,22 @@ class SurrogateSlave(VesselSlave):
         if not (math.isfinite(self.values[MAX_STEP_NAME]) and self.values[MAX_STEP_NAME] > 0):
             raise ValueError(f"{MAX_STEP_NAME} must be a finite number > 0 s, got "
                              f"{self.values[MAX_STEP_NAME]}")
-        self.actuators = self._actuators()
+        settings = self._settings()
+        self.actuators = np.array([[settings[name] for name in self.config["actuator_names"]]])
         commands = self._commands()
+        state = np.zeros(len(self.state_names))
+        for name, (command, lower, upper) in self.vehicle["start_actuators"].items():
+            value = commands[0, self.input_names.index(command)]
+            state[self.state_names.index(name)] = min(max(value, self._bound(lower, settings)),
+                                                      self._bound(upper, settings))
         initial = self.values_of("initial")
-        limit = self.actuators[0, self.config["actuator_names"].index("shaft_speed_limit")]
-        shaft = min(max(commands[0, 1], 0.0), limit)
+        for condition, name in self.vehicle["initial_conditions"].items():
+            state[self.state_names.index(name)] = initial[condition]
         surge = initial["initial_surge_speed"]
         if not (math.isfinite(surge) and surge >= 0.0):
             raise ValueError(f"initial_surge_speed must be >= 0 m/s (0: equilibrium), got {surge}")
         if surge == 0.0:
-            surge = self._straight_line_speed(shaft, commands)
-        state = np.array([surge, 0.0, 0.0, initial["initial_x"], initial["initial_y"],
-                          initial["initial_heading"], 0.0, shaft])
+            state[0] = self._straight_line_speed(state, commands)
         self.inside = True
         self._check_envelope(state, commands)
         return state
@@ -127,10 +142,10 @@ class SurrogateSlave(VesselSlave):
         return state
 
     def _publish(self):
-        for name, value in zip(("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed"),
-                               self.state):
+        for name, value in zip(self.state_names, self.state):
             self.outputs[name] = float(value)
-        self.outputs["speed"] = math.hypot(self.state[0], self.state[1])
+        self.outputs["speed"] = math.sqrt(sum(self.state[self.state_names.index(n)] ** 2
+                                              for n in self.vehicle["speed_of"]))
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
 
     def _extra_state(self):
@@ -138,4 +153,5 @@ class SurrogateSlave(VesselSlave):
 
     def _restore_extra_state(self, saved):
         self.inside = bool(saved["inside"])
-        self.actuators = self._actuators()
+        self.actuators = np.array([[self._settings()[name]
+                                    for name in self.config["actuator_names"]]])

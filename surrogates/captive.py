@@ -19,7 +19,8 @@ from onnx import TensorProto, helper
 
 from plants import ConfigurationError
 
-from .dynamics import GRAVITY, MINIMUM_SPEED, Scaler
+from .dynamics import Scaler
+from .vehicles import GRAVITY, MINIMUM_SPEED
 from .onnx_export import OPSET, Graph, jsonable
 
 INPUT_NAMES = ("u", "v", "r", "u_dot", "v_dot", "r_dot", "rudder_angle", "shaft_speed",

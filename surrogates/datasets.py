@@ -1,24 +1,28 @@
 """Identification datasets: recipes run on a plant (Python or FMU), recorded trials from CSV.
 
 A :class:`Dataset` holds samples at a constant sample time. Alignment, for every source: row k
-is the vessel's state measured at t_k = k * sample_time (u, v, r, x, y, psi, rudder_angle,
-shaft_speed, water depth); for recipes, ``commands[k]`` (rudder_command, shaft_speed_command,
-water_depth) is held constant over [t_k, t_k+1). Recorded trials have no commands: a surrogate is
-identified from the measured actuator states, which is all it needs (the actuator dynamics are
-modelled explicitly, see :mod:`surrogates.dynamics`).
+is the vessel's state measured at t_k = k * sample_time (the plant's states: for the ships u, v,
+r, x, y, psi, rudder_angle, shaft_speed and the water depth); for recipes, ``commands[k]`` (the
+plant's inputs: rudder_command, shaft_speed_command, water_depth for the ships) is held constant
+over [t_k, t_k+1). Recorded trials have no commands: a surrogate is identified from the measured
+actuator states, which is all it needs (the actuator dynamics are modelled explicitly, see
+:mod:`surrogates.dynamics`).
 
-Recipes (all start from the straight-line equilibrium of their first commands):
+Recipes (all start where the plant starts for their first commands: the straight-line
+equilibrium):
 
-* ``seed000``: seed 000's experiment: rudder command A sin(omega t), A = 35 deg,
+* ``seed000`` (ships): seed 000's experiment: rudder command A sin(omega t), A = 35 deg,
   omega = 9 deg/s, through the plant's servo (rate limit 2.33 deg/s, limit 35 deg), constant
   80 rpm, deep water (1000 m), 3000 samples at 1 s.
-* ``random``: episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five, else
-  30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.15-4 with the
+* ``random`` (ships): episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five,
+  else 30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.15-4 with the
   shallow-water parameter T / (h - T) uniform, so h/T = 1.2 lies inside the range; changed over
   120 s ramps): a straight run of 150-400 s, then multi-level rudder alternately to port and
   starboard (0-35 deg, holds 15-150 s).
-* ``prbs``: a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
+* ``prbs`` (ships): a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
   127 clocks), constant shaft speed and depth.
+* ``usv-random`` and ``auv-random`` (``random`` for those plants): :func:`usv_random_commands`,
+  :func:`auv_random_levels` (at 0.1 s).
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ from fmpy.fmi2 import FMU2Slave
 import plants
 from plants import ConfigurationError
 from plants.atomic import write_bytes
-from plants.integrators import simulate
+from plants.integrators import advance, simulate
 
 STATE_NAMES = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed")
 STATE_UNITS = ("m/s", "m/s", "rad/s", "m", "m", "rad", "rad", "rpm")
@@ -53,31 +57,44 @@ DEG = math.pi / 180.0
 
 @dataclass(frozen=True)
 class Dataset:
-    """Samples of one run at a constant ``sample_time`` [s]; see the module docstring."""
+    """Samples of one run at a constant ``sample_time`` [s]; see the module docstring.
+
+    ``states`` has the columns ``state_names`` (the imitated plant's states; the surface-vessel
+    ones by default); ``water_depth`` is the depth history of a surface ship (None for craft
+    without a depth input), ``commands`` the plant's inputs (None for recorded trials).
+    """
 
     time: np.ndarray
     states: np.ndarray
-    water_depth: np.ndarray
+    water_depth: np.ndarray | None
     sample_time: float
     recipe: dict
     commands: np.ndarray | None = None
     alignment: str = field(default=ALIGNMENT)
+    state_names: tuple[str, ...] = STATE_NAMES
 
     def __post_init__(self):
         n = len(self.time)
         if n < 2:
             raise ConfigurationError(f"a dataset needs at least 2 samples, got {n}")
-        if self.states.shape != (n, len(STATE_NAMES)):
-            raise ConfigurationError(f"states must have shape ({n}, {len(STATE_NAMES)}) for "
-                                     f"{', '.join(STATE_NAMES)}, got {self.states.shape}")
-        if self.water_depth.shape != (n,):
+        if self.states.shape != (n, len(self.state_names)):
+            raise ConfigurationError(f"states must have shape ({n}, {len(self.state_names)}) for "
+                                     f"{', '.join(self.state_names)}, got {self.states.shape}")
+        if self.water_depth is not None and self.water_depth.shape != (n,):
             raise ConfigurationError(f"water_depth must have shape ({n},)")
-        for name, values in (("time", self.time), ("states", self.states),
-                             ("water_depth", self.water_depth)):
+        if self.commands is not None and len(self.commands) != n:
+            raise ConfigurationError(f"commands must have {n} rows, got {len(self.commands)}")
+        for name, values in self._arrays():
             if not np.all(np.isfinite(values)):
                 raise ConfigurationError(f"{name} contains NaN or infinite values")
         if not (self.sample_time > 0 and math.isfinite(self.sample_time)):
             raise ConfigurationError(f"sample_time must be > 0 s, got {self.sample_time}")
+
+    def _arrays(self):
+        arrays = [("time", self.time), ("states", self.states)]
+        if self.water_depth is not None:
+            arrays.append(("water_depth", self.water_depth))
+        return arrays
 
     def __len__(self) -> int:
         return len(self.time)
@@ -85,12 +102,12 @@ class Dataset:
     def column(self, name: str) -> np.ndarray:
         if name == "water_depth":
             return self.water_depth
-        return self.states[:, STATE_NAMES.index(name)]
+        return self.states[:, self.state_names.index(name)]
 
     def sha256(self) -> str:
-        """Hash of the samples (time, states, depth) and the sample time."""
+        """Hash of the samples (time, states, depth if any) and the sample time."""
         digest = hashlib.sha256()
-        for array in (self.time, self.states, self.water_depth):
+        for _, array in self._arrays():
             digest.update(np.ascontiguousarray(array, dtype="<f8").tobytes())
         digest.update(repr(float(self.sample_time)).encode())
         return digest.hexdigest()
@@ -98,9 +115,11 @@ class Dataset:
     def segment(self, start: int, stop: int) -> "Dataset":
         """Samples [start, stop) as a dataset of their own."""
         return Dataset(time=self.time[start:stop], states=self.states[start:stop],
-                       water_depth=self.water_depth[start:stop], sample_time=self.sample_time,
+                       water_depth=None if self.water_depth is None else
+                       self.water_depth[start:stop], sample_time=self.sample_time,
                        recipe=self.recipe,
-                       commands=None if self.commands is None else self.commands[start:stop])
+                       commands=None if self.commands is None else self.commands[start:stop],
+                       alignment=self.alignment, state_names=self.state_names)
 
 
 def split_segments(count: int, segments: int = 20, gap: int = 10):
@@ -211,81 +230,194 @@ def prbs_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
                             np.full(samples, water_depth)])
 
 
-RECIPES = {"seed000": seed000_commands, "random": random_commands, "prbs": prbs_commands}
+def _levels(rng, samples: int, sample_time: float, low, high, hold: tuple[float, float],
+            extremes: float = 0.0):
+    """Random levels uniform in [low, high] held for ``hold`` seconds (uniform) each; a
+    fraction ``extremes`` of the levels is at low or high itself (so the limits are in the
+    data)."""
+    column, k = np.empty(samples), 0
+    while k < samples:
+        length = max(1, int(rng.uniform(*hold) / sample_time))
+        column[k:k + length] = (rng.choice((low, high)) if rng.random() < extremes
+                                else rng.uniform(low, high))
+        k += length
+    return column
 
 
-def recipe_commands(name: str, **settings) -> np.ndarray:
-    """The command history (samples, 3) of recipe ``name``."""
+def usv_random_commands(samples: int = 30000, sample_time: float = 0.1, seed: int = 0,
+                        common_fraction: float = 0.33, current_fraction: float = 0.33,
+                        current_max: float = 0.3, ahead: float | None = None,
+                        astern: float | None = None) -> np.ndarray:
+    """USV: multi-level random thruster commands over their whole range [-astern, ahead] rpm
+    (the plant's limits by default), holds of 2-10 s, both thrusters on one level in a fraction
+    ``common_fraction`` of the holds (so straight runs at full ahead and astern are in the data);
+    episodes of 300 s with a constant current in a fraction ``current_fraction`` of them (speed
+    uniform up to ``current_max`` m/s, any direction), still water otherwise."""
+    params = plants.get_plant("usv").default_parameters
+    ahead = params.thruster_speed_limit if ahead is None else ahead
+    astern = params.thruster_astern_limit if astern is None else astern
+    rng = np.random.default_rng(seed)
+    levels, k = np.empty((samples, 2)), 0
+    while k < samples:
+        hold = max(1, int(rng.uniform(2.0, 10.0) / sample_time))
+        levels[k:k + hold] = (rng.uniform(-astern, ahead) if rng.random() < common_fraction
+                              else rng.uniform(-astern, ahead, 2))
+        k += hold
+    current = np.zeros((samples, 2))
+    episode = max(1, int(300.0 / sample_time))
+    for start in range(0, samples, episode):
+        if start > 0 and rng.random() < current_fraction:
+            current[start:start + episode] = (rng.uniform(0.0, current_max),
+                                              rng.uniform(-math.pi, math.pi))
+    return np.column_stack([levels, current])
+
+
+def auv_random_levels(samples: int = 20000, sample_time: float = 0.1, seed: int = 0,
+                      thrust_range=(5.0, None), deflection_deg: float | None = None) -> np.ndarray:
+    """AUV (seed 003's excitation): random thrust levels in ``thrust_range`` N (up to the
+    plant's limit), holds of 5-30 s; yaw and pitch deflection levels within +-``deflection_deg``
+    (the plant's limit by default), holds of 2-10 s, a fifth of the yaw levels hard over. The
+    pitch level is trimmed by the pitch angle when applied (:func:`auv_pitch_trim`), so the
+    vehicle does not loop."""
+    params = plants.get_plant("auv").default_parameters
+    rng = np.random.default_rng(seed)
+    limit = params.deflection_limit if deflection_deg is None else deflection_deg * DEG
+    high = params.thrust_limit if thrust_range[1] is None else thrust_range[1]
+    return np.column_stack([_levels(rng, samples, sample_time, thrust_range[0], high, (5, 30)),
+                            _levels(rng, samples, sample_time, -limit, limit, (2, 10), 0.2),
+                            _levels(rng, samples, sample_time, -limit, limit, (2, 10))])
+
+
+def auv_pitch_trim(levels: np.ndarray, state: dict) -> np.ndarray:
+    """The inputs applied for one row of levels: pitch command = level - theta (seed 003)."""
+    return np.array([levels[0], levels[1], levels[2] - state["theta"]])
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A command generator, the plants it is made for, its default sample time [s] and an
+    optional feedback (levels row, state by name) -> inputs applied at each sample."""
+
+    generator: object
+    plants: tuple[str, ...]
+    sample_time: float
+    feedback: object = None
+
+
+SHIPS = ("tanker", "kvlcc2")
+RECIPES = {"seed000": Recipe(seed000_commands, SHIPS, 1.0),
+           "random": Recipe(random_commands, SHIPS, 1.0),
+           "prbs": Recipe(prbs_commands, SHIPS, 1.0),
+           "usv-random": Recipe(usv_random_commands, ("usv",), 0.1),
+           "auv-random": Recipe(auv_random_levels, ("auv",), 0.1, auv_pitch_trim)}
+# "random" names each plant's random excitation.
+RANDOM = {"usv": "usv-random", "auv": "auv-random"}
+
+
+def recipe_for(name: str, plant: str = "tanker") -> tuple[str, Recipe]:
+    """(full name, recipe) of recipe ``name`` for ``plant`` ("random" is the plant's own)."""
+    name = RANDOM.get(plant, name) if name == "random" else name
+    recipe = RECIPES.get(name)
+    if recipe is None:
+        raise ConfigurationError(f"unknown recipe '{name}'; allowed: {', '.join(RECIPES)}")
+    if plant not in recipe.plants:
+        allowed = [n for n, r in RECIPES.items() if plant in r.plants]
+        raise ConfigurationError(f"recipe '{name}' is for {', '.join(recipe.plants)}, not "
+                                 f"'{plant}'; allowed for {plant}: {', '.join(allowed)}"
+                                 + (" (or random)" if plant in RANDOM else ""))
+    return name, recipe
+
+
+def recipe_commands(name: str, plant: str = "tanker", **settings) -> np.ndarray:
+    """The command (or level) history (samples, n_inputs) of recipe ``name``."""
+    _, recipe = recipe_for(name, plant)
+    settings.setdefault("sample_time", recipe.sample_time)
     try:
-        generator = RECIPES[name]
-    except KeyError:
-        raise ConfigurationError(f"unknown recipe '{name}'; allowed: {', '.join(RECIPES)}") \
-            from None
-    try:
-        return generator(**settings)
+        return recipe.generator(**settings)
     except TypeError as error:
         raise ConfigurationError(f"bad settings for recipe '{name}': {error}") from None
 
 
 # --------------------------------------------------------------------------- executors
-def run_on_plant(plant_name: str, commands: np.ndarray, sample_time: float,
-                 max_step: float = 0.1, parameters: dict | None = None) -> np.ndarray:
-    """States (samples, 8) of the Python plant under ``commands``; row 0 is the start."""
+def run_on_plant(plant_name: str, levels: np.ndarray, sample_time: float, feedback=None,
+                 max_step: float = 0.1, parameters: dict | None = None):
+    """(states (samples, n_states), applied inputs (samples, n_inputs)) of the Python plant;
+    row 0 is the start. ``feedback`` turns each row of levels into the inputs applied."""
     plant = plants.get_plant(plant_name)
     params = plants.base.replace_parameters(plant.default_parameters, parameters or {})
-    if plant.state_names != STATE_NAMES:
-        raise ConfigurationError(f"plant '{plant_name}' has not the surface-vessel states")
-    start = plant.initial_state(commands[0], params, {})
-    return simulate(plant, params, start, commands[:-1], sample_time, max_step)
+    names = plant.state_names
+    applied = np.array(levels, dtype=float)
+    state = plant.initial_state(applied[0], params, {})
+    if feedback is None:
+        return simulate(plant, params, state, applied[:-1], sample_time, max_step), applied
+    states = np.empty((len(levels), len(names)))
+    for k in range(len(levels)):
+        states[k] = state
+        applied[k] = feedback(levels[k], dict(zip(names, state)))
+        if k + 1 < len(levels):
+            state = advance(plant, params, state, applied[k], sample_time, max_step)
+    return states, applied
 
 
-def run_on_fmu(fmu_path, commands: np.ndarray, sample_time: float) -> np.ndarray:
-    """States (samples, 8) of a surface-vessel plant FMU under ``commands``, through fmpy."""
+def run_on_fmu(fmu_path, levels: np.ndarray, sample_time: float, plant_name: str = "tanker",
+               feedback=None):
+    """(states, applied inputs) of a plant FMU with ``plant_name``'s interface under the
+    recipe, through fmpy."""
+    plant = plants.get_plant(plant_name)
     description = read_model_description(str(fmu_path))
     refs = {v.name: v.valueReference for v in description.modelVariables}
-    missing = [n for n in STATE_NAMES + COMMAND_NAMES if n not in refs]
+    missing = [n for n in plant.state_names + plant.input_names if n not in refs]
     if missing:
-        raise ConfigurationError(f"FMU {fmu_path} lacks the surface-vessel variables "
+        raise ConfigurationError(f"FMU {fmu_path} lacks the {plant_name} variables "
                                  f"{', '.join(missing)}")
     unzipdir = extract(str(fmu_path), tempfile.mkdtemp(prefix="vesselfmu-data-"))
     fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipdir,
                     modelIdentifier=description.coSimulation.modelIdentifier,
                     instanceName="dataset")
-    outputs = [refs[n] for n in STATE_NAMES]
-    inputs = [refs[n] for n in COMMAND_NAMES]
-    states = np.empty((len(commands), len(STATE_NAMES)))
+    outputs = [refs[n] for n in plant.state_names]
+    inputs = [refs[n] for n in plant.input_names]
+    states = np.empty((len(levels), len(outputs)))
+    applied = np.array(levels, dtype=float)
     try:
         fmu.instantiate()
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
-        fmu.setReal(inputs, [0.0, *commands[0, 1:]])
+        fmu.setReal(inputs, list(applied[0]))
         fmu.exitInitializationMode()
-        states[0] = fmu.getReal(outputs)
-        for k in range(len(commands) - 1):
-            fmu.setReal(inputs, list(commands[k]))
-            fmu.doStep(currentCommunicationPoint=k * sample_time, communicationStepSize=sample_time)
-            states[k + 1] = fmu.getReal(outputs)
+        for k in range(len(levels)):
+            states[k] = fmu.getReal(outputs)
+            if feedback is not None:
+                applied[k] = feedback(levels[k], dict(zip(plant.state_names, states[k])))
+            if k + 1 < len(levels):
+                fmu.setReal(inputs, list(applied[k]))
+                fmu.doStep(currentCommunicationPoint=k * sample_time,
+                           communicationStepSize=sample_time)
         fmu.terminate()
         fmu.freeInstance()
     finally:
         shutil.rmtree(unzipdir, ignore_errors=True)
-    return states
+    return states, applied
 
 
-def make_dataset(recipe: str, plant: str = "tanker", fmu=None, sample_time: float = 1.0,
+def make_dataset(recipe: str, plant: str = "tanker", fmu=None, sample_time: float | None = None,
                  **settings) -> Dataset:
-    """Run recipe ``recipe`` on the Python plant ``plant``, or on the plant FMU ``fmu``."""
-    commands = recipe_commands(recipe, sample_time=sample_time, **settings)
+    """Run recipe ``recipe`` on the Python plant ``plant``, or on the plant FMU ``fmu`` (with
+    ``plant``'s interface); ``sample_time`` defaults to the recipe's."""
+    name, spec = recipe_for(recipe, plant)
+    sample_time = spec.sample_time if sample_time is None else sample_time
+    levels = recipe_commands(name, plant, sample_time=sample_time, **settings)
     if fmu is not None:
-        states = run_on_fmu(fmu, commands, sample_time)
+        states, applied = run_on_fmu(fmu, levels, sample_time, plant, spec.feedback)
         source = {"fmu": Path(fmu).name}
     else:
-        states = run_on_plant(plant, commands, sample_time)
+        states, applied = run_on_plant(plant, levels, sample_time, spec.feedback)
         source = {"plant": plant}
-    return Dataset(time=np.arange(len(commands)) * sample_time, states=states,
-                   water_depth=commands[:, 2].copy(), sample_time=sample_time,
-                   recipe={"name": recipe, "sample_time": sample_time, **settings, **source},
-                   commands=commands)
+    names = plants.get_plant(plant).input_names
+    return Dataset(time=np.arange(len(levels)) * sample_time, states=states,
+                   water_depth=applied[:, names.index("water_depth")].copy()
+                   if "water_depth" in names else None, sample_time=sample_time,
+                   recipe={"name": name, "sample_time": sample_time, **settings, **source},
+                   commands=applied, state_names=plants.get_plant(plant).state_names)
 
 
 # --------------------------------------------------------------------------- recorded trials

@@ -1,40 +1,32 @@
 """ONNX export of a dynamic surrogate: one graph per integration step, float64, dynamic batch.
 
-Graph inputs (N rows, any N):
-  ``state``     (N, 8)  u, v, r, x, y, psi, rudder_angle, shaft_speed   [SI, rpm]
-  ``command``   (N, 3)  rudder_command, shaft_speed_command, water_depth [rad, rpm, m]
+Graph inputs (N rows, any N; column names in the metadata ``vesselfmu.inputs``):
+  ``state``     (N, S)  the imitated plant's states                     [SI, rpm]
+  ``command``   (N, C)  the plant's inputs (commands, depth or current)
   ``dt``        (N, 1)  step length [s]
-  ``actuator``  (N, 5)  rudder_limit, rudder_rate_limit, rudder_time_constant,
-                        shaft_speed_limit, shaft_time_constant
+  ``actuator``  (N, A)  the actuator settings (limits, rates, time constants)
 Graph outputs:
-  ``next_state``        (N, 8)  the state after one classical RK4 step of dt with held commands
-  ``state_derivative``  (N, 8)  the state rate at the input state (its first three columns are
-                                the network's accelerations: what ``predict`` returns)
+  ``next_state``        (N, S)  the state after one classical RK4 step of dt with held inputs
+  ``state_derivative``  (N, S)  the state rate at the input state (its first columns are the
+                                learned accelerations: what ``predict`` returns, plus for the USV
+                                the current's known term)
+  ``features``          (N, F)  the network's features at the input state (for envelope checks)
 
-Inside: feature assembly, input scaling, the identifier's network, output scaling, kinematics and
-actuator dynamics, exactly as :class:`surrogates.dynamics.DynamicSurrogate`. Metadata
-(metadata_props, JSON values) describe names, units, envelope, recipe and metrics.
+Inside: the vehicle's formulas (:mod:`surrogates.vehicles`, written once for numpy and for this
+graph), input scaling, the identifier's network, output scaling, kinematics and actuator
+dynamics, exactly as :class:`surrogates.dynamics.DynamicSurrogate`. Metadata (metadata_props,
+JSON values) describe names, units, envelope, recipe and metrics.
 """
 
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from .datasets import COMMAND_NAMES, COMMAND_UNITS, STATE_NAMES, STATE_UNITS
-from .dynamics import (FEATURE_NAMES, FEATURE_UNITS, GRAVITY, MINIMUM_SPEED,
-                       NETWORK_INPUT_NAMES, NETWORK_OUTPUT_NAMES, TARGET_NAMES, TARGET_UNITS)
-
 OPSET = 20
-ACTUATOR_NAMES = ("rudder_limit", "rudder_rate_limit", "rudder_time_constant",
-                  "shaft_speed_limit", "shaft_time_constant")
-ACTUATOR_UNITS = ("rad", "rad/s", "s", "rpm", "s")
-# A rate bound no shaft reaches: the shaft lag has no rate limit.
-UNBOUNDED = 1e300
 
 
 class Graph:
@@ -69,81 +61,128 @@ class Graph:
                        self.const([1], np.int64))
 
 
-def _selection(picks: dict[int, int], sign: float = 1.0) -> np.ndarray:
-    """(5, 2) matrix moving actuator column i to output column j for {i: j}."""
-    matrix = np.zeros((len(ACTUATOR_NAMES), 2))
-    for source, target in picks.items():
-        matrix[source, target] = sign
-    return matrix
+class Symbol:
+    """A tensor of a :class:`Graph` with numpy-like arithmetic (numbers broadcast as (1, 1))."""
+
+    def __init__(self, graph: Graph, name: str):
+        self.graph, self.name = graph, name
+
+    def _operand(self, other) -> str:
+        if isinstance(other, Symbol):
+            return other.name
+        value = np.asarray(other, dtype=np.float64)
+        return self.graph.const(value.reshape(1, 1) if value.ndim == 0 else value)
+
+    def _binary(self, op_type: str, a, b) -> "Symbol":
+        return Symbol(self.graph, self.graph.op(op_type, self._operand(a), self._operand(b)))
+
+    def __add__(self, other):
+        return self._binary("Add", self, other)
+
+    def __radd__(self, other):
+        return self._binary("Add", other, self)
+
+    def __sub__(self, other):
+        return self._binary("Sub", self, other)
+
+    def __rsub__(self, other):
+        return self._binary("Sub", other, self)
+
+    def __mul__(self, other):
+        return self._binary("Mul", self, other)
+
+    def __rmul__(self, other):
+        return self._binary("Mul", other, self)
+
+    def __truediv__(self, other):
+        return self._binary("Div", self, other)
+
+    def __rtruediv__(self, other):
+        return self._binary("Div", other, self)
+
+    def __neg__(self):
+        return Symbol(self.graph, self.graph.op("Neg", self.name))
 
 
-def _state_rate(graph: Graph, surrogate, state: str, command: str, actuator: str) -> str:
-    """Nodes computing the (N, 8) state rate; mirrors DynamicSurrogate.derivatives."""
-    actuators = graph.columns(state, 6, 8)
-    depth = graph.columns(command, 2, 3)
-    draft = np.full((1, 1), surrogate.draft)
-    z = graph.op("Div", draft, graph.op("Sub", depth, draft))
-    u, v = graph.columns(state, 0, 1), graph.columns(state, 1, 2)
-    yaw_rate = graph.columns(state, 2, 3)
-    speed = graph.op("Max", graph.op("Sqrt", graph.add(graph.op("Mul", u, u), graph.op("Mul", v, v))),
-                     np.full((1, 1), MINIMUM_SPEED))
-    length = surrogate.length
-    prime = graph.op(
-        "Concat", graph.op("Div", v, speed),
-        graph.op("Div", graph.op("Mul", yaw_rate, np.full((1, 1), length)), speed),
-        graph.columns(state, 6, 7),
-        graph.op("Div", graph.op("Mul", graph.columns(state, 7, 8),
-                                 np.full((1, 1), length / 60.0)), speed),
-        z, graph.op("Mul", speed, np.full((1, 1), 1.0 / math.sqrt(GRAVITY * length))), axis=1)
-    scaled = graph.op("Div", graph.op("Sub", prime, surrogate.input_scaler_.offset_),
-                      surrogate.input_scaler_.scale_)
-    network = surrogate.identifier.onnx_forward(graph, scaled)
-    dynamic = graph.op("Div", graph.op("Mul", speed, speed), np.full((1, 1), length))
-    factor = graph.op("Mul", dynamic, np.array([[1.0, 1.0, 1.0 / length]]))
-    acceleration = graph.op("Mul", graph.add(graph.op("Mul", network,
-                                                      surrogate.output_scaler_.scale_),
-                                             surrogate.output_scaler_.offset_), factor)
-    psi = graph.columns(state, 5, 6)
-    cos_psi, sin_psi = graph.op("Cos", psi), graph.op("Sin", psi)
-    north = graph.op("Sub", graph.op("Mul", u, cos_psi), graph.op("Mul", v, sin_psi))
-    east = graph.op("Add", graph.op("Mul", u, sin_psi), graph.op("Mul", v, cos_psi))
-    # Actuators, both columns at once: [rudder, shaft]; bounds picked from the actuator input
-    # by selection matrices (exact in float64).
-    upper = graph.matmul(actuator, _selection({0: 0, 3: 1}))
-    lower = graph.matmul(actuator, _selection({0: 0}, -1.0))
-    target = graph.op("Min", graph.op("Max", graph.columns(command, 0, 2), lower), upper)
-    time_constant = graph.matmul(actuator, _selection({2: 0, 4: 1}))
-    rate = graph.op("Div", graph.op("Sub", target, actuators), time_constant)
-    rate_limit = graph.add(graph.matmul(actuator, _selection({1: 0})), np.array([0.0, UNBOUNDED]))
-    actuator_rate = graph.op("Min", graph.op("Max", rate, graph.op("Neg", rate_limit)), rate_limit)
-    return graph.op("Concat", acceleration, north, east, yaw_rate, actuator_rate, axis=1)
+class SymbolOps:
+    """The array backend of :mod:`surrogates.vehicles` on ONNX graph tensors."""
+
+    def __init__(self, graph: Graph):
+        self.graph = graph
+
+    def _unary(self, op_type, x):
+        return Symbol(self.graph, self.graph.op(op_type, x.name))
+
+    def sin(self, x):
+        return self._unary("Sin", x)
+
+    def cos(self, x):
+        return self._unary("Cos", x)
+
+    def sqrt(self, x):
+        return self._unary("Sqrt", x)
+
+    def maximum(self, x, y):
+        return x._binary("Max", x, y) if isinstance(x, Symbol) else y._binary("Max", x, y)
+
+    def minimum(self, x, y):
+        return x._binary("Min", x, y) if isinstance(x, Symbol) else y._binary("Min", x, y)
+
+    def columns(self, x, start: int, stop: int):
+        return Symbol(self.graph, self.graph.columns(x.name, start, stop))
+
+    def concat(self, *parts):
+        return Symbol(self.graph, self.graph.op("Concat", *(p.name for p in parts), axis=1))
+
+
+def _accelerations(graph: Graph, ops: SymbolOps, surrogate):
+    """The learned map features -> accelerations as graph nodes; mirrors DynamicSurrogate."""
+    vehicle = surrogate.vehicle
+
+    def accelerations(features):
+        scaled = ((vehicle.network_inputs(ops, features) - surrogate.input_scaler_.offset_)
+                  / surrogate.input_scaler_.scale_)
+        network = Symbol(graph, surrogate.identifier.onnx_forward(graph, scaled.name))
+        acceleration = (network * surrogate.output_scaler_.scale_
+                        + surrogate.output_scaler_.offset_)
+        scale = vehicle.output_scale(ops, features)
+        return acceleration if scale is None else acceleration * scale
+    return accelerations
 
 
 def step_graph(surrogate) -> onnx.GraphProto:
     """The RK4 step graph of a fitted :class:`DynamicSurrogate`."""
     graph = Graph()
-    k1 = _state_rate(graph, surrogate, "state", "command", "actuator")
-    half = graph.op("Mul", "dt", np.full((1, 1), 0.5))
-    k2 = _state_rate(graph, surrogate, graph.add("state", graph.op("Mul", half, k1)), "command",
-                     "actuator")
-    k3 = _state_rate(graph, surrogate, graph.add("state", graph.op("Mul", half, k2)), "command",
-                     "actuator")
-    k4 = _state_rate(graph, surrogate, graph.add("state", graph.op("Mul", "dt", k3)), "command",
-                     "actuator")
-    weighted = graph.add(graph.add(k1, graph.op("Mul", k2, np.full((1, 1), 2.0))),
-                         graph.add(graph.op("Mul", k3, np.full((1, 1), 2.0)), k4))
-    sixth = graph.op("Div", "dt", np.full((1, 1), 6.0))
-    graph.nodes.append(helper.make_node("Add", ["state", graph.op("Mul", sixth, weighted)],
-                                        ["next_state"]))
-    graph.nodes.append(helper.make_node("Identity", [k1], ["state_derivative"]))
+    ops = SymbolOps(graph)
+    vehicle = surrogate.vehicle
+    state, command = Symbol(graph, "state"), Symbol(graph, "command")
+    dt, actuator = Symbol(graph, "dt"), Symbol(graph, "actuator")
+    accelerations = _accelerations(graph, ops, surrogate)
+
+    def rate(x):
+        return vehicle.state_rate(ops, x, command, actuator, accelerations)
+
+    k1 = rate(state)
+    half = dt * 0.5
+    k2 = rate(state + half * k1)
+    k3 = rate(state + half * k2)
+    k4 = rate(state + dt * k3)
+    step = state + dt / 6.0 * (k1 + k2 * 2.0 + k3 * 2.0 + k4)
+    features = vehicle.features(ops, state, vehicle.environment(ops, command))
+    for source, name in ((step, "next_state"), (k1, "state_derivative"),
+                         (features, "features")):
+        graph.nodes.append(helper.make_node("Identity", [source.name], [name]))
 
     def tensor(name, width):
         return helper.make_tensor_value_info(name, TensorProto.DOUBLE, ["batch", width])
 
+    states, commands = len(vehicle.state_names), len(vehicle.command_names)
     return helper.make_graph(
         graph.nodes, "vesselfmu_surrogate_step",
-        [tensor("state", 8), tensor("command", 3), tensor("dt", 1), tensor("actuator", 5)],
-        [tensor("next_state", 8), tensor("state_derivative", 8)], graph.initializers)
+        [tensor("state", states), tensor("command", commands), tensor("dt", 1),
+         tensor("actuator", len(vehicle.actuator_names))],
+        [tensor("next_state", states), tensor("state_derivative", states),
+         tensor("features", len(vehicle.feature_names))], graph.initializers)
 
 
 def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha256: str,
@@ -152,32 +191,35 @@ def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha25
     model = helper.make_model(step_graph(surrogate), producer_name="vesselfmu",
                               opset_imports=[helper.make_opsetid("", OPSET)])
     model.ir_version = 9
+    vehicle = surrogate.vehicle
     metadata = {
-        "vesselfmu.inputs": {"state": STATE_NAMES, "command": COMMAND_NAMES, "dt": ["dt"],
-                             "actuator": ACTUATOR_NAMES},
-        "vesselfmu.outputs": {"next_state": STATE_NAMES,
-                              "state_derivative": [f"{n}_dot" for n in STATE_NAMES]},
-        "vesselfmu.units": {**dict(zip(STATE_NAMES, STATE_UNITS)),
-                            **dict(zip(COMMAND_NAMES, COMMAND_UNITS)), "dt": "s",
-                            **dict(zip(ACTUATOR_NAMES, ACTUATOR_UNITS)),
-                            **dict(zip(FEATURE_NAMES, FEATURE_UNITS)),
-                            **dict(zip(TARGET_NAMES, TARGET_UNITS))},
+        "vesselfmu.inputs": {"state": vehicle.state_names, "command": vehicle.command_names,
+                             "dt": ["dt"], "actuator": vehicle.actuator_names},
+        "vesselfmu.outputs": {"next_state": vehicle.state_names,
+                              "state_derivative": [f"{n}_dot" for n in vehicle.state_names],
+                              "features": vehicle.feature_names},
+        "vesselfmu.units": {**dict(zip(vehicle.state_names, vehicle.state_units)),
+                            **dict(zip(vehicle.command_names, vehicle.command_units)), "dt": "s",
+                            **dict(zip(vehicle.feature_names, vehicle.feature_units)),
+                            **dict(zip(vehicle.target_names, vehicle.target_units))},
         "vesselfmu.sample_time": sample_time,
         "vesselfmu.envelope": surrogate.envelope_,
         "vesselfmu.identifier": {"name": identifier_name,
                                  "hyper_parameters": surrogate.identifier.get_params(),
-                                 "features": FEATURE_NAMES, "targets": TARGET_NAMES,
-                                 "network_inputs": NETWORK_INPUT_NAMES,
-                                 "network_outputs": NETWORK_OUTPUT_NAMES,
+                                 "features": vehicle.feature_names,
+                                 "targets": vehicle.target_names,
+                                 "network_inputs": vehicle.network_input_names,
+                                 "network_outputs": vehicle.network_output_names,
                                  "scaling": surrogate.scaling,
                                  "summary": surrogate.identifier.summary_},
         "vesselfmu.recipe": recipe,
         "vesselfmu.dataset_sha256": dataset_sha256,
         "vesselfmu.metrics": metrics,
         "vesselfmu.plant": plant,
-        "vesselfmu.actuators": surrogate.actuators.as_dict(),
-        "vesselfmu.draft": surrogate.draft,
-        "vesselfmu.length": surrogate.length,
+        "vesselfmu.vehicle": vehicle.as_dict(),
+        "vesselfmu.actuators": surrogate.actuators,
+        "vesselfmu.draft": vehicle.draft,
+        "vesselfmu.length": vehicle.length,
     }
     helper.set_model_props(model, {k: json.dumps(v, default=jsonable) for k, v in
                                    metadata.items()})

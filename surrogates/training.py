@@ -16,9 +16,10 @@ from plants import get_plant
 from plants.atomic import write_bytes
 
 from . import datasets
-from .dynamics import Actuators, DynamicSurrogate, free_run_error, training_arrays
+from .dynamics import DynamicSurrogate, free_run_error, training_arrays
 from .identifiers import make_identifier
 from .onnx_export import export_model
+from .vehicles import vehicle_of
 
 
 @dataclass
@@ -35,10 +36,11 @@ class TrainingResult:
 
 
 def split_metrics(surrogate: DynamicSurrogate, segments) -> dict:
-    """Free-run error (mean NRMSE of u, v, r, x, y, psi) and one-step NMSE of accelerations."""
-    x, y = training_arrays(segments, surrogate.draft)
+    """Free-run error (mean NRMSE of the non-actuator states) and one-step NMSE of the learned
+    accelerations."""
+    x, y = training_arrays(segments, surrogate.vehicle)
     residual = surrogate.predict(x) - y
-    return {"free_run_nrmse": free_run_error(surrogate.predict, segments, surrogate.draft),
+    return {"free_run_nrmse": free_run_error(surrogate.predict, segments, surrogate.vehicle),
             "one_step_nmse": [float(v) for v in np.mean(residual ** 2, axis=0) / np.var(y, axis=0)],
             "samples": int(len(x))}
 
@@ -53,15 +55,14 @@ def load_data(recipe: str, plant: str = "tanker", fmu=None, trial=None, water_de
 
 def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: str = "tanker",
                     hyper_parameters: dict | None = None, draft: float | None = None,
-                    length: float | None = None,
-                    actuators: Actuators | None = None, progress=None) -> TrainingResult:
-    """Fit identifier ``identifier`` on ``dataset``; actuators, draft and length default to
-    ``plant``'s (give them for a trial of another vessel)."""
-    params = get_plant(plant).default_parameters
+                    length: float | None = None, actuators: dict | None = None,
+                    progress=None) -> TrainingResult:
+    """Fit identifier ``identifier`` on ``dataset`` as a surrogate of ``plant``; actuator
+    settings, draft and length default to the plant's (give them for a trial of another vessel)."""
+    vehicle = vehicle_of(plant, length=length, draft=draft)
     estimator = make_identifier(identifier, **(hyper_parameters or {}))
-    surrogate = DynamicSurrogate(estimator, actuators or Actuators.of_plant(plant),
-                                 draft if draft is not None else params.draft,
-                                 length if length is not None else params.length)
+    surrogate = DynamicSurrogate(estimator, vehicle, actuators or vehicle.actuator_settings(
+        get_plant(plant).default_parameters))
     parts = datasets.split(dataset)
     started = time.perf_counter()
     surrogate.fit(parts["train"], parts["validation"], progress=progress)

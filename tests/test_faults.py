@@ -244,7 +244,7 @@ def _injected_plant(tanker_fmu, tmp_path):
 def _injected_surrogate(python_surrogate_fmu, tmp_path):
     def edit(name, data):
         if name.endswith("/surrogate_slave.py"):
-            return data.replace(b"    def _run(self, state", f"    def _run(self, *_a):\n"
+            return data.replace(b"    def _advance(self, state", f"    def _advance(self, *_a):\n"
                                 f"        raise RuntimeError({INJECTED!r})\n\n"
                                 f"    def _unused(self, state".encode(), 1)
         return data

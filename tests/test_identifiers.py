@@ -12,7 +12,7 @@ import pytest
 from plants import ConfigurationError
 from plants.integrators import rk4_step
 from surrogates.datasets import make_dataset
-from surrogates.dynamics import depth_parameter, features, training_arrays
+from surrogates.dynamics import training_arrays
 from surrogates.identifiers import IDENTIFIERS, make_identifier
 from surrogates.onnx_export import metadata
 from surrogates.training import train_surrogate
@@ -58,11 +58,11 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(trained, name):
         n = len(segment)
         inputs = {"state": segment.states, "command": segment.commands,
                   "dt": np.full((n, 1), 0.25),
-                  "actuator": np.tile(surrogate.actuators.vector(), (n, 1))}
-        next_state, derivative = session.run(None, inputs)
-        predicted = surrogate.predict(features(segment.states, depth_parameter(
-            segment.water_depth, surrogate.draft)))
-        _, targets = training_arrays([segment], surrogate.draft)
+                  "actuator": np.tile(surrogate.actuator_vector, (n, 1))}
+        next_state, derivative, features = session.run(None, inputs)
+        np.testing.assert_allclose(features, surrogate.features_of(segment), rtol=1e-12)
+        predicted = surrogate.predict(surrogate.features_of(segment))
+        _, targets = training_arrays([segment], surrogate.vehicle)
         scale = np.std(targets, axis=0)
         assert np.max(np.abs(derivative[:, :3] - predicted) / scale) < 1e-5
         stepped = np.array([rk4_step(plant.derivatives, s, c, surrogate.actuators, 0.25)
@@ -76,7 +76,7 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(trained, name):
 @pytest.mark.parametrize("name", ["mdrbfn", "mlp-lm", "mlp-lbfgs", "mlp-relu"])
 def test_same_random_state_gives_identical_results(data, trained, name):
     again = train_surrogate(name, data, hyper_parameters=QUICK[name])
-    x = features(data.states[:50], depth_parameter(data.water_depth[:50], again.surrogate.draft))
+    x = again.surrogate.features_of(data.segment(0, 50))
     np.testing.assert_array_equal(again.surrogate.predict(x), trained[name].surrogate.predict(x))
     assert again.onnx == trained[name].onnx
 

@@ -94,6 +94,7 @@ def test_a_scenario_needs_its_variables(usv_fmu):
         VerticalZigZag(first="sink")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant, tables", [("usv", ("## Turning circles", "## Spiral")),
                                            ("auv", ("## Turning circles", "## Vertical zig"))])
 def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
@@ -108,3 +109,15 @@ def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
         s.name for _, s in thrust_campaign(plant)]
     assert all((output / name).stat().st_size > 10_000 for name in document["plots"])
     assert (output / f"{plant}.fmu").exists()
+    # Its surrogate, trained on the craft's random recipe and flown on the same campaign.
+    name = f"{plant}_mlp_lbfgs"
+    assert f"## Surrogate `{name}` against the plant" in report
+    assert {f"{name}.onnx", f"{name}.fmu", f"{name}_tracks.png",
+            f"{name}_error_boxplot.png"} <= {p.name for p in output.iterdir()}
+    comparisons = document["surrogates"][name]["comparisons"]
+    assert [c["scenario"] for c in comparisons] == [s.name for _, s in thrust_campaign(plant)]
+    for c in comparisons:
+        assert c["failures"] == {"closed_loop": None, "replay": None}
+        tactical = c["index_errors"].get("tactical_diameter_per_length")
+        if tactical:
+            assert abs(tactical["relative_error_percent"]) < 5.0, c["scenario"]

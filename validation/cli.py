@@ -29,7 +29,7 @@ import sys
 import plants
 from fmu_build import host_env
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from surrogates.datasets import RECIPES
+from surrogates.datasets import RECIPES, SHIPS
 from surrogates.identifiers import IDENTIFIERS, make_identifier
 from surrogates.training import load_data, save, train_surrogate
 
@@ -134,7 +134,9 @@ def parser() -> argparse.ArgumentParser:
                        help="plant simulated by the recipe (and whose actuators and draft the "
                             "surrogate takes)")
     train.add_argument("--identifier", required=True, help="one of: " + ", ".join(IDENTIFIERS))
-    train.add_argument("--recipe", default="seed000", help="one of: " + ", ".join(RECIPES))
+    train.add_argument("--recipe", help="one of: " + ", ".join(RECIPES) + "; 'random' is the "
+                       "plant's own random excitation (default: seed000 for ships, random for "
+                       "the usv and auv)")
     train.add_argument("-o", "--output", required=True, help="ONNX file to write")
     train.add_argument("--samples", type=int, help="samples in the dataset (recipe default)")
     train.add_argument("--seed", type=int, help="random seed of the recipe (random, prbs)")
@@ -175,6 +177,8 @@ class ProgressBar:
 
 def _train(arguments) -> None:
     make_identifier(arguments.identifier, **dict(arguments.hyper_parameters))  # fail fast
+    if arguments.recipe is None:
+        arguments.recipe = "seed000" if arguments.plant in SHIPS else "random"
     settings = {k: v for k, v in (("samples", arguments.samples), ("seed", arguments.seed))
                 if v is not None}
     print(f"simulating recipe {arguments.recipe} on "
@@ -196,7 +200,8 @@ def _train(arguments) -> None:
         f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()))
     for part in ("validation", "test"):
         m = result.metrics[part]
-        print(f"{part:<15} free-run NRMSE {m['free_run_nrmse']:.4g}; one-step NMSE u, v, r "
+        print(f"{part:<15} free-run NRMSE {m['free_run_nrmse']:.4g}; one-step NMSE "
+              f"{', '.join(result.surrogate.vehicle.learned)} "
               + ", ".join(f"{v:.3g}" for v in m["one_step_nmse"]))
     print(f"written         {arguments.output}")
 

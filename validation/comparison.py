@@ -4,7 +4,7 @@ Two modes:
 
 * closed loop: each FMU flies the scenario with its own heading-triggered controller, from the
   plant's approach speed; compared by their manoeuvre metrics and IMO criteria;
-* replay: the surrogate FMU is fed exactly the plant's rudder, shaft speed and depth history
+* replay: the surrogate FMU is fed exactly the plant's input history (every input of the FMU)
   from the plant's initial state; compared as time series per channel
   (:func:`validation.metrics.error_metrics`).
 """
@@ -22,10 +22,13 @@ from .cosim import FmuRunner
 from .metrics import error_metrics
 from .scenarios import Replay
 
+# Channels compared in replay: a surface vessel's (ships and the USV), and the AUV's.
 CHANNELS = ("u", "v", "r", "x", "y", "psi", "speed")
+AUV_CHANNELS = ("u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi", "speed")
 INDICES = ("advance_per_length", "transfer_per_length", "tactical_diameter_per_length",
            "steady_turning_diameter_per_length", "steady_speed_ratio", "first_overshoot",
-           "second_overshoot", "initial_turning_time", "time_to_check_yaw")
+           "second_overshoot", "initial_turning_time", "time_to_check_yaw", "loop_width",
+           "depth_change", "largest_depth_change")
 
 
 def _index_errors(plant: dict, surrogate: dict) -> dict:
@@ -47,8 +50,9 @@ def _padded(values: np.ndarray, length: int) -> np.ndarray:
 
 
 def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
-            progress=None) -> list[dict]:
-    """Closed-loop and replay comparisons of (depth ratio, scenario) pairs."""
+            progress=None, channels=CHANNELS) -> list[dict]:
+    """Closed-loop and replay comparisons of (depth ratio, scenario) pairs; replay errors for
+    ``channels``."""
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     comparisons = []
     with FmuRunner(plant_fmu, step=step) as plant, FmuRunner(surrogate_fmu, step=step) as other:
@@ -60,14 +64,15 @@ def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
             closed = other.run(dataclasses.replace(scenario, approach=approach),
                                tolerate_failure=True)
             replay = other.run(Replay(original=scenario,
-                                      commands=tuple(reference.series["rudder_command"]),
+                                      inputs={n: tuple(reference.series[n])
+                                              for n in plant.inputs},
                                       step=step, executes=tuple(reference.executes),
                                       approach=approach), tolerate_failure=True)
             plant_result = measure(reference, length, ratio)
             closed_result = measure(closed, length, ratio)
             series = {c: error_metrics(reference.series[c], _padded(replay.series[c],
                                                                      len(reference.series)))
-                      for c in CHANNELS}
+                      for c in channels}
             envelope = replay.series["in_envelope"] if "in_envelope" in \
                 replay.series.dtype.names else None
             comparisons.append({

@@ -27,12 +27,14 @@ from .pmm import run_pmm
 from .thrust_scenarios import thrust_campaign
 
 # Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains. The
-# recipes and seed 001's PMM matrix are defined for the tanker (its shaft speeds, draft and
-# shallow water); other plants get the manoeuvring campaign.
-DEFAULT_SURROGATES = {"tanker": (
-    ("mdrbfn", "seed000", {}, {}),
-    ("mlp-lbfgs", "random", {"samples": 30000}, {}),
-)}
+# ship recipes and seed 001's PMM matrix are defined for the tanker (its shaft speeds, draft and
+# shallow water); the USV and the AUV have their own random recipes (at 0.1 s); KVLCC2 gets the
+# manoeuvring campaign only.
+DEFAULT_SURROGATES = {
+    "tanker": (("mdrbfn", "seed000", {}, {}), ("mlp-lbfgs", "random", {"samples": 30000}, {})),
+    "usv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
+    "auv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
+}
 PMM_PLANTS = ("tanker",)
 
 DEFAULT_PLANT = "tanker"
@@ -40,13 +42,14 @@ DEFAULT_OUTPUT = "vesselfmu-out"
 
 
 def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
-                       step: float = 0.1, progress=None) -> tuple[list, str]:
+                       step: float = 0.1, progress=None,
+                       channels=comparison.CHANNELS) -> tuple[list, str]:
     """Compare one surrogate FMU with the plant FMU; write its plots into ``folder``.
 
     Returns (comparisons, Markdown section linking the plots).
     """
     comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
-                                     progress=progress)
+                                     progress=progress, channels=channels)
     plots = report.plot_comparison(name, comparisons, folder, length)
     section = report.comparison_markdown(name, comparisons)
     section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
@@ -78,7 +81,7 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
                 f"plant '{plant.name}' is steered by thrust and flies its own campaign "
                 f"({', '.join(s.name for _, s in thrust_campaign(plant.name))}); manoeuvres and "
                 "depth ratios apply to rudder-steered ships")
-        return run_thrust_campaign(plant, output, step, progress)
+        return run_thrust_campaign(plant, output, step, progress, surrogates)
     manoeuvres = manoeuvres or campaign.STANDARD_MANOEUVRES
     if surrogates is None:
         surrogates = DEFAULT_SURROGATES.get(plant.name, ())
@@ -93,23 +96,8 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
                   "draft_m": params.draft, "shaft_speed_rpm": pairs[0][1].approach.shaft_speed,
                   "communication_step_s": step}
         header = report.write_report(results, folder, header)
-        sections, documents = [], {}
-        for identifier, recipe, settings, hyper in surrogates:
-            name = f"{plant.name}_{identifier.replace('-', '_')}"
-            progress(f"training {identifier} on recipe {recipe}")
-            trained = train_surrogate(identifier, make_dataset(recipe, plant=plant.name,
-                                                               **settings),
-                                      plant=plant.name, hyper_parameters=hyper)
-            save(trained, folder / f"{name}.onnx")
-            surrogate_fmu = build_surrogate_fmu(folder / f"{name}.onnx", folder / f"{name}.fmu")
-            progress(f"co-simulating {name}.fmu against {fmu_name}")
-            comparisons, section = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
-                                                         params.length, folder, step, progress)
-            sections.append(section)
-            documents[name] = {"identifier": identifier, "recipe": recipe,
-                               "training_seconds": trained.seconds,
-                               "summary": trained.surrogate.identifier.summary_,
-                               "comparisons": report.comparison_json(comparisons)}
+        sections, documents = train_and_compare(plant, folder, fmu_path, pairs, surrogates, step,
+                                                progress)
         document = json.loads((folder / "report.json").read_text())
         if pmm and plant.name in PMM_PLANTS:
             captive = run_pmm(folder, plant.name, progress=progress)
@@ -117,10 +105,7 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
             sections.append(report.pmm_markdown(captive) + f"\n![{plot}]({plot})\n")
             document["pmm"] = report.pmm_json(captive)
         if sections:
-            with open(folder / "report.md", "a") as handle:
-                handle.write("\n" + "\n".join(sections))
-            document["surrogates"] = documents
-            (folder / "report.json").write_text(report.json_text(document))
+            append_sections(folder, sections, {**document, "surrogates": documents})
         header["wall_time_s"] = time.perf_counter() - started
     progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
     return header
@@ -137,15 +122,51 @@ def _build_and_fly(plant, folder: Path, pairs, step: float, progress):
     return fmu_name, fmu_path, results
 
 
-def run_thrust_campaign(plant, output, step: float, progress) -> dict:
+def train_and_compare(plant, folder: Path, fmu_path, pairs, surrogates, step: float, progress,
+                      channels=comparison.CHANNELS) -> tuple[list, dict]:
+    """Train each surrogate, write its ONNX file and FMU into ``folder``, co-simulate it against
+    the plant FMU on ``pairs``: (report sections, JSON documents by surrogate name)."""
+    sections, documents = [], {}
+    for identifier, recipe, settings, hyper in surrogates:
+        name = f"{plant.name}_{identifier.replace('-', '_')}"
+        progress(f"training {identifier} on recipe {recipe}")
+        trained = train_surrogate(identifier, make_dataset(recipe, plant=plant.name, **settings),
+                                  plant=plant.name, hyper_parameters=hyper)
+        save(trained, folder / f"{name}.onnx")
+        surrogate_fmu = build_surrogate_fmu(folder / f"{name}.onnx", folder / f"{name}.fmu")
+        progress(f"co-simulating {name}.fmu against {Path(fmu_path).name}")
+        comparisons, section = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
+                                                  plant.default_parameters.length, folder, step,
+                                                  progress, channels)
+        sections.append(section)
+        documents[name] = {"identifier": identifier, "recipe": trained.dataset.recipe["name"],
+                           "training_seconds": trained.seconds,
+                           "summary": trained.surrogate.identifier.summary_,
+                           "comparisons": report.comparison_json(comparisons)}
+    return sections, documents
+
+
+def append_sections(folder: Path, sections, document: dict) -> None:
+    """Append report sections to report.md and write the JSON ``document`` to report.json."""
+    if sections:
+        with open(folder / "report.md", "a") as handle:
+            handle.write("\n" + "\n".join(sections))
+    (folder / "report.json").write_text(report.json_text(document))
+
+
+def run_thrust_campaign(plant, output, step: float, progress, surrogates=None) -> dict:
     """The main job of a vehicle steered by thrust (USV, AUV): its plant FMU and campaign of
-    :func:`validation.thrust_scenarios.thrust_campaign` flown through fmpy, and the report."""
+    :func:`validation.thrust_scenarios.thrust_campaign` flown through fmpy, the report, and its
+    default surrogates trained and co-simulated against the plant FMU on the same campaign."""
     pairs = thrust_campaign(plant.name)
     length = plant.default_parameters.length
+    if surrogates is None:
+        surrogates = DEFAULT_SURROGATES.get(plant.name, ())
+    channels = comparison.AUV_CHANNELS if plant.name == "auv" else comparison.CHANNELS
     started = time.perf_counter()
     output = Path(output)
     with atomic_directory(output) as folder:
-        fmu_name, _, results = _build_and_fly(plant, folder, pairs, step, progress)
+        fmu_name, fmu_path, results = _build_and_fly(plant, folder, pairs, step, progress)
         approach = pairs[0][1].approach
         header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,
                   "vesselfmu_version": package_version(), "length_m": length,
@@ -153,6 +174,11 @@ def run_thrust_campaign(plant, output, step: float, progress) -> dict:
                                         dataclasses.asdict(approach).items()),
                   "communication_step_s": step}
         header = vehicle_report.write_report(results, folder, header)
+        sections, documents = train_and_compare(plant, folder, fmu_path, pairs, surrogates, step,
+                                                progress, channels)
+        if sections:
+            document = json.loads((folder / "report.json").read_text())
+            append_sections(folder, sections, {**document, "surrogates": documents})
         header["wall_time_s"] = time.perf_counter() - started
     progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
     return header

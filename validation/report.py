@@ -194,7 +194,6 @@ def write_report(results, folder: Path, header: dict) -> dict:
 
 
 # --------------------------------------------------------------------------- plant vs surrogate
-COMPARED = ("u", "v", "r", "x", "y", "psi", "speed")
 
 
 def comparison_json(comparisons) -> list[dict]:
@@ -214,24 +213,31 @@ def comparison_json(comparisons) -> list[dict]:
     return document
 
 
+def _channels(comparisons) -> list[str]:
+    """The channels the replays were compared on."""
+    return list(comparisons[0]["series_errors"]) if comparisons else []
+
+
 def comparison_markdown(name: str, comparisons) -> str:
     """Markdown section for one surrogate against the plant."""
+    compared = _channels(comparisons)
     lines = [f"## Surrogate `{name}` against the plant", "",
-             "Replay (surrogate fed the plant's commands from the plant's initial state): "
+             "Replay (surrogate fed the plant's inputs from the plant's initial state): "
              "max|e|/max|y| [percent] per channel; NRMSE by range in brackets.", "",
-             "| water | run | in envelope | " + " | ".join(COMPARED) + " |",
-             "|---|---|---|" + "---|" * len(COMPARED)]
+             "| water | run | in envelope | " + " | ".join(compared) + " |",
+             "|---|---|---|" + "---|" * len(compared)]
     for c in comparisons:
         errors = c["series_errors"]
         cells = [f"{_fmt(errors[ch]['max_relative_error'])} ({_fmt(errors[ch]['nrmse'], 3)})"
-                 for ch in COMPARED]
+                 for ch in compared]
         fraction = c["fraction_in_envelope"]
         if c["failures"]["replay"]:
-            cells = [f"diverged ({c['failures']['replay']})"] + [""] * (len(COMPARED) - 1)
+            cells = [f"diverged ({c['failures']['replay']})"] + [""] * (len(compared) - 1)
         lines.append(f"| {c['depth_label']} | {c['scenario']} | "
                      f"{'n/a' if fraction is None else f'{100 * fraction:.0f} %'} | "
                      + " | ".join(cells) + " |")
-    lines += ["", "Closed loop (each FMU with its own controller): IMO indices and criteria.", "",
+    lines += ["", "Closed loop (each FMU with its own controller): manoeuvre indices"
+              + (" and IMO criteria." if any(c["criteria"] for c in comparisons) else "."), "",
               "| water | run | index | plant | surrogate | error | relative error [%] |",
               "|---|---|---|---|---|---|---|"]
     for c in comparisons:
@@ -239,8 +245,9 @@ def comparison_markdown(name: str, comparisons) -> str:
             lines.append(f"| {c['depth_label']} | {c['scenario']} | {index} | "
                          f"{_fmt(e['plant'], 3)} | {_fmt(e['surrogate'], 3)} | "
                          f"{_fmt(e['error'], 3)} | {_fmt(e['relative_error_percent'])} |")
-    lines += ["", "| water | run | criterion | limit | plant | surrogate |",
-              "|---|---|---|---|---|---|"]
+    if any(c["criteria"] for c in comparisons):
+        lines += ["", "| water | run | criterion | limit | plant | surrogate |",
+                  "|---|---|---|---|---|---|"]
     for c in comparisons:
         if c["failures"]["closed_loop"]:
             lines.append(f"| {c['depth_label']} | {c['scenario']} | all | | | diverged: "
@@ -290,13 +297,14 @@ def plot_comparison(name: str, comparisons, folder: Path, length: float) -> list
         files.append(_save(figure, folder / f"{name}_zigzag_headings.png"))
     figure, axis = plt.subplots(figsize=(8, 4))
     samples = []
-    for channel in COMPARED:
+    compared = _channels(comparisons)
+    for channel in compared:
         pooled = [(c["replay"].series[channel][:len(c["reference"].series)]
                    - c["reference"].series[channel][:len(c["replay"].series)])
                   / max(np.ptp(c["reference"].series[channel]), 1e-12) for c in comparisons]
         samples.append(100.0 * np.concatenate(pooled))
     axis.boxplot(samples, showfliers=False)
-    axis.set_xticks(range(1, len(COMPARED) + 1), COMPARED)
+    axis.set_xticks(range(1, len(compared) + 1), compared)
     axis.set_ylabel("replay error / range of the run [%]")
     axis.set_title(f"{name}: error distribution over all replayed manoeuvres")
     axis.grid(True, alpha=0.3)

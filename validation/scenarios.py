@@ -265,39 +265,44 @@ class ZigZagRudder(RudderController):
         return self.sign * self.rudder
 
 
-class ReplayRudder(RudderController):
-    """Gives back a recorded rudder command history, one value per communication step."""
+class ReplayInputs(Controller):
+    """Gives back a recorded input history (name -> values), one row per communication step."""
 
-    def __init__(self, commands, step: float, executes):
+    def __init__(self, inputs: dict, step: float, executes):
         super().__init__()
-        self.commands = list(commands)
+        self.recorded = inputs
+        self.length = len(next(iter(inputs.values())))
         self.step = step
         self.recorded_executes = list(executes)
 
-    def command(self, time, heading_change, yaw_rate):
-        index = min(int(round(time / self.step)), len(self.commands) - 1)
+    def inputs(self, time, outputs):
+        index = min(int(round(time / self.step)), self.length - 1)
         if index == 0:
             self.executes = list(self.recorded_executes)
-        if index >= len(self.commands) - 1:
+        if index >= self.length - 1:
             self.finished = True
-        return self.commands[index]
+        return {name: values[index] for name, values in self.recorded.items()}
 
 
 @dataclass(frozen=True)
 class Replay:
-    """Another run's rudder commands replayed open loop, from a given approach.
+    """Another run's inputs replayed open loop, from a given approach.
 
-    The surrogate-versus-plant replay mode: the surrogate FMU is fed exactly the plant's rudder,
-    shaft speed and depth history (and starts at the plant's speed).
+    The surrogate-versus-plant replay mode: the surrogate FMU is fed exactly the plant's input
+    history (rudder, shaft speed and depth of a ship; thruster commands and current of the USV;
+    thrust and deflections of the AUV) and starts at the plant's speed. ``inputs`` maps each
+    input name to its values per communication step.
     """
 
     original: object
-    commands: tuple
+    inputs: dict
     step: float
     executes: tuple
-    approach: Approach
+    approach: object
 
-    interface = SURFACE_VESSEL_INTERFACE
+    @property
+    def interface(self) -> tuple:
+        return tuple(self.inputs), self.original.interface[1]
 
     @property
     def kind(self) -> str:
@@ -309,10 +314,10 @@ class Replay:
 
     @property
     def max_duration(self) -> float:
-        return (len(self.commands) - 1) * self.step
+        return (len(next(iter(self.inputs.values()))) - 1) * self.step
 
     def __getattr__(self, attribute):  # rudder, heading, side, side_sign of the original
         return getattr(self.original, attribute)
 
-    def controller(self) -> RudderController:
-        return ReplayRudder(self.commands, self.step, self.executes)
+    def controller(self) -> Controller:
+        return ReplayInputs(self.inputs, self.step, self.executes)

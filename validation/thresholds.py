@@ -13,7 +13,7 @@ from pathlib import Path
 
 from plants import ConfigurationError
 
-from .report import COMPARED
+from .comparison import CHANNELS as COMPARED
 
 
 def parse(pairs=(), toml_path=None) -> dict[str, float]:

@@ -1,0 +1,111 @@
+"""Surrogates of the craft steered by thrust (USV, AUV): training time, campaign fidelity, step cost.
+
+    python benchmarks/bench_vehicle_surrogates.py [--samples 20000] [--identifier mlp-lbfgs]
+                                                  [--output benchmarks/results/vehicle_surrogates.json]
+
+Per craft: the identifier trained on the craft's ``random`` recipe (``--samples`` at 0.1 s; the
+main job's setting), its pythonfmu and native FMUs built, and the surrogate FMU flown against the
+plant FMU on the craft's campaign (validation/thrust_scenarios.py; never in training) through
+fmpy: closed-loop manoeuvre indices (tactical diameter, pitch overshoots, depth change) and the
+worst replay max|e|/max|y| per channel; and the step cost of plant, pythonfmu and native
+surrogate FMUs in the fmpy loop of tests/host_drivers.py (20,000 steps of 0.1 s, median of 3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests package
+
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu  # noqa: E402
+from plants import get_plant  # noqa: E402
+from surrogates.datasets import make_dataset  # noqa: E402
+from surrogates.training import save, train_surrogate  # noqa: E402
+from validation.comparison import AUV_CHANNELS, CHANNELS, compare  # noqa: E402
+from validation.thrust_scenarios import thrust_campaign  # noqa: E402
+
+from bench_plants import step_microseconds  # noqa: E402  (benchmarks/ siblings)
+from results_file import write_results  # noqa: E402
+
+INDICES = ("tactical_diameter_per_length", "steady_turning_diameter_per_length",
+           "first_overshoot", "second_overshoot", "depth_change")
+
+
+def measure(plant: str, identifier: str, samples: int, folder: Path, steps: int) -> dict:
+    started = time.perf_counter()
+    data = make_dataset("random", plant=plant, samples=samples)
+    trained = train_surrogate(identifier, data, plant=plant)
+    training_seconds = time.perf_counter() - started
+    model = folder / f"{plant}.onnx"
+    save(trained, model)
+    fmus = {"plant": build_plant_fmu(plant, folder / f"{plant}.fmu"),
+            "pythonfmu surrogate": build_surrogate_fmu(model, folder / f"{plant}_py.fmu"),
+            "native surrogate": build_surrogate_fmu(model, folder / f"{plant}_c.fmu",
+                                                    native=True)}
+    channels = AUV_CHANNELS if plant == "auv" else CHANNELS
+    comparisons = compare(fmus["plant"], fmus["pythonfmu surrogate"], thrust_campaign(plant),
+                          get_plant(plant).default_parameters.length, channels=channels,
+                          progress=lambda text: None)
+    runs = [{"scenario": c["scenario"], "failures": c["failures"],
+             "fraction_in_envelope": c["fraction_in_envelope"],
+             "indices": {k: v for k, v in c["index_errors"].items() if k in INDICES},
+             "replay_max_relative_error": {k: v["max_relative_error"]
+                                           for k, v in c["series_errors"].items()}}
+            for c in comparisons]
+    return {"plant": plant, "identifier": identifier, "samples": samples,
+            "recipe": data.recipe["name"], "training_s": training_seconds,
+            "summary": trained.surrogate.identifier.summary_, "test_metrics":
+            trained.metrics["test"], "runs": runs,
+            "us_per_step": {kind: sorted(step_microseconds(path, steps))[1]
+                            for kind, path in fmus.items()}}
+
+
+def _percent(value) -> str:
+    return "n/a" if value is None else f"{value:+.2f}"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=20000)
+    parser.add_argument("--identifier", default="mlp-lbfgs")
+    parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--output", default="benchmarks/results/vehicle_surrogates.json")
+    args = parser.parse_args(argv)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as scratch:
+        for plant in ("usv", "auv"):
+            print(f"  {plant}: training {args.identifier} on {args.samples} samples ...",
+                  flush=True)
+            rows.append(measure(plant, args.identifier, args.samples, Path(scratch), args.steps))
+    print("\n| craft | training [s] | plant / pythonfmu / native [us/step] |\n|---|---|---|")
+    for row in rows:
+        cost = row["us_per_step"]
+        print(f"| {row['plant']} | {row['training_s']:.1f} | {cost['plant']:.1f} / "
+              f"{cost['pythonfmu surrogate']:.1f} / {cost['native surrogate']:.1f} |")
+    print("\n| craft | scenario | index | plant | surrogate | error [%] | in envelope |\n"
+          "|---|---|---|---|---|---|---|")
+    for row in rows:
+        for run in row["runs"]:
+            for name, index in run["indices"].items():
+                print(f"| {row['plant']} | {run['scenario']} | {name} | {index['plant']:.3f} | "
+                      f"{index['surrogate']:.3f} | {_percent(index['relative_error_percent'])} | "
+                      f"{100 * run['fraction_in_envelope']:.0f} % |")
+    print("\nworst replay max|e|/max|y| [%] per channel over the campaign:")
+    for row in rows:
+        worst = {}
+        for run in row["runs"]:
+            for channel, value in run["replay_max_relative_error"].items():
+                worst[channel] = max(worst.get(channel, 0.0), value)
+        print(f"  {row['plant']}: " + ", ".join(f"{k} {v:.2f}" for k, v in worst.items()))
+    write_results({"machine": platform.platform(), "python": platform.python_version(),
+                   "rows": rows}, args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

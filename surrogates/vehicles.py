@@ -1,0 +1,394 @@
+"""What a dynamic surrogate learns and what it integrates exactly, per kind of vehicle.
+
+A vehicle layout names the imitated plant's states and inputs and splits the state rate into
+
+* the **learned** part: the body-frame accelerations (the first ``len(learned)`` states), a map
+  from the ``features`` (velocities, actuator states, environment) that the identifier fits;
+* the **known** part, integrated exactly as in the plant: the kinematics (positions and attitude
+  from the body velocities), the actuator dynamics (first-order lags with saturation, the rudder
+  also rate-limited) with the plant's actuator settings, and for the USV the rotation of a
+  constant current's body-frame velocity (its hydrodynamics depend on the velocity through the
+  water only, Fossen 2021 section 10.3).
+
+Every formula is written once against an array backend ``ops`` (:data:`NUMPY` here; the ONNX
+exporter passes a symbolic one), so the numpy surrogate and its ONNX step graph compute the same
+thing. Arrays are (N, k): one row per sample.
+
+Layouts:
+
+* :class:`SurfaceShip` (tanker, KVLCC2): features u, v, r, rudder_angle, shaft_speed and the
+  shallow-water parameter z = T / (h - T); the network works in the prime system of ship
+  manoeuvring (inputs v/U, r L/U, rudder angle, n L/U, z, U/sqrt(g L); outputs u_dot L/U^2,
+  v_dot L/U^2, r_dot L^2/U^2; U at least 0.1 m/s), where hydrodynamic forces scale with U^2.
+* :class:`TwinThrusterCraft` (USV): features the velocities through the water u_r, v_r, r and the
+  two propeller speeds; dimensional (the craft starts from rest, where the prime system has no
+  meaning).
+* :class:`VectoredThrustAUV` (AUV): features u, v, w, p, q, r, the roll and pitch angles (the
+  restoring moments), thrust and the two deflections; dimensional.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from plants import ConfigurationError, get_plant
+
+GRAVITY = 9.81
+MINIMUM_SPEED = 0.1  # m/s; keeps the prime system finite at (near) standstill
+
+
+class NumpyOps:
+    """The array backend on numpy (N, k) float64 arrays."""
+
+    sin, cos, sqrt = staticmethod(np.sin), staticmethod(np.cos), staticmethod(np.sqrt)
+    maximum, minimum = staticmethod(np.maximum), staticmethod(np.minimum)
+
+    @staticmethod
+    def columns(x, start: int, stop: int):
+        return x[:, start:stop]
+
+    @staticmethod
+    def concat(*parts):
+        return np.concatenate(parts, axis=1)
+
+
+NUMPY = NumpyOps()
+
+
+def _clip(ops, value, lower, upper):
+    return ops.minimum(ops.maximum(value, lower), upper)
+
+
+class Vehicle:
+    """A layout (see the module docstring); subclasses give the formulas."""
+
+    plant_name: str
+    learned: tuple[str, ...]          # states whose rates the network learns (the first ones)
+    actuator_states: tuple[str, ...]  # states driven by the actuator dynamics (the last ones)
+    feature_names: tuple[str, ...]
+    feature_units: tuple[str, ...]
+    network_input_names: tuple[str, ...]
+    network_output_names: tuple[str, ...]
+    actuator_names: tuple[str, ...]   # plant parameters the actuator dynamics use
+    # Initial conditions of the plant FMU -> the state they set.
+    initial_conditions = {"initial_surge_speed": "u", "initial_x": "x", "initial_y": "y",
+                          "initial_heading": "psi"}
+    # Actuator states that start at their saturated command, as in the plant: state ->
+    # (input, lower, upper); a bound is a number or an actuator setting ("-name": its negative).
+    # The other actuator states start at 0.
+    start_actuators: dict = {}
+
+    def __init__(self, length: float, draft: float | None = None):
+        for name, value in (("length", length), ("draft", draft)):
+            if value is None and name == "draft":
+                continue
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigurationError(f"{name} must be a finite number > 0 m, got {value!r}")
+        self.length = float(length)
+        self.draft = None if draft is None else float(draft)
+
+    # ------------------------------------------------------------ interface of the plant
+    @property
+    def plant(self):
+        return get_plant(self.plant_name)
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.plant.state_names
+
+    @property
+    def command_names(self) -> tuple[str, ...]:
+        return self.plant.input_names
+
+    @property
+    def state_units(self) -> tuple[str, ...]:
+        return tuple(s.unit for s in self.plant.states)
+
+    @property
+    def command_units(self) -> tuple[str, ...]:
+        return tuple(s.unit for s in self.plant.inputs)
+
+    @property
+    def target_names(self) -> tuple[str, ...]:
+        return tuple(f"{name}_dot" for name in self.learned)
+
+    @property
+    def target_units(self) -> tuple[str, ...]:
+        units = dict(zip(self.state_names, self.state_units))
+        return tuple({"m/s": "m/s2", "rad/s": "rad/s2"}[units[name]] for name in self.learned)
+
+    def actuator_settings(self, params) -> dict:
+        """The actuator settings of plant parameters ``params``, in :attr:`actuator_names` order."""
+        return {name: float(getattr(params, name)) for name in self.actuator_names}
+
+    def as_dict(self) -> dict:
+        """What a surrogate FMU's slave needs to know of the layout (JSON-ready)."""
+        return {"kind": type(self).__name__, "plant": self.plant_name, "length": self.length,
+                "draft": self.draft, "states": list(self.state_names),
+                "features": list(self.feature_names),
+                "initial_conditions": self.initial_conditions,
+                "start_actuators": {k: list(v) for k, v in self.start_actuators.items()},
+                "input_bounds": self.input_bounds(),
+                "speed_of": [n for n in ("u", "v", "w") if n in self.state_names]}
+
+    # ------------------------------------------------------------ formulas (ops backend)
+    def input_bounds(self) -> list[dict]:
+        """Lower bounds on inputs (name, lower, strict, why) beyond finiteness."""
+        return []
+
+    def environment(self, ops, command):
+        """The inputs that are not actuator commands (depth, current), or None."""
+        return None
+
+    def dataset_environment(self, dataset):
+        """:meth:`environment` of a dataset's samples (recorded trials have no commands)."""
+        return None if dataset.commands is None else self.environment(NUMPY, dataset.commands)
+
+    def features(self, ops, state, environment):
+        raise NotImplementedError
+
+    def network_inputs(self, ops, features):
+        """What the network sees, before scaling (default: the features themselves)."""
+        return features
+
+    def output_scale(self, ops, features):
+        """Factors turning network outputs into accelerations (default: none, i.e. 1)."""
+        return None
+
+    def known_acceleration(self, ops, state, environment):
+        """Acceleration terms that are kinematics, not hydrodynamics (default: none)."""
+        return None
+
+    def kinematics(self, ops, state):
+        raise NotImplementedError
+
+    def actuator_rate(self, ops, state, command, actuator):
+        raise NotImplementedError
+
+    def setting(self, ops, actuator, name: str):
+        index = self.actuator_names.index(name)
+        return ops.columns(actuator, index, index + 1)
+
+    def column(self, ops, x, name: str):
+        index = self.state_names.index(name)
+        return ops.columns(x, index, index + 1)
+
+    def motion_rate(self, ops, state, environment, acceleration):
+        """Rates of the non-actuator states from the learned accelerations."""
+        known = self.known_acceleration(ops, state, environment)
+        if known is not None:
+            acceleration = acceleration + known
+        return ops.concat(acceleration, self.kinematics(ops, state))
+
+    def state_rate(self, ops, state, command, actuator, accelerations):
+        """The whole state rate; ``accelerations(features)`` is the learned map."""
+        environment = self.environment(ops, command)
+        learned = accelerations(self.features(ops, state, environment))
+        return ops.concat(self.motion_rate(ops, state, environment, learned),
+                          self.actuator_rate(ops, state, command, actuator))
+
+    @property
+    def actuator_slice(self) -> slice:
+        return slice(len(self.state_names) - len(self.actuator_states), len(self.state_names))
+
+    def mirror(self, features: np.ndarray, targets: np.ndarray):
+        """The port-starboard mirror image of training pairs, or None if not symmetric."""
+        return None
+
+
+def _planar_kinematics(vehicle, ops, state):
+    u, v, r = (vehicle.column(ops, state, n) for n in ("u", "v", "r"))
+    psi = vehicle.column(ops, state, "psi")
+    cos_psi, sin_psi = ops.cos(psi), ops.sin(psi)
+    return ops.concat(u * cos_psi - v * sin_psi, u * sin_psi + v * cos_psi, r)
+
+
+class SurfaceShip(Vehicle):
+    """Rudder- and shaft-driven ship in water of finite depth (tanker, KVLCC2)."""
+
+    learned = ("u", "v", "r")
+    actuator_states = ("rudder_angle", "shaft_speed")
+    feature_names = ("u", "v", "r", "rudder_angle", "shaft_speed", "depth_parameter")
+    feature_units = ("m/s", "m/s", "rad/s", "rad", "rpm", "1")
+    network_input_names = ("v_over_U", "r_L_over_U", "rudder_angle", "n_L_over_U",
+                           "depth_parameter", "froude_number")
+    network_output_names = ("u_dot_L_over_U2", "v_dot_L_over_U2", "r_dot_L2_over_U2")
+    actuator_names = ("rudder_limit", "rudder_rate_limit", "rudder_time_constant",
+                      "shaft_speed_limit", "shaft_time_constant")
+    start_actuators = {"shaft_speed": ("shaft_speed_command", 0.0, "shaft_speed_limit")}
+
+    def input_bounds(self) -> list[dict]:
+        return [{"name": "water_depth", "lower": self.draft, "strict": True,
+                 "why": f"the water depth must exceed the draft ({self.draft:g} m)"}]
+
+    def __init__(self, plant_name: str, length: float, draft: float):
+        if draft is None:
+            raise ConfigurationError("a surface ship needs its draft")
+        super().__init__(length, draft)
+        self.plant_name = plant_name
+
+    def environment(self, ops, command):
+        return ops.columns(command, 2, 3)  # water depth
+
+    def dataset_environment(self, dataset):
+        if dataset.water_depth is None or not np.all(dataset.water_depth > self.draft):
+            raise ConfigurationError(f"the water depth must be given and exceed the draft "
+                                     f"({self.draft} m) everywhere")
+        return dataset.water_depth[:, None]
+
+    def features(self, ops, state, environment):
+        return ops.concat(ops.columns(state, 0, 3), ops.columns(state, 6, 8),
+                          self.draft / (environment - self.draft))
+
+    def _speed(self, ops, features):
+        u, v = ops.columns(features, 0, 1), ops.columns(features, 1, 2)
+        return ops.maximum(ops.sqrt(u * u + v * v), MINIMUM_SPEED)
+
+    def network_inputs(self, ops, features):
+        speed = self._speed(ops, features)
+        length = self.length
+        return ops.concat(ops.columns(features, 1, 2) / speed,
+                          ops.columns(features, 2, 3) * length / speed,
+                          ops.columns(features, 3, 4),
+                          ops.columns(features, 4, 5) * (length / 60.0) / speed,
+                          ops.columns(features, 5, 6),
+                          speed * (1.0 / math.sqrt(GRAVITY * self.length)))
+
+    def output_scale(self, ops, features):
+        speed = self._speed(ops, features)
+        dynamic = speed * speed / self.length
+        return ops.concat(dynamic, dynamic, dynamic / self.length)
+
+    def kinematics(self, ops, state):
+        return _planar_kinematics(self, ops, state)
+
+    def actuator_rate(self, ops, state, command, actuator):
+        limit = self.setting(ops, actuator, "rudder_limit")
+        rate_limit = self.setting(ops, actuator, "rudder_rate_limit")
+        rudder = _clip(ops, (_clip(ops, ops.columns(command, 0, 1), -limit, limit)
+                             - self.column(ops, state, "rudder_angle"))
+                       / self.setting(ops, actuator, "rudder_time_constant"),
+                       -rate_limit, rate_limit)
+        shaft = ((_clip(ops, ops.columns(command, 1, 2), 0.0,
+                        self.setting(ops, actuator, "shaft_speed_limit"))
+                  - self.column(ops, state, "shaft_speed"))
+                 / self.setting(ops, actuator, "shaft_time_constant"))
+        return ops.concat(rudder, shaft)
+
+
+class TwinThrusterCraft(Vehicle):
+    """Two fixed thrusters, differential thrust, optional constant current (USV)."""
+
+    plant_name = "usv"
+    learned = ("u", "v", "r")
+    actuator_states = ("port_thruster_speed", "starboard_thruster_speed")
+    feature_names = ("u_r", "v_r", "r", "port_thruster_speed", "starboard_thruster_speed")
+    feature_units = ("m/s", "m/s", "rad/s", "rpm", "rpm")
+    network_input_names = feature_names
+    network_output_names = ("u_dot", "v_dot", "r_dot")
+    actuator_names = ("thruster_speed_limit", "thruster_astern_limit", "thruster_time_constant")
+    start_actuators = {
+        "port_thruster_speed": ("port_thruster_command", "-thruster_astern_limit",
+                                "thruster_speed_limit"),
+        "starboard_thruster_speed": ("starboard_thruster_command", "-thruster_astern_limit",
+                                     "thruster_speed_limit")}
+
+    def input_bounds(self) -> list[dict]:
+        return [{"name": "current_speed", "lower": 0.0, "strict": False,
+                 "why": "set current_direction for where it flows"}]
+
+    def environment(self, ops, command):
+        return ops.columns(command, 2, 4)  # current speed and direction
+
+    def _current(self, ops, state, environment):
+        """Body-frame current velocity (u_c, v_c) [m/s]."""
+        speed, direction = ops.columns(environment, 0, 1), ops.columns(environment, 1, 2)
+        relative = direction - self.column(ops, state, "psi")
+        return speed * ops.cos(relative), speed * ops.sin(relative)
+
+    def features(self, ops, state, environment):
+        u_c, v_c = self._current(ops, state, environment)
+        return ops.concat(self.column(ops, state, "u") - u_c, self.column(ops, state, "v") - v_c,
+                          ops.columns(state, 2, 3), ops.columns(state, 6, 8))
+
+    def known_acceleration(self, ops, state, environment):
+        u_c, v_c = self._current(ops, state, environment)
+        r = self.column(ops, state, "r")
+        return ops.concat(r * v_c, -(r * u_c), r * 0.0)
+
+    def kinematics(self, ops, state):
+        return _planar_kinematics(self, ops, state)
+
+    def actuator_rate(self, ops, state, command, actuator):
+        lower = -self.setting(ops, actuator, "thruster_astern_limit")
+        upper = self.setting(ops, actuator, "thruster_speed_limit")
+        time_constant = self.setting(ops, actuator, "thruster_time_constant")
+        return ((_clip(ops, ops.columns(command, 0, 2), lower, upper) - ops.columns(state, 6, 8))
+                / time_constant)
+
+    def mirror(self, features, targets):
+        """(u_r, -v_r, -r, starboard, port) -> (u_dot, -v_dot, -r_dot): the hull and thrusters
+        are symmetric about the centreline."""
+        return (features[:, [0, 1, 2, 4, 3]] * np.array([1.0, -1.0, -1.0, 1.0, 1.0]),
+                targets * np.array([1.0, -1.0, -1.0]))
+
+
+class VectoredThrustAUV(Vehicle):
+    """6-DOF AUV with one thrust vector (AUV)."""
+
+    plant_name = "auv"
+    learned = ("u", "v", "w", "p", "q", "r")
+    actuator_states = ("thrust", "thrust_yaw_angle", "thrust_pitch_angle")
+    feature_names = ("u", "v", "w", "p", "q", "r", "phi", "theta", "thrust", "thrust_yaw_angle",
+                     "thrust_pitch_angle")
+    feature_units = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s", "rad", "rad", "N", "rad",
+                     "rad")
+    network_input_names = feature_names
+    network_output_names = ("u_dot", "v_dot", "w_dot", "p_dot", "q_dot", "r_dot")
+    actuator_names = ("thrust_limit", "deflection_limit", "thrust_time_constant",
+                      "deflection_time_constant")
+    initial_conditions = {"initial_surge_speed": "u", "initial_depth": "z",
+                          "initial_heading": "psi"}
+    start_actuators = {"thrust": ("thrust_command", 0.0, "thrust_limit")}
+
+    def features(self, ops, state, environment):
+        return ops.concat(ops.columns(state, 0, 6), ops.columns(state, 9, 11),
+                          ops.columns(state, 12, 15))
+
+    def kinematics(self, ops, state):
+        """z-y-x Euler kinematics (Fossen 2021, eqs. 2.18 and 2.28), as plants.auv."""
+        u, v, w, p, q, r = (ops.columns(state, i, i + 1) for i in range(6))
+        phi, theta, psi = (ops.columns(state, i, i + 1) for i in (9, 10, 11))
+        cf, sf, ct, st = ops.cos(phi), ops.sin(phi), ops.cos(theta), ops.sin(theta)
+        cp, sp = ops.cos(psi), ops.sin(psi)
+        north = cp * ct * u + (cp * st * sf - sp * cf) * v + (sp * sf + cp * cf * st) * w
+        east = sp * ct * u + (cp * cf + sf * st * sp) * v + (st * sp * cf - cp * sf) * w
+        down = ct * sf * v + ct * cf * w - st * u
+        roll = p + (sf * q + cf * r) * st / ct
+        pitch = cf * q - sf * r
+        yaw = (sf * q + cf * r) / ct
+        return ops.concat(north, east, down, roll, pitch, yaw)
+
+    def actuator_rate(self, ops, state, command, actuator):
+        limit = self.setting(ops, actuator, "deflection_limit")
+        thrust = ((_clip(ops, ops.columns(command, 0, 1), 0.0,
+                         self.setting(ops, actuator, "thrust_limit"))
+                   - ops.columns(state, 12, 13)) / self.setting(ops, actuator,
+                                                                "thrust_time_constant"))
+        deflection = ((_clip(ops, ops.columns(command, 1, 3), -limit, limit)
+                       - ops.columns(state, 13, 15))
+                      / self.setting(ops, actuator, "deflection_time_constant"))
+        return ops.concat(thrust, deflection)
+
+
+def vehicle_of(plant_name: str, length: float | None = None, draft: float | None = None) -> Vehicle:
+    """The layout for plant ``plant_name``; length and draft default to the plant's."""
+    params = get_plant(plant_name).default_parameters
+    length = params.length if length is None else length
+    if plant_name == "usv":
+        return TwinThrusterCraft(length)
+    if plant_name == "auv":
+        return VectoredThrustAUV(length)
+    return SurfaceShip(plant_name, length, params.draft if draft is None else draft)

@@ -29,7 +29,7 @@ from plants import ConfigurationError
 from . import builder, interface
 from .model_description import model_description_xml
 from .onnx_to_c import translate
-from .surrogate_slave import ENVELOPE_SLACK, MINIMUM_SPEED
+from .surrogate_slave import ENVELOPE_ROUNDING, ENVELOPE_SLACK, MINIMUM_SPEED
 
 SLAVE_SOURCE = Path(__file__).with_name("native_surrogate.c")
 ROLES = {"input": 0, "parameter": 1, "initial": 2, "setting": 3}
@@ -77,7 +77,8 @@ def model_header(model: bytes, meta: dict, variables, guid: str) -> str:
         f"#define VARIABLE_COUNT {len(variables)}", f"#define ACTUATOR_COUNT {len(actuator_names)}",
         f"#define STATE_SIZE {len(states)}", f"#define INPUT_COUNT {len(inputs)}",
         f"#define FEATURE_COUNT {len(features)}", f"#define MODEL_GUID {_c_string(guid)}",
-        f"#define ENVELOPE_SLACK {ENVELOPE_SLACK!r}", f"#define MINIMUM_SPEED {MINIMUM_SPEED!r}",
+        f"#define ENVELOPE_SLACK {ENVELOPE_SLACK!r}",
+        f"#define ENVELOPE_ROUNDING {ENVELOPE_ROUNDING!r}", f"#define MINIMUM_SPEED {MINIMUM_SPEED!r}",
         f"#define MAX_STEP_VR {index[interface.MAX_STEP_NAME]}",
         f"#define SPEED_VR {index['speed']}", f"#define ENVELOPE_VR {index[interface.ENVELOPE_NAME]}",
         f"#define SURGE_VR {index['initial_surge_speed']}",

@@ -5,7 +5,7 @@
  * conditions set which states, which actuator states start at their saturated command, lower
  * bounds on inputs), the training envelope and actuator settings, and step_graph(): the
  * surrogate's ONNX step graph translated to C (state, command, dt, actuator -> next_state,
- * state_derivative, features). Behaviour is that of the Python
+ * state_derivative, next_features). Behaviour is that of the Python
  * surrogate slave (fmu_build/surrogate_slave.py, fmu_build/slave_base.py):
  *  - the communication step is split into equal RK4 sub-steps of at most max_integration_step;
  *  - initial_surge_speed = 0 starts on the surrogate's straight-line equilibrium (grid search for
@@ -161,13 +161,12 @@ static int straight_line_speed(const Instance *instance, const double start[STAT
     return 0;
 }
 
-static void check_envelope(Instance *instance, const double state[STATE_SIZE],
-                           const double commands[INPUT_COUNT]) {
-    double next[STATE_SIZE], rate[STATE_SIZE], point[FEATURE_COUNT];
-    run_graph(instance, state, commands, 0.0, next, rate, point);
+/* in_envelope for the features POINT of the new state; a warning on leaving. */
+static void check_envelope(Instance *instance, const double point[FEATURE_COUNT]) {
     int outside = -1;
     for (int i = 0; i < FEATURE_COUNT && outside < 0; ++i) {
-        double slack = ENVELOPE_SLACK * (ENVELOPE_HIGH[i] - ENVELOPE_LOW[i]);
+        double slack = ENVELOPE_SLACK * (ENVELOPE_HIGH[i] - ENVELOPE_LOW[i])
+                       + ENVELOPE_ROUNDING * (fabs(ENVELOPE_LOW[i]) + fabs(ENVELOPE_HIGH[i]));
         if (!(ENVELOPE_LOW[i] - slack <= point[i] && point[i] <= ENVELOPE_HIGH[i] + slack))
             outside = i;
     }
@@ -237,7 +236,9 @@ static const char *start(Instance *instance) {
     }
     memcpy(instance->now.state, state, sizeof state);
     instance->now.inside = 1;
-    check_envelope(instance, state, commands);
+    double next[STATE_SIZE], rate[STATE_SIZE], features[FEATURE_COUNT];
+    run_graph(instance, state, commands, 0.0, next, rate, features);
+    check_envelope(instance, features);
     return NULL;
 }
 
@@ -441,7 +442,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
             return fmi2Discard;
         }
     memcpy(instance->now.state, state, sizeof state);
-    check_envelope(instance, state, commands);
+    check_envelope(instance, features);
     instance->now.time = current_time + step;
     publish(instance);
     return fmi2OK;

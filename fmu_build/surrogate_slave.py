@@ -26,6 +26,14 @@ from .slave_base import VesselSlave
 # Slack on the training ranges before a state counts as outside the envelope (of each range).
 ENVELOPE_SLACK = 0.02
 MINIMUM_SPEED = 0.1  # m/s: the slowest straight-line speed searched
+# Relative rounding allowed on top, so that a feature constant in training (deep water only)
+# is inside at that value.
+ENVELOPE_ROUNDING = 1e-9
+
+
+def envelope_slack(low: float, high: float) -> float:
+    """How far outside the training range [low, high] a feature may be and count as inside."""
+    return ENVELOPE_SLACK * (high - low) + ENVELOPE_ROUNDING * (abs(low) + abs(high))
 
 
 class SurrogateSlave(VesselSlave):
@@ -94,12 +102,12 @@ class SurrogateSlave(VesselSlave):
                 high = middle
         return 0.5 * (low + high)
 
-    def _check_envelope(self, state: np.ndarray, commands: np.ndarray) -> None:
-        point = self._run(state, commands, 0.0)[2][0]
+    def _check_envelope(self, point: np.ndarray) -> None:
+        """Update ``inside`` for the features ``point`` of the new state; warn on leaving."""
         outside = [(name, value, low, high) for name, value, (low, high) in
                    zip(self.vehicle["features"], point, self.envelope)
-                   if not (low - ENVELOPE_SLACK * (high - low) <= value
-                           <= high + ENVELOPE_SLACK * (high - low))]
+                   if not (low - envelope_slack(low, high) <= value
+                           <= high + envelope_slack(low, high))]
         if outside and self.inside:
             name, value, low, high = outside[0]
             self.report(f"at t = {self.time:g} s the surrogate left its training envelope: "
@@ -129,7 +137,7 @@ class SurrogateSlave(VesselSlave):
         if surge == 0.0:
             state[0] = self._straight_line_speed(state, commands)
         self.inside = True
-        self._check_envelope(state, commands)
+        self._check_envelope(self._run(state, commands, 0.0)[2][0])
         return state
 
     def _advance(self, state, step):
@@ -137,15 +145,16 @@ class SurrogateSlave(VesselSlave):
         count = max(1, math.ceil(step / self.values[MAX_STEP_NAME] * (1.0 - 1e-9)))
         dt = step / count
         for _ in range(count):
-            state = self._run(state, commands, dt)[0][0]
-        self._check_envelope(state, commands)
+            next_state, _, features = self._run(state, commands, dt)
+            state = next_state[0]
+        self._check_envelope(features[0])
         return state
 
     def _publish(self):
         for name, value in zip(self.state_names, self.state):
             self.outputs[name] = float(value)
-        self.outputs["speed"] = math.sqrt(sum(self.state[self.state_names.index(n)] ** 2
-                                              for n in self.vehicle["speed_of"]))
+        self.outputs["speed"] = math.hypot(*(self.state[self.state_names.index(n)]
+                                             for n in self.vehicle["speed_of"]))
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
 
     def _extra_state(self):

@@ -176,7 +176,8 @@ def seed000_commands(samples: int = 3000, sample_time: float = 1.0, amplitude_de
 def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
                     rudder_max_deg: float = 35.0, shaft_speed_range=(30.0, 80.0),
                     depth_ratio_range=(1.15, 4.0), deep_fraction: float = 0.35,
-                    full_fraction: float = 0.6, draft: float = 18.46) -> np.ndarray:
+                    full_fraction: float = 0.6, draft: float = 18.46,
+                    time_scale: float = 1.0) -> np.ndarray:
     """Episodes of random conditions and rudder (see the module docstring).
 
     Each episode (400-1000 s) draws a shaft speed (the maximum with probability
@@ -185,10 +186,12 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
     shallow-water parameter the hydrodynamics depend on, is uniform; changed over a 120 s ramp),
     runs straight for 150-400 s so the ship settles near its approach speed, then steers with
     rudder levels alternately to port and starboard (0-``rudder_max_deg``, held 15-150 s).
-    The first episode is at full shaft speed in deep water.
+    The first episode is at full shaft speed in deep water. Every duration is multiplied by
+    ``time_scale`` (Froude scaling of the tanker's seconds to another ship, see
+    :func:`ship_time_scale`).
     """
     rng = np.random.default_rng(seed)
-    per_second = 1.0 / sample_time
+    per_second = time_scale / sample_time  # samples per tanker second
     rudder, shaft, depth = (np.empty(samples) for _ in range(3))
     k, side, first = 0, 1.0, True
     while k < samples:
@@ -293,23 +296,56 @@ def auv_pitch_trim(levels: np.ndarray, state: dict) -> np.ndarray:
     return np.array([levels[0], levels[1], levels[2] - state["theta"]])
 
 
+def ship_time_scale(plant_name: str) -> float:
+    """sqrt(L / L_tanker): the factor on the tanker recipes' durations that gives another ship
+    the same manoeuvres in Froude-scaled time (t sqrt(g / L) kept)."""
+    tanker = plants.get_plant("tanker").default_parameters.length
+    return math.sqrt(plants.get_plant(plant_name).default_parameters.length / tanker)
+
+
+def _approach_shaft_speed(plant_name: str) -> float:
+    return next(s.start for s in plants.get_plant(plant_name).inputs
+                if s.name == "shaft_speed_command")
+
+
+def _random_ship_defaults(plant_name: str) -> dict:
+    """The ship's draft, its shaft speeds (3/8 of the approach speed up to it, 30-80 rpm on the
+    tanker), Froude-scaled time, and deep water only when the plant has no shallow range."""
+    params = plants.get_plant(plant_name).default_parameters
+    scale = ship_time_scale(plant_name)
+    approach = _approach_shaft_speed(plant_name)
+    defaults = {"sample_time": scale, "time_scale": scale, "draft": params.draft,
+                "shaft_speed_range": (0.375 * approach, approach)}
+    if params.minimum_water_depth / params.draft >= 4.0:
+        defaults["deep_fraction"] = 1.0
+    return defaults
+
+
+def _prbs_ship_defaults(plant_name: str) -> dict:
+    scale = ship_time_scale(plant_name)
+    return {"sample_time": scale, "clock_period": 20.0 * scale,
+            "shaft_speed": _approach_shaft_speed(plant_name)}
+
+
 @dataclass(frozen=True)
 class Recipe:
-    """A command generator, the plants it is made for, its default sample time [s] and an
-    optional feedback (levels row, state by name) -> inputs applied at each sample."""
+    """A command generator, the plants it is made for, its settings for a plant
+    (``defaults(plant) -> dict``, at least the sample time [s]) and an optional feedback
+    (levels row, state by name) -> inputs applied at each sample."""
 
     generator: object
     plants: tuple[str, ...]
-    sample_time: float
+    defaults: object
     feedback: object = None
 
 
 SHIPS = ("tanker", "kvlcc2")
-RECIPES = {"seed000": Recipe(seed000_commands, SHIPS, 1.0),
-           "random": Recipe(random_commands, SHIPS, 1.0),
-           "prbs": Recipe(prbs_commands, SHIPS, 1.0),
-           "usv-random": Recipe(usv_random_commands, ("usv",), 0.1),
-           "auv-random": Recipe(auv_random_levels, ("auv",), 0.1, auv_pitch_trim)}
+RECIPES = {"seed000": Recipe(seed000_commands, ("tanker",), lambda _: {"sample_time": 1.0}),
+           "random": Recipe(random_commands, SHIPS, _random_ship_defaults),
+           "prbs": Recipe(prbs_commands, SHIPS, _prbs_ship_defaults),
+           "usv-random": Recipe(usv_random_commands, ("usv",), lambda _: {"sample_time": 0.1}),
+           "auv-random": Recipe(auv_random_levels, ("auv",), lambda _: {"sample_time": 0.1},
+                                auv_pitch_trim)}
 # "random" names each plant's random excitation.
 RANDOM = {"usv": "usv-random", "auv": "auv-random"}
 
@@ -328,12 +364,18 @@ def recipe_for(name: str, plant: str = "tanker") -> tuple[str, Recipe]:
     return name, recipe
 
 
+def recipe_settings(name: str, plant: str = "tanker", **settings) -> dict:
+    """The settings recipe ``name`` runs with on ``plant``: its defaults for the plant, updated
+    by ``settings``."""
+    _, recipe = recipe_for(name, plant)
+    return {**recipe.defaults(plant), **settings}
+
+
 def recipe_commands(name: str, plant: str = "tanker", **settings) -> np.ndarray:
     """The command (or level) history (samples, n_inputs) of recipe ``name``."""
     _, recipe = recipe_for(name, plant)
-    settings.setdefault("sample_time", recipe.sample_time)
     try:
-        return recipe.generator(**settings)
+        return recipe.generator(**recipe_settings(name, plant, **settings))
     except TypeError as error:
         raise ConfigurationError(f"bad settings for recipe '{name}': {error}") from None
 
@@ -404,8 +446,11 @@ def make_dataset(recipe: str, plant: str = "tanker", fmu=None, sample_time: floa
     """Run recipe ``recipe`` on the Python plant ``plant``, or on the plant FMU ``fmu`` (with
     ``plant``'s interface); ``sample_time`` defaults to the recipe's."""
     name, spec = recipe_for(recipe, plant)
-    sample_time = spec.sample_time if sample_time is None else sample_time
-    levels = recipe_commands(name, plant, sample_time=sample_time, **settings)
+    if sample_time is not None:
+        settings["sample_time"] = sample_time
+    settings = recipe_settings(name, plant, **settings)
+    sample_time = settings["sample_time"]
+    levels = recipe_commands(name, plant, **settings)
     if fmu is not None:
         states, applied = run_on_fmu(fmu, levels, sample_time, plant, spec.feedback)
         source = {"fmu": Path(fmu).name}
@@ -416,7 +461,7 @@ def make_dataset(recipe: str, plant: str = "tanker", fmu=None, sample_time: floa
     return Dataset(time=np.arange(len(levels)) * sample_time, states=states,
                    water_depth=applied[:, names.index("water_depth")].copy()
                    if "water_depth" in names else None, sample_time=sample_time,
-                   recipe={"name": name, "sample_time": sample_time, **settings, **source},
+                   recipe={"name": name, **settings, **source},
                    commands=applied, state_names=plants.get_plant(plant).state_names)
 
 

@@ -10,7 +10,8 @@ Graph outputs:
   ``state_derivative``  (N, S)  the state rate at the input state (its first columns are the
                                 learned accelerations: what ``predict`` returns, plus for the USV
                                 the current's known term)
-  ``features``          (N, F)  the network's features at the input state (for envelope checks)
+  ``next_features``     (N, F)  the network's features at next_state (for envelope checks; with
+                                dt = 0 those of the input state)
 
 Inside: the vehicle's formulas (:mod:`surrogates.vehicles`, written once for numpy and for this
 graph), input scaling, the identifier's network, output scaling, kinematics and actuator
@@ -168,9 +169,9 @@ def step_graph(surrogate) -> onnx.GraphProto:
     k3 = rate(state + half * k2)
     k4 = rate(state + dt * k3)
     step = state + dt / 6.0 * (k1 + k2 * 2.0 + k3 * 2.0 + k4)
-    features = vehicle.features(ops, state, vehicle.environment(ops, command))
+    features = vehicle.features(ops, step, vehicle.environment(ops, command))
     for source, name in ((step, "next_state"), (k1, "state_derivative"),
-                         (features, "features")):
+                         (features, "next_features")):
         graph.nodes.append(helper.make_node("Identity", [source.name], [name]))
 
     def tensor(name, width):
@@ -182,7 +183,7 @@ def step_graph(surrogate) -> onnx.GraphProto:
         [tensor("state", states), tensor("command", commands), tensor("dt", 1),
          tensor("actuator", len(vehicle.actuator_names))],
         [tensor("next_state", states), tensor("state_derivative", states),
-         tensor("features", len(vehicle.feature_names))], graph.initializers)
+         tensor("next_features", len(vehicle.feature_names))], graph.initializers)
 
 
 def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha256: str,
@@ -197,7 +198,7 @@ def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha25
                              "dt": ["dt"], "actuator": vehicle.actuator_names},
         "vesselfmu.outputs": {"next_state": vehicle.state_names,
                               "state_derivative": [f"{n}_dot" for n in vehicle.state_names],
-                              "features": vehicle.feature_names},
+                              "next_features": vehicle.feature_names},
         "vesselfmu.units": {**dict(zip(vehicle.state_names, vehicle.state_units)),
                             **dict(zip(vehicle.command_names, vehicle.command_units)), "dt": "s",
                             **dict(zip(vehicle.feature_names, vehicle.feature_units)),

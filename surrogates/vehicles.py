@@ -30,6 +30,7 @@ Layouts:
 from __future__ import annotations
 
 import math
+from functools import cached_property
 
 import numpy as np
 
@@ -94,19 +95,19 @@ class Vehicle:
     def plant(self):
         return get_plant(self.plant_name)
 
-    @property
+    @cached_property
     def state_names(self) -> tuple[str, ...]:
         return self.plant.state_names
 
-    @property
+    @cached_property
     def command_names(self) -> tuple[str, ...]:
         return self.plant.input_names
 
-    @property
+    @cached_property
     def state_units(self) -> tuple[str, ...]:
         return tuple(s.unit for s in self.plant.states)
 
-    @property
+    @cached_property
     def command_units(self) -> tuple[str, ...]:
         return tuple(s.unit for s in self.plant.inputs)
 

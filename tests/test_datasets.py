@@ -123,3 +123,22 @@ def test_dataset_rejects_nan_and_wrong_shapes():
         datasets.Dataset(good.time, states, good.water_depth, 1.0, {})
     with pytest.raises(ConfigurationError, match="shape"):
         datasets.Dataset(good.time, good.states[:, :5], good.water_depth, 1.0, {})
+
+
+def test_ship_recipes_are_froude_scaled_to_kvlcc2():
+    """KVLCC2's random recipe is the tanker's in Froude-scaled time (the same draws, durations
+    times sqrt(L / L_tanker), at its own approach shaft speed), in deep water only: its model is
+    refused below h/T = 4."""
+    tanker = make_dataset("random", samples=3000, seed=4)
+    kvlcc2 = make_dataset("random", plant="kvlcc2", samples=3000, seed=4)
+    scale = math.sqrt(7.0 / 304.8)
+    assert kvlcc2.sample_time == pytest.approx(scale, rel=1e-12)
+    np.testing.assert_array_equal(kvlcc2.commands[:, 0], tanker.commands[:, 0])
+    approach = next(s.start for s in get_plant("kvlcc2").inputs
+                    if s.name == "shaft_speed_command")
+    np.testing.assert_allclose(kvlcc2.commands[:, 1], tanker.commands[:, 1] * approach / 80.0,
+                               rtol=1e-12)
+    np.testing.assert_allclose(kvlcc2.water_depth, 1000.0, rtol=1e-12)
+    assert kvlcc2.recipe["draft"] == 0.46 and kvlcc2.recipe["plant"] == "kvlcc2"
+    with pytest.raises(ConfigurationError, match="recipe 'seed000' is for tanker"):
+        make_dataset("seed000", plant="kvlcc2")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -59,8 +60,10 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(trained, name):
         inputs = {"state": segment.states, "command": segment.commands,
                   "dt": np.full((n, 1), 0.25),
                   "actuator": np.tile(surrogate.actuator_vector, (n, 1))}
-        next_state, derivative, features = session.run(None, inputs)
-        np.testing.assert_allclose(features, surrogate.features_of(segment), rtol=1e-12)
+        next_state, derivative, next_features = session.run(None, inputs)
+        stepped_segment = dataclasses.replace(segment, states=next_state)
+        np.testing.assert_allclose(next_features, surrogate.features_of(stepped_segment),
+                                   rtol=1e-12)
         predicted = surrogate.predict(surrogate.features_of(segment))
         _, targets = training_arrays([segment], surrogate.vehicle)
         scale = np.std(targets, axis=0)

@@ -17,12 +17,15 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from fmu_build.builder import build_plant_fmu
+from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from plants import PlantDomainError, get_plant
 from plants.base import replace_parameters
 from plants.integrators import simulate
 from plants.kvlcc2 import APPROACH_SPEED, mmg_forces
+from surrogates.datasets import make_dataset
+from surrogates.training import save, train_surrogate
 from validation import campaign
+from validation.comparison import compare
 from validation.main_job import approach_shaft_speed
 from validation.metrics import turning_circle_metrics
 
@@ -126,3 +129,24 @@ def test_shallow_water_and_astern_motion_are_refused():
         PLANT.derivatives(np.array([1.0, 0, 0, 0, 0, 0, 0, 700.0]), np.array([0, 700.0, 1.0]), p)
     with pytest.raises(PlantDomainError, match="ahead motion only"):
         mmg_forces(-0.1, 0.0, 0.0, 0.0, 700.0, p)
+
+
+def test_a_surrogate_of_kvlcc2_flies_its_zigzags_like_the_plant(tmp_path):
+    """The ship recipes Froude-scaled to the 7 m model, the prime-system surrogate, its FMU
+    against the plant FMU in closed loop (own controllers) on 10/10 and 20/20 zig-zags."""
+    trained = train_surrogate("mlp-lbfgs", make_dataset("random", plant="kvlcc2", samples=8000,
+                                                        seed=1),
+                              plant="kvlcc2", hyper_parameters={"hidden": (32, 32),
+                                                                "max_epochs": 40})
+    save(trained, tmp_path / "kvlcc2.onnx")
+    surrogate = build_surrogate_fmu(tmp_path / "kvlcc2.onnx", tmp_path / "surrogate.fmu")
+    plant = build_plant_fmu("kvlcc2", tmp_path / "kvlcc2.fmu")
+    params = PLANT.default_parameters
+    pairs = campaign.standard_scenarios(params, approach_shaft_speed(PLANT),
+                                        manoeuvres=("zigzag10_10", "zigzag20_20"))
+    for c in compare(plant, surrogate, pairs, params.length, progress=lambda text: None):
+        assert c["failures"] == {"closed_loop": None, "replay": None}
+        assert c["fraction_in_envelope"] == 1.0, c["scenario"]  # deep water: z constant
+        for name in ("first_overshoot", "second_overshoot"):
+            assert abs(c["index_errors"][name]["relative_error_percent"]) < 10.0, \
+                (c["scenario"], name, c["index_errors"][name])

@@ -80,7 +80,7 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(vehicles, plant)
     if plant == "usv":  # a current the recipe may not have had here
         commands[:, 2:4] = (0.25, 1.1)
     n = len(segment)
-    next_state, derivative, features = session.run(None, {
+    next_state, derivative, next_features = session.run(None, {
         "state": segment.states, "command": commands, "dt": np.full((n, 1), 0.3),
         "actuator": np.tile(surrogate.actuator_vector, (n, 1))})
     learned = len(surrogate.vehicle.learned)
@@ -93,7 +93,7 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(vehicles, plant)
                         for s, c in zip(segment.states, commands)])
     scale = np.max(np.abs(stepped), axis=0) + 1e-12
     assert np.max(np.abs(next_state - stepped) / scale) < 1e-9
-    assert features.shape == (n, len(surrogate.vehicle.feature_names))
+    assert next_features.shape == (n, len(surrogate.vehicle.feature_names))
 
 
 def _fly(path, plant, commands, step=0.1, start=None):

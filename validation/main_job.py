@@ -26,12 +26,12 @@ from .cosim import SURFACE_VESSEL_INPUTS
 from .pmm import run_pmm
 from .thrust_scenarios import thrust_campaign
 
-# Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains. The
-# ship recipes and seed 001's PMM matrix are defined for the tanker (its shaft speeds, draft and
-# shallow water); the USV and the AUV have their own random recipes (at 0.1 s); KVLCC2 gets the
-# manoeuvring campaign only.
+# Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains.
+# Seed 000's recipe and seed 001's PMM matrix are the tanker's; the ship recipe "random" is
+# Froude-scaled to KVLCC2; the USV and the AUV have their own random recipes (at 0.1 s).
 DEFAULT_SURROGATES = {
     "tanker": (("mdrbfn", "seed000", {}, {}), ("mlp-lbfgs", "random", {"samples": 30000}, {})),
+    "kvlcc2": (("mlp-lbfgs", "random", {"samples": 30000}, {}),),
     "usv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
     "auv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
 }

@@ -77,16 +77,9 @@ def at_rest() -> np.ndarray:
     return np.zeros(8)
 
 
-def thrust_proxy(speeds: np.ndarray) -> np.ndarray:
-    """n|n| / 1000 [rpm^2 / 1000] of propeller speeds n [rpm]: what a propeller's thrust is
-    proportional to (T = k n|n|, ahead and astern with their own k)."""
-    return speeds * np.abs(speeds) / 1000.0
-
-
 def step_features(velocity: np.ndarray, speeds: np.ndarray, next_speeds: np.ndarray):
-    """(u, v, r) at sample k and the propellers' n|n| averaged over the step k -> k + 1."""
-    return np.concatenate([velocity, 0.5 * (thrust_proxy(speeds) + thrust_proxy(next_speeds))],
-                          axis=-1)
+    """(u, v, r) at sample k and the propeller speeds averaged over the step k -> k + 1."""
+    return np.concatenate([velocity, 0.5 * (speeds + next_speeds)], axis=-1)
 
 
 def mirrored(features: np.ndarray, targets: np.ndarray):

@@ -23,9 +23,10 @@ measured inputs (seed 002's two rpms), not targets; the free run reads them from
 test run. The track (x, y, psi) is integrated from the predicted velocities. Test: seed 002's
 cases (Table 1: one thruster at +-a with the other at 0, and both at +-a), for a = 100, 500 and
 1000 rpm scaled to this plant's range (x 0.9715: its astern limit is 971.5 rpm), each a 30 s
-free run from rest, never in the training data. Printed: the standard deviation of the track
-error in x and y per case for both learners, like seed 002's Table 2 (0.028-0.325 m on its
-1.3 m craft), and the errors per vehicle length.
+free run from rest, never in the training data (the named scenarios of
+:func:`validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). Printed: the standard
+deviation of the track error in x and y per case for both learners, like seed 002's Table 2
+(0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length.
 """
 
 from __future__ import annotations
@@ -33,12 +34,17 @@ from __future__ import annotations
 import argparse
 import platform
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
+from fmu_build.builder import build_plant_fmu
 from plants import get_plant
 from plants.integrators import simulate
 from surrogates.identifiers import make_identifier
+from validation.cosim import FmuRunner
+from validation.thrust_scenarios import seed002_cases
 
 from results_file import write_results  # benchmarks/ siblings
 from scaled_model import ScaledModel
@@ -120,16 +126,6 @@ class OneStepModel(ScaledModel):
         return track
 
 
-def seed_cases(scale: float) -> dict:
-    """Seed 002's test cases: name -> (port, starboard) commands [rpm]."""
-    cases = {}
-    for level in (100, 500, 1000, -100, -500, -1000):
-        a = level * scale
-        cases[level] = {f"port {level:+d}": (a, 0.0), f"starboard {level:+d}": (0.0, a),
-                        f"both {level:+d}": (a, a)}
-    return cases
-
-
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/seed002.json")
@@ -145,10 +141,11 @@ def main(argv=None) -> dict:
     mirror_x, mirror_y = mirrored(x[:cut], y[:cut])
     train_x, train_y = np.concatenate([x[:cut], mirror_x]), np.concatenate([y[:cut], mirror_y])
     tests = {}
-    for level, cases in seed_cases(scale).items():
-        for name, (port, starboard) in cases.items():
-            held = np.tile([port, starboard, 0.0, 0.0], (int(30.0 / STEP), 1))
-            tests[name] = (level, simulate(plant, params, at_rest(), held, STEP, 0.02))
+    with tempfile.TemporaryDirectory(prefix="vesselfmu-seed002-") as scratch, \
+            FmuRunner(build_plant_fmu("usv", Path(scratch) / "usv.fmu"), step=STEP) as runner:
+        for level, case in seed002_cases(scale):  # flown on the plant FMU from rest
+            series = runner.run(case).series
+            tests[case.name] = (level, np.column_stack([series[n] for n in plant.state_names]))
     results = {"machine": platform.platform(), "scale": scale, "length_m": params.length,
                "cases": {}}
     for learner, hyper in LEARNERS.items():

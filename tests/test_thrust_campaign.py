@@ -15,8 +15,8 @@ from fmu_build.builder import build_plant_fmu
 from plants import ConfigurationError, get_plant
 from validation.campaign import fly
 from validation.cosim import FmuRunner
-from validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach,
-                                         VectoredTurn, VerticalZigZag, thrust_campaign)
+from validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach, VectoredTurn,
+                                         VerticalZigZag, seed002_cases, thrust_campaign)
 
 
 def _fly(fmu, scenarios, plant):
@@ -121,3 +121,18 @@ def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
         tactical = c["index_errors"].get("tactical_diameter_per_length")
         if tactical:
             assert abs(tactical["relative_error_percent"]) < 5.0, c["scenario"]
+
+
+def test_seed002_cases_start_from_rest_and_turn_the_right_way(usv_fmu):
+    """Seed 002's named cases: 18 held-thruster runs of 30 s from rest (its Table 1)."""
+    cases = dict((case.name, case) for _, case in seed002_cases(0.9715))
+    assert len(cases) == 18 and cases["starboard -500"].starboard == pytest.approx(-485.75)
+    with FmuRunner(usv_fmu) as runner:
+        runs = {name: runner.run(cases[name]).series
+                for name in ("port +1000", "starboard +1000", "both +1000", "both -1000")}
+    for series in runs.values():
+        assert series["time"][-1] == pytest.approx(30.0)
+        assert series["u"][0] == 0.0 and series["port_thruster_speed"][0] == 0.0  # at rest
+    assert runs["port +1000"]["psi"][-1] > 0.5 > -0.5 > runs["starboard +1000"]["psi"][-1]
+    assert abs(runs["both +1000"]["psi"][-1]) < 1e-9 and runs["both +1000"]["u"][-1] > 2.5
+    assert runs["both -1000"]["u"][-1] < -1.0

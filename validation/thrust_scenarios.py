@@ -1,9 +1,10 @@
 """Manoeuvres of vehicles steered by thrust, as data, and their campaigns.
 
 * USV (two fixed thrusters): the differential-thrust turning circle (outer thruster at the
-  approach speed, inner one slowed by a percentage of it: 100 stops it) and a spiral test
+  approach speed, inner one slowed by a percentage of it: 100 stops it), a spiral test
   (Dieudonne's procedure with thrust instead of rudder: a staircase of differential thrust from
-  hard starboard to hard port and back, each step held until the yaw rate is steady).
+  hard starboard to hard port and back, each step held until the yaw rate is steady), and seed
+  002's test cases (:func:`seed002_cases`: thrusters held from rest).
 * AUV (vectored thruster): the horizontal turning circle at a constant yaw deflection, and the
   vertical zig-zag (the depth-change manoeuvre of submersibles: pitch deflection reversed each
   time the pitch angle reaches the trigger, first to dive or to rise).
@@ -41,7 +42,10 @@ class ThrusterApproach:
     initial_surge_speed: float = 0.0
 
     def __post_init__(self):
-        _positive("thruster_speed", self.thruster_speed, "rpm")
+        if not (isinstance(self.thruster_speed, (int, float)) and math.isfinite(self.thruster_speed)
+                and self.thruster_speed >= 0):
+            raise ConfigurationError(f"thruster_speed must be a finite number >= 0 rpm (0: at "
+                                     f"rest), got {self.thruster_speed!r}")
 
     def start_values(self) -> dict:
         return {"port_thruster_command": self.thruster_speed,
@@ -260,6 +264,54 @@ class VerticalZigZag:
     def controller(self) -> Controller:
         return ZigZagRudder(math.radians(self.deflection), math.radians(self.pitch),
                             self.side_sign, self.executes, PITCH_DEFLECTION)
+
+
+@dataclass(frozen=True)
+class HeldThrusters:
+    """USV from rest (propellers stopped, no way on): at time zero the thrusters are commanded
+    to ``port`` and ``starboard`` [rpm] and held for ``duration`` seconds."""
+
+    label: str
+    port: float
+    starboard: float
+    duration: float = 30.0
+    approach: ThrusterApproach = field(default_factory=lambda: ThrusterApproach(0.0))
+
+    kind = "held"
+    imo = False
+    interface = USV_INTERFACE
+
+    def __post_init__(self):
+        _positive("duration", self.duration, "s")
+
+    @property
+    def name(self) -> str:
+        return self.label
+
+    @property
+    def max_duration(self) -> float:
+        return self.duration
+
+    def controller(self) -> Controller:
+        return HeldInputs({"port_thruster_command": self.port,
+                           "starboard_thruster_command": self.starboard},
+                          self.port - self.starboard, math.inf)
+
+
+SEED002_LEVELS = (100, 500, 1000, -100, -500, -1000)  # rpm on seed 002's craft
+
+
+def seed002_cases(scale: float) -> list[tuple[int, HeldThrusters]]:
+    """Seed 002's test cases (its Table 1): for each level a (rpm of its craft, times ``scale``
+    for ours) one thruster at a with the other at 0, and both at a; 30 s from rest. Named
+    "port +100", "starboard +100", "both +100", ... Returns (level, scenario) pairs."""
+    cases = []
+    for level in SEED002_LEVELS:
+        a = level * scale
+        cases += [(level, HeldThrusters(f"port {level:+d}", a, 0.0)),
+                  (level, HeldThrusters(f"starboard {level:+d}", 0.0, a)),
+                  (level, HeldThrusters(f"both {level:+d}", a, a))]
+    return cases
 
 
 def thrust_campaign(plant_name: str) -> list:

@@ -1,12 +1,14 @@
-"""Surrogates of the craft steered by thrust (USV, AUV): training time, campaign fidelity, step cost.
+"""Surrogates of KVLCC2, the USV and the AUV: training, campaign fidelity, step cost.
 
-    python benchmarks/bench_vehicle_surrogates.py [--samples 20000] [--identifier mlp-lbfgs]
-                                                  [--output benchmarks/results/vehicle_surrogates.json]
+    python benchmarks/bench_plant_surrogates.py [--identifier mlp-lbfgs]
+                              [--output benchmarks/results/plant_surrogates.json]
 
-Per craft: the identifier trained on the craft's ``random`` recipe (``--samples`` at 0.1 s; the
-main job's setting), its pythonfmu and native FMUs built, and the surrogate FMU flown against the
-plant FMU on the craft's campaign (validation/thrust_scenarios.py; never in training) through
-fmpy: closed-loop manoeuvre indices (tactical diameter, pitch overshoots, depth change) and the
+(The tanker's table is benchmarks/bench_surrogates.py.) Per plant: the identifier trained on the
+plant's ``random`` recipe with the main job's number of samples (KVLCC2 30,000 at 0.15 s, the
+Froude-scaled ship recipe; USV and AUV 20,000 at 0.1 s), its pythonfmu and native FMUs built,
+and the surrogate FMU flown against the plant FMU through fmpy on the plant's main-job campaign
+(never in training: KVLCC2's turning circles and zig-zags, validation/thrust_scenarios.py for
+the craft): closed-loop manoeuvre indices (tactical diameter, overshoots, depth change) and the
 worst replay max|e|/max|y| per channel; and the step cost of plant, pythonfmu and native
 surrogate FMUs in the fmpy loop of tests/host_drivers.py (20,000 steps of 0.1 s, median of 3).
 """
@@ -26,7 +28,9 @@ from fmu_build.builder import build_plant_fmu, build_surrogate_fmu  # noqa: E402
 from plants import get_plant  # noqa: E402
 from surrogates.datasets import make_dataset  # noqa: E402
 from surrogates.training import save, train_surrogate  # noqa: E402
+from validation import campaign  # noqa: E402
 from validation.comparison import AUV_CHANNELS, CHANNELS, compare  # noqa: E402
+from validation.main_job import DEFAULT_SURROGATES, approach_shaft_speed  # noqa: E402
 from validation.thrust_scenarios import thrust_campaign  # noqa: E402
 
 from bench_plants import step_microseconds  # noqa: E402  (benchmarks/ siblings)
@@ -34,6 +38,14 @@ from results_file import write_results  # noqa: E402
 
 INDICES = ("tactical_diameter_per_length", "steady_turning_diameter_per_length",
            "first_overshoot", "second_overshoot", "depth_change")
+
+
+def campaign_of(plant: str) -> list:
+    """The main job's (depth ratio, scenario) pairs of ``plant``."""
+    if plant in ("usv", "auv"):
+        return thrust_campaign(plant)
+    return campaign.standard_scenarios(get_plant(plant).default_parameters,
+                                       approach_shaft_speed(get_plant(plant)))
 
 
 def measure(plant: str, identifier: str, samples: int, folder: Path, steps: int) -> dict:
@@ -48,10 +60,10 @@ def measure(plant: str, identifier: str, samples: int, folder: Path, steps: int)
             "native surrogate": build_surrogate_fmu(model, folder / f"{plant}_c.fmu",
                                                     native=True)}
     channels = AUV_CHANNELS if plant == "auv" else CHANNELS
-    comparisons = compare(fmus["plant"], fmus["pythonfmu surrogate"], thrust_campaign(plant),
+    comparisons = compare(fmus["plant"], fmus["pythonfmu surrogate"], campaign_of(plant),
                           get_plant(plant).default_parameters.length, channels=channels,
                           progress=lambda text: None)
-    runs = [{"scenario": c["scenario"], "failures": c["failures"],
+    runs = [{"scenario": f"{c['scenario']} {c['depth_label']}", "failures": c["failures"],
              "fraction_in_envelope": c["fraction_in_envelope"],
              "indices": {k: v for k, v in c["index_errors"].items() if k in INDICES},
              "replay_max_relative_error": {k: v["max_relative_error"]
@@ -71,23 +83,22 @@ def _percent(value) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=20000)
     parser.add_argument("--identifier", default="mlp-lbfgs")
     parser.add_argument("--steps", type=int, default=20000)
-    parser.add_argument("--output", default="benchmarks/results/vehicle_surrogates.json")
+    parser.add_argument("--output", default="benchmarks/results/plant_surrogates.json")
     args = parser.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as scratch:
-        for plant in ("usv", "auv"):
-            print(f"  {plant}: training {args.identifier} on {args.samples} samples ...",
-                  flush=True)
-            rows.append(measure(plant, args.identifier, args.samples, Path(scratch), args.steps))
-    print("\n| craft | training [s] | plant / pythonfmu / native [us/step] |\n|---|---|---|")
+        for plant in ("kvlcc2", "usv", "auv"):
+            samples = DEFAULT_SURROGATES[plant][0][2]["samples"]
+            print(f"  {plant}: training {args.identifier} on {samples} samples ...", flush=True)
+            rows.append(measure(plant, args.identifier, samples, Path(scratch), args.steps))
+    print("\n| plant | training [s] | plant / pythonfmu / native [us/step] |\n|---|---|---|")
     for row in rows:
         cost = row["us_per_step"]
         print(f"| {row['plant']} | {row['training_s']:.1f} | {cost['plant']:.1f} / "
               f"{cost['pythonfmu surrogate']:.1f} / {cost['native surrogate']:.1f} |")
-    print("\n| craft | scenario | index | plant | surrogate | error [%] | in envelope |\n"
+    print("\n| plant | scenario | index | plant | surrogate | error [%] | in envelope |\n"
           "|---|---|---|---|---|---|---|")
     for row in rows:
         for run in row["runs"]:

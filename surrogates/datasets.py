@@ -48,7 +48,6 @@ from plants.integrators import advance, simulate
 STATE_NAMES = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed")
 STATE_UNITS = ("m/s", "m/s", "rad/s", "m", "m", "rad", "rad", "rpm")
 COMMAND_NAMES = ("rudder_command", "shaft_speed_command", "water_depth")
-COMMAND_UNITS = ("rad", "rpm", "m")
 DEEP_WATER = 1000.0
 ALIGNMENT = ("row k: state at t_k = k * sample_time; commands[k] held over [t_k, t_k+1); "
              "water depth at t_k")

@@ -169,13 +169,16 @@ class DynamicSurrogate:
     def as_plant(self) -> Plant:
         """The surrogate as a :class:`plants.Plant` with the imitated plant's interface."""
         reference = self.vehicle.plant
+        bounds = [(self.vehicle.command_names.index(b["name"]), b)
+                  for b in self.vehicle.input_bounds()]
 
         def check_inputs(inputs, _actuators):
             if not np.all(np.isfinite(inputs)):
                 raise ConfigurationError(f"inputs must be finite, got {inputs}")
-            if self.vehicle.draft is not None and not inputs[2] > self.vehicle.draft:
-                raise ConfigurationError(f"water depth must exceed the draft "
-                                         f"({self.vehicle.draft} m), got {inputs[2]} m")
+            for index, bound in bounds:
+                value = inputs[index]
+                if not (value > bound["lower"] if bound["strict"] else value >= bound["lower"]):
+                    raise ConfigurationError(f"{bound['name']} = {value:g}: {bound['why']}")
 
         return Plant(
             name="surrogate", title=f"{type(self.identifier).__name__} surrogate",

@@ -298,7 +298,7 @@ class TwinThrusterCraft(Vehicle):
 
     def input_bounds(self) -> list[dict]:
         return [{"name": "current_speed", "lower": 0.0, "strict": False,
-                 "why": "set current_direction for where it flows"}]
+                 "why": "a current speed is >= 0 (current_direction says where it flows)"}]
 
     def environment(self, ops, command):
         return ops.columns(command, 2, 4)  # current speed and direction

@@ -148,9 +148,8 @@ def train_and_compare(plant, folder: Path, fmu_path, pairs, surrogates, step: fl
 
 def append_sections(folder: Path, sections, document: dict) -> None:
     """Append report sections to report.md and write the JSON ``document`` to report.json."""
-    if sections:
-        with open(folder / "report.md", "a") as handle:
-            handle.write("\n" + "\n".join(sections))
+    with open(folder / "report.md", "a") as handle:
+        handle.write("\n" + "\n".join(sections))
     (folder / "report.json").write_text(report.json_text(document))
 
 

@@ -30,6 +30,7 @@ Layouts:
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from functools import cached_property
 
 import numpy as np
@@ -62,7 +63,7 @@ def _clip(ops, value, lower, upper):
     return ops.minimum(ops.maximum(value, lower), upper)
 
 
-class Vehicle:
+class Vehicle(ABC):
     """A layout (see the module docstring); subclasses give the formulas."""
 
     plant_name: str
@@ -82,9 +83,9 @@ class Vehicle:
     start_actuators: dict = {}
 
     def __init__(self, length: float, draft: float | None = None):
-        for name, value in (("length", length), ("draft", draft)):
-            if value is None and name == "draft":
-                continue
+        """``draft`` [m] only for a vehicle whose water depth matters (None otherwise)."""
+        checked = {"length": length} if draft is None else {"length": length, "draft": draft}
+        for name, value in checked.items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigurationError(f"{name} must be a finite number > 0 m, got {value!r}")
         self.length = float(length)
@@ -147,8 +148,9 @@ class Vehicle:
         """:meth:`environment` of a dataset's samples (recorded trials have no commands)."""
         return None if dataset.commands is None else self.environment(NUMPY, dataset.commands)
 
+    @abstractmethod
     def features(self, ops, state, environment):
-        raise NotImplementedError
+        """The features (N, F) the network sees, from the state and environment."""
 
     def network_inputs(self, ops, features):
         """What the network sees, before scaling (default: the features themselves)."""
@@ -162,11 +164,13 @@ class Vehicle:
         """Acceleration terms that are kinematics, not hydrodynamics (default: none)."""
         return None
 
+    @abstractmethod
     def kinematics(self, ops, state):
-        raise NotImplementedError
+        """Rates of the position and attitude states from the state."""
 
+    @abstractmethod
     def actuator_rate(self, ops, state, command, actuator):
-        raise NotImplementedError
+        """Rates of the actuator states for the held commands and settings."""
 
     def setting(self, ops, actuator, name: str):
         index = self.actuator_names.index(name)

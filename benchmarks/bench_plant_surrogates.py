@@ -29,7 +29,7 @@ from plants import get_plant  # noqa: E402
 from surrogates.datasets import make_dataset  # noqa: E402
 from surrogates.training import save, train_surrogate  # noqa: E402
 from validation import campaign  # noqa: E402
-from validation.comparison import AUV_CHANNELS, CHANNELS, compare  # noqa: E402
+from validation.comparison import channels_of, compare  # noqa: E402
 from validation.main_job import DEFAULT_SURROGATES, approach_shaft_speed  # noqa: E402
 from validation.thrust_scenarios import thrust_campaign  # noqa: E402
 
@@ -59,9 +59,8 @@ def measure(plant: str, identifier: str, samples: int, folder: Path, steps: int)
             "pythonfmu surrogate": build_surrogate_fmu(model, folder / f"{plant}_py.fmu"),
             "native surrogate": build_surrogate_fmu(model, folder / f"{plant}_c.fmu",
                                                     native=True)}
-    channels = AUV_CHANNELS if plant == "auv" else CHANNELS
     comparisons = compare(fmus["plant"], fmus["pythonfmu surrogate"], campaign_of(plant),
-                          get_plant(plant).default_parameters.length, channels=channels,
+                          get_plant(plant).default_parameters.length, channels=channels_of(plant),
                           progress=lambda text: None)
     runs = [{"scenario": f"{c['scenario']} {c['depth_label']}", "failures": c["failures"],
              "fraction_in_envelope": c["fraction_in_envelope"],

@@ -15,7 +15,7 @@ from plants.integrators import rk4_step
 from surrogates.datasets import make_dataset
 from surrogates.dynamics import free_run, training_arrays
 from surrogates.training import save, train_surrogate
-from validation.comparison import AUV_CHANNELS, CHANNELS, compare
+from validation.comparison import CHANNELS, channels_of, compare
 from validation.thrust_scenarios import thrust_campaign
 
 from tests.fmu_driver import open_fmu, read
@@ -159,13 +159,16 @@ def test_a_negative_current_speed_is_refused_with_its_reason(vehicles, kind):
     assert any("current_speed = -0.5 must be at least 0" in text for _, text in messages), messages
 
 
+AUV_CHANNELS = ("u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi", "speed")
+
+
 @pytest.mark.parametrize("plant, channels", [("usv", CHANNELS), ("auv", AUV_CHANNELS)])
 def test_surrogate_fmus_fly_the_campaign_like_the_plant(vehicles, plant, channels):
     """Closed loop and replay on the craft's campaign (never in training): turning indices and
     pitch overshoots within a few percent of the plant's; no divergence; inside the envelope."""
     length = get_plant(plant).default_parameters.length
     comparisons = compare(vehicles[plant]["plant"], vehicles[plant]["python"],
-                          thrust_campaign(plant), length, channels=channels,
+                          thrust_campaign(plant), length, channels=channels_of(plant),
                           progress=lambda _text: None)
     for c in comparisons:
         assert c["failures"] == {"closed_loop": None, "replay": None}, c["scenario"]

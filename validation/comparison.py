@@ -17,18 +17,26 @@ import time
 
 import numpy as np
 
+from surrogates.vehicles import vehicle_of
+
 from .campaign import measure
 from .cosim import FmuRunner
 from .metrics import error_metrics
 from .scenarios import Replay
 
-# Channels compared in replay: a surface vessel's (ships and the USV), and the AUV's.
+# Channels compared in replay by default: a surface vessel's (see channels_of).
 CHANNELS = ("u", "v", "r", "x", "y", "psi", "speed")
-AUV_CHANNELS = ("u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi", "speed")
 INDICES = ("advance_per_length", "transfer_per_length", "tactical_diameter_per_length",
            "steady_turning_diameter_per_length", "steady_speed_ratio", "first_overshoot",
            "second_overshoot", "initial_turning_time", "time_to_check_yaw", "loop_width",
            "depth_change", "largest_depth_change")
+
+
+def channels_of(plant_name: str) -> tuple[str, ...]:
+    """The channels a plant's replays are compared on: its motion states (all but the actuator
+    states) and the speed."""
+    vehicle = vehicle_of(plant_name)
+    return vehicle.state_names[:vehicle.actuator_slice.start] + ("speed",)
 
 
 def _index_errors(plant: dict, surrogate: dict) -> dict:

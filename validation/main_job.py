@@ -122,8 +122,8 @@ def _build_and_fly(plant, folder: Path, pairs, step: float, progress):
     return fmu_name, fmu_path, results
 
 
-def train_and_compare(plant, folder: Path, fmu_path, pairs, surrogates, step: float, progress,
-                      channels=comparison.CHANNELS) -> tuple[list, dict]:
+def train_and_compare(plant, folder: Path, fmu_path, pairs, surrogates, step: float,
+                      progress) -> tuple[list, dict]:
     """Train each surrogate, write its ONNX file and FMU into ``folder``, co-simulate it against
     the plant FMU on ``pairs``: (report sections, JSON documents by surrogate name)."""
     sections, documents = [], {}
@@ -137,7 +137,7 @@ def train_and_compare(plant, folder: Path, fmu_path, pairs, surrogates, step: fl
         progress(f"co-simulating {name}.fmu against {Path(fmu_path).name}")
         comparisons, section = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
                                                   plant.default_parameters.length, folder, step,
-                                                  progress, channels)
+                                                  progress, comparison.channels_of(plant.name))
         sections.append(section)
         documents[name] = {"identifier": identifier, "recipe": trained.dataset.recipe["name"],
                            "training_seconds": trained.seconds,
@@ -161,7 +161,6 @@ def run_thrust_campaign(plant, output, step: float, progress, surrogates=None) -
     length = plant.default_parameters.length
     if surrogates is None:
         surrogates = DEFAULT_SURROGATES.get(plant.name, ())
-    channels = comparison.AUV_CHANNELS if plant.name == "auv" else comparison.CHANNELS
     started = time.perf_counter()
     output = Path(output)
     with atomic_directory(output) as folder:
@@ -174,7 +173,7 @@ def run_thrust_campaign(plant, output, step: float, progress, surrogates=None) -
                   "communication_step_s": step}
         header = vehicle_report.write_report(results, folder, header)
         sections, documents = train_and_compare(plant, folder, fmu_path, pairs, surrogates, step,
-                                                progress, channels)
+                                                progress)
         if sections:
             document = json.loads((folder / "report.json").read_text())
             append_sections(folder, sections, {**document, "surrogates": documents})

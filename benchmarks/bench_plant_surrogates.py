@@ -30,7 +30,7 @@ from surrogates.datasets import make_dataset  # noqa: E402
 from surrogates.training import save, train_surrogate  # noqa: E402
 from validation import campaign  # noqa: E402
 from validation.comparison import channels_of, compare  # noqa: E402
-from validation.main_job import DEFAULT_SURROGATES, approach_shaft_speed  # noqa: E402
+from validation.main_job import DEFAULT_SURROGATES  # noqa: E402
 from validation.thrust_scenarios import thrust_campaign  # noqa: E402
 
 from bench_plants import step_microseconds  # noqa: E402  (benchmarks/ siblings)
@@ -45,7 +45,7 @@ def campaign_of(plant: str) -> list:
     if plant in ("usv", "auv"):
         return thrust_campaign(plant)
     return campaign.standard_scenarios(get_plant(plant).default_parameters,
-                                       approach_shaft_speed(get_plant(plant)))
+                                       get_plant(plant).input_start("shaft_speed_command"))
 
 
 def measure(plant: str, identifier: str, samples: int, folder: Path, steps: int) -> dict:

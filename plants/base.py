@@ -131,3 +131,7 @@ class Plant:
     @property
     def input_names(self) -> tuple[str, ...]:
         return tuple(s.name for s in self.inputs)
+
+    def input_start(self, name: str) -> float:
+        """The start value of input ``name`` (a ship's approach shaft speed, for instance)."""
+        return next(s.start for s in self.inputs if s.name == name)

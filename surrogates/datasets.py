@@ -172,9 +172,13 @@ def seed000_commands(samples: int = 3000, sample_time: float = 1.0, amplitude_de
     return np.column_stack([rudder, np.full(samples, shaft_speed), np.full(samples, water_depth)])
 
 
+# h/T of the shallow episodes of the ship recipe "random" (h/T = 1.2 inside).
+DEPTH_RATIO_RANGE = (1.15, 4.0)
+
+
 def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
                     rudder_max_deg: float = 35.0, shaft_speed_range=(30.0, 80.0),
-                    depth_ratio_range=(1.15, 4.0), deep_fraction: float = 0.35,
+                    depth_ratio_range=DEPTH_RATIO_RANGE, deep_fraction: float = 0.35,
                     full_fraction: float = 0.6, draft: float = 18.46,
                     time_scale: float = 1.0) -> np.ndarray:
     """Episodes of random conditions and rudder (see the module docstring).
@@ -302,20 +306,15 @@ def ship_time_scale(plant_name: str) -> float:
     return math.sqrt(plants.get_plant(plant_name).default_parameters.length / tanker)
 
 
-def _approach_shaft_speed(plant_name: str) -> float:
-    return next(s.start for s in plants.get_plant(plant_name).inputs
-                if s.name == "shaft_speed_command")
-
-
 def _random_ship_defaults(plant_name: str) -> dict:
     """The ship's draft, its shaft speeds (3/8 of the approach speed up to it, 30-80 rpm on the
     tanker), Froude-scaled time, and deep water only when the plant has no shallow range."""
     params = plants.get_plant(plant_name).default_parameters
     scale = ship_time_scale(plant_name)
-    approach = _approach_shaft_speed(plant_name)
+    approach = plants.get_plant(plant_name).input_start("shaft_speed_command")
     defaults = {"sample_time": scale, "time_scale": scale, "draft": params.draft,
                 "shaft_speed_range": (0.375 * approach, approach)}
-    if params.minimum_water_depth / params.draft >= 4.0:
+    if params.minimum_water_depth / params.draft >= DEPTH_RATIO_RANGE[1]:
         defaults["deep_fraction"] = 1.0
     return defaults
 
@@ -323,7 +322,7 @@ def _random_ship_defaults(plant_name: str) -> dict:
 def _prbs_ship_defaults(plant_name: str) -> dict:
     scale = ship_time_scale(plant_name)
     return {"sample_time": scale, "clock_period": 20.0 * scale,
-            "shaft_speed": _approach_shaft_speed(plant_name)}
+            "shaft_speed": plants.get_plant(plant_name).input_start("shaft_speed_command")}
 
 
 @dataclass(frozen=True)
@@ -363,20 +362,18 @@ def recipe_for(name: str, plant: str = "tanker") -> tuple[str, Recipe]:
     return name, recipe
 
 
-def recipe_settings(name: str, plant: str = "tanker", **settings) -> dict:
-    """The settings recipe ``name`` runs with on ``plant``: its defaults for the plant, updated
-    by ``settings``."""
-    _, recipe = recipe_for(name, plant)
-    return {**recipe.defaults(plant), **settings}
+def _generate(name: str, recipe: Recipe, settings: dict) -> np.ndarray:
+    try:
+        return recipe.generator(**settings)
+    except TypeError as error:
+        raise ConfigurationError(f"bad settings for recipe '{name}': {error}") from None
 
 
 def recipe_commands(name: str, plant: str = "tanker", **settings) -> np.ndarray:
-    """The command (or level) history (samples, n_inputs) of recipe ``name``."""
-    _, recipe = recipe_for(name, plant)
-    try:
-        return recipe.generator(**recipe_settings(name, plant, **settings))
-    except TypeError as error:
-        raise ConfigurationError(f"bad settings for recipe '{name}': {error}") from None
+    """The command (or level) history (samples, n_inputs) of recipe ``name`` on ``plant``: its
+    defaults for the plant, updated by ``settings``."""
+    name, recipe = recipe_for(name, plant)
+    return _generate(name, recipe, {**recipe.defaults(plant), **settings})
 
 
 # --------------------------------------------------------------------------- executors
@@ -445,11 +442,11 @@ def make_dataset(recipe: str, plant: str = "tanker", fmu=None, sample_time: floa
     """Run recipe ``recipe`` on the Python plant ``plant``, or on the plant FMU ``fmu`` (with
     ``plant``'s interface); ``sample_time`` defaults to the recipe's."""
     name, spec = recipe_for(recipe, plant)
+    settings = {**spec.defaults(plant), **settings}
     if sample_time is not None:
         settings["sample_time"] = sample_time
-    settings = recipe_settings(name, plant, **settings)
     sample_time = settings["sample_time"]
-    levels = recipe_commands(name, plant, **settings)
+    levels = _generate(name, spec, settings)
     if fmu is not None:
         states, applied = run_on_fmu(fmu, levels, sample_time, plant, spec.feedback)
         source = {"fmu": Path(fmu).name}

@@ -26,7 +26,6 @@ from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 from validation import campaign
 from validation.comparison import compare
-from validation.main_job import approach_shaft_speed
 from validation.metrics import turning_circle_metrics
 
 shipmmg = pytest.importorskip("shipmmg.mmg_3dof")
@@ -59,7 +58,7 @@ def _shipmmg_run(p, rudder, rpm, u0, dt):
 def _turn(overrides, shaft=None, steps=2000, dt=0.1):
     """Our 35 deg starboard turn and shipmmg's replay of its rudder and shaft histories."""
     p = replace_parameters(PLANT.default_parameters, overrides)
-    shaft = approach_shaft_speed(PLANT) if shaft is None else shaft
+    shaft = PLANT.input_start("shaft_speed_command") if shaft is None else shaft
     start = PLANT.initial_state(np.array([0.0, shaft, 1000.0]), p, {})
     ours = simulate(PLANT, p, start, np.tile([35 * DEG, shaft, 1000.0], (steps, 1)), dt, 0.01)
     return p, ours, _shipmmg_run(p, ours[:, 6], ours[:, 7], start[0], dt)
@@ -74,7 +73,7 @@ def _turning(states, p, dt=0.1):
 
 def test_approach_is_the_self_propulsion_point():
     p = PLANT.default_parameters
-    shaft = approach_shaft_speed(PLANT)
+    shaft = PLANT.input_start("shaft_speed_command")
     assert mmg_forces(APPROACH_SPEED, 0.0, 0.0, 0.0, shaft, p)[0] == pytest.approx(0.0, abs=1e-9)
     assert 650.0 < shaft < 750.0  # 11.85 rps; a test's 17.95 rps would drive the model faster
     start = PLANT.initial_state(np.array([0.0, shaft, 1000.0]), p, {})
@@ -108,7 +107,7 @@ def test_fmu_turning_circle_and_zigzags(tmp_path):
     fmu = build_plant_fmu("kvlcc2", tmp_path / "kvlcc2.fmu")
     assert validate_fmu(str(fmu)) == []
     params = PLANT.default_parameters
-    pairs = campaign.standard_scenarios(params, approach_shaft_speed(PLANT))
+    pairs = campaign.standard_scenarios(params, PLANT.input_start("shaft_speed_command"))
     assert {ratio for ratio, _ in pairs} == {None}  # a deep-water model: no shallow cases
     results = {(r.scenario.name): r.metrics for r in campaign.fly(fmu, pairs, params.length,
                                                                  progress=lambda text: None)}
@@ -142,7 +141,7 @@ def test_a_surrogate_of_kvlcc2_flies_its_zigzags_like_the_plant(tmp_path):
     surrogate = build_surrogate_fmu(tmp_path / "kvlcc2.onnx", tmp_path / "surrogate.fmu")
     plant = build_plant_fmu("kvlcc2", tmp_path / "kvlcc2.fmu")
     params = PLANT.default_parameters
-    pairs = campaign.standard_scenarios(params, approach_shaft_speed(PLANT),
+    pairs = campaign.standard_scenarios(params, PLANT.input_start("shaft_speed_command"),
                                         manoeuvres=("zigzag10_10", "zigzag20_20"))
     for c in compare(plant, surrogate, pairs, params.length, progress=lambda text: None):
         assert c["failures"] == {"closed_loop": None, "replay": None}

@@ -56,11 +56,6 @@ def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float
     return comparisons, section
 
 
-def approach_shaft_speed(plant) -> float:
-    """The approach shaft speed [rpm]: the plant's start value of shaft_speed_command."""
-    return next(s.start for s in plant.inputs if s.name == "shaft_speed_command")
-
-
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
                  step: float = 0.1, manoeuvres=None, depth_ratios=None, surrogates=None,
                  pmm: bool = True, progress=None) -> dict:
@@ -85,7 +80,7 @@ def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_O
     manoeuvres = manoeuvres or campaign.STANDARD_MANOEUVRES
     if surrogates is None:
         surrogates = DEFAULT_SURROGATES.get(plant.name, ())
-    pairs = campaign.standard_scenarios(params, approach_shaft_speed(plant),
+    pairs = campaign.standard_scenarios(params, plant.input_start("shaft_speed_command"),
                                         depth_ratios=depth_ratios, manoeuvres=manoeuvres)
     started = time.perf_counter()
     output = Path(output)

@@ -29,7 +29,7 @@ from plants import ConfigurationError
 from . import builder, interface
 from .model_description import model_description_xml
 from .onnx_to_c import translate
-from .surrogate_slave import ENVELOPE_ROUNDING, ENVELOPE_SLACK, MINIMUM_SPEED
+from .surrogate_slave import ENVELOPE_ROUNDING, ENVELOPE_SLACK, MINIMUM_SPEED, parse_bound
 
 SLAVE_SOURCE = Path(__file__).with_name("native_surrogate.c")
 ROLES = {"input": 0, "parameter": 1, "initial": 2, "setting": 3}
@@ -47,11 +47,9 @@ def _array(c_type: str, name: str, values) -> str:
 
 
 def _bound(bound, actuator_names) -> tuple[str, str]:
-    """(actuator index or -1, factor or constant) of a start bound (see Vehicle.start_actuators)."""
-    if isinstance(bound, str):
-        sign = -1.0 if bound.startswith("-") else 1.0
-        return str(actuator_names.index(bound.lstrip("-"))), repr(sign)
-    return "-1", repr(float(bound))
+    """(actuator index or -1, factor or constant) of a start bound, as C literals."""
+    name, value = parse_bound(bound)
+    return str(-1 if name is None else actuator_names.index(name)), repr(value)
 
 
 def model_header(model: bytes, meta: dict, variables, guid: str) -> str:

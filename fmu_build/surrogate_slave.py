@@ -31,6 +31,14 @@ MINIMUM_SPEED = 0.1  # m/s: the slowest straight-line speed searched
 ENVELOPE_ROUNDING = 1e-9
 
 
+def parse_bound(bound) -> tuple[str | None, float]:
+    """A start bound of the vehicle layout (a number, an actuator setting's name, or "-name") as
+    (setting name or None, factor on the setting or the number itself)."""
+    if isinstance(bound, str):
+        return bound.lstrip("-"), -1.0 if bound.startswith("-") else 1.0
+    return None, float(bound)
+
+
 def envelope_slack(low: float, high: float) -> float:
     """How far outside the training range [low, high] a feature may be and count as inside."""
     return ENVELOPE_SLACK * (high - low) + ENVELOPE_ROUNDING * (abs(low) + abs(high))
@@ -73,10 +81,10 @@ class SurrogateSlave(VesselSlave):
         return self.session.run(None, {"state": state[None, :], "command": commands,
                                        "dt": np.array([[dt]]), "actuator": self.actuators})
 
-    def _bound(self, bound, settings: dict) -> float:
-        if isinstance(bound, str):
-            return -settings[bound[1:]] if bound.startswith("-") else settings[bound]
-        return float(bound)
+    @staticmethod
+    def _bound(bound, settings: dict) -> float:
+        name, value = parse_bound(bound)
+        return value if name is None else value * settings[name]
 
     def _straight_line_speed(self, state: np.ndarray, commands: np.ndarray) -> float:
         def surge_acceleration(u):

@@ -8,17 +8,23 @@ each trainer (mlp-lm, mlp-rprop) and network ((10) and (10, 8, 5) sigmoid units)
 
 * set 1: kinematics (u, v, r, their rates, rudder, shaft speed, depth) -> X, Y, N, through the
   prime-system force surrogate (:class:`surrogates.captive.ForceSurrogate`);
-* set 2: forces X, Y, N, the sway position y and heading psi relative to the carriage, the
-  propeller speed, depth and carriage speed U -> u, v, r (seed 001's inverse model). Seed 001
-  fed the carriage positions x, y; here the surge position relative to the carriage is zero by
-  construction, and the speed information x carries enters as the carriage speed U (the test's
-  set point, dx/dt) and the propeller speed (at the self-propulsion point of U): without them, a
-  run at zero drift has no force that tells 6 kn from 16 kn. As in set 1 the network works in
-  the prime system (:class:`PrimeInverse`): inputs X/(U^2 L^2), Y/(U^2 L^2), N/(U^2 L^3), y/L,
-  psi, n L/U, z = T/(h - T) and the Froude number; outputs u/U, v/U, r L/U (standard scaling of
-  every column). In dimensional units the yaw rate of a 6 kn run is 3/8 of a 16 kn one's and
-  the forces 1/7, so one network had to learn three different maps; in prime units the
-  speeds share one map (LM (10, 8, 5) yaw-rate r: 0.971-0.994 -> >= 0.996).
+* set 2: forces X, Y, N, the sway position y, heading psi and course over ground relative to
+  the carriage, the propeller speed, depth and carriage speed U -> u, v, r (seed 001's inverse
+  model). Seed 001 fed the carriage positions x, y and the course over ground; here the surge
+  position relative to the carriage is zero by construction, and the speed information x
+  carries enters as the carriage speed U (the test's set point, dx/dt) and the propeller speed
+  (at the self-propulsion point of U): without them, a run at zero drift has no force that
+  tells 6 kn from 16 kn. Course and heading together give the drift angle over ground (pure
+  sway: course = path slope, heading 0; static drift: heading = drift, course 0). As in set 1
+  the network works in the prime system (:class:`PrimeInverse`): inputs X/(U^2 L^2),
+  Y/(U^2 L^2), N/(U^2 L^3), y/L, psi, n L/U, z = T/(h - T), the Froude number and the course;
+  outputs u/U, v/U, r L/U (standard scaling of every column). In dimensional units the yaw
+  rate of a 6 kn run is 3/8 of a 16 kn one's and the forces 1/7, so one network had to learn
+  three different maps; in prime units the speeds share one map (LM (10, 8, 5) yaw-rate r:
+  0.971-0.994 -> >= 0.996). Measured on the (10) networks: without the course, yaw-rate r
+  0.86-0.98 and sway r 0.970-0.995; with the course in place of the heading (seed 001's exact
+  inputs) LM (10) reaches yaw-rate r 0.926-0.966 (seed 001: 0.962-0.973); with both
+  0.993-0.997, depending on the initialisation.
 
 Rprop (trainrp's step settings) gets 20,000 full-batch epochs and keeps the weights of the best
 validation epoch (patience = budget): with 3,000 epochs it was still improving at the last one
@@ -26,12 +32,14 @@ validation epoch (patience = budget): with 3,000 epochs it was still improving a
 2,000 stopped set 2's (10, 8, 5) on a plateau at epoch 6,886 (yaw-rate validation r 0.9936;
 its best validation epoch over 20,000 is 19,924: 0.9952). LM keeps 200 epochs, patience 20.
 
+Each trainer and network is trained from RESTARTS = 3 initialisations (random_state 0, 1, 2)
+and the one with the lowest validation MSE is kept (the test runs play no part in the choice).
+
 Prints Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
-and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: set 1 and set 2's
-(10, 8, 5) networks meet it; set 2 with one hidden layer of 10 units does not (yaw rate r
-0.86-0.98, sway speed 0.970-0.995): that network cannot represent the inverse map even on its
-own data (yaw-rate r 0.96-0.98 fitted to all 126 runs, 150-600 LM epochs), as in seed 001's
-Table 6, where (10) gave r = 0.962-0.973 for v and r.
+and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: set 1 (every r >= 0.9990)
+and set 2 by LM, (10) and (10, 8, 5), and by Rprop (10, 8, 5) meet it (yaw rate r >= 0.9953);
+set 2's Rprop (10) does not (yaw rate r 0.985-0.991, sway 0.998): one hidden layer of 10 units
+by Rprop's sign-based steps stops short of LM's fit of the same network (0.995-0.996).
 """
 
 from __future__ import annotations
@@ -58,25 +66,28 @@ from surrogates.vehicles import GRAVITY
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
             "mlp-rprop": {"max_epochs": 20000, "patience": 20000}}
 NETWORKS = ((10,), (10, 8, 5))
+RESTARTS = 3  # initialisations per trainer and network; the lowest validation MSE is kept
 
 
 def inverse_arrays(results, length: float):
-    """Set 2: (X, Y, N, y, psi, shaft speed, depth, carriage speed U) inputs and (u, v, r)
-    targets of flown runs."""
+    """Set 2: (X, Y, N, y, psi, shaft speed, depth, carriage speed U, course over ground) inputs
+    and (u, v, r) targets of flown runs."""
     inputs, targets = [], []
     for result in results:
         path = result["run"].carriage_path(length)
         inputs.append(np.column_stack([result["forces"], path["y"], path["psi"],
                                        result["inputs"][:, 7], result["inputs"][:, 8],
-                                       np.full(len(result["forces"]), result["run"].speed)]))
+                                       np.full(len(result["forces"]), result["run"].speed),
+                                       path["course"]]))
         targets.append(result["inputs"][:, :3])
     return np.concatenate(inputs), np.concatenate(targets)
 
 
 class PrimeInverse:
     """Set 2's network in the prime system of the carriage speed U (column 7 of the inputs):
-    inputs X/(U^2 L^2), Y/(U^2 L^2), N/(U^2 L^3), y/L, psi, n L/U, T/(h - T), U/sqrt(g L);
-    outputs u/U, v/U, r L/U; every column standardised. ``fit`` early-stops on ``validation``."""
+    inputs X/(U^2 L^2), Y/(U^2 L^2), N/(U^2 L^3), y/L, psi, n L/U, T/(h - T), U/sqrt(g L) and
+    the course over ground; outputs u/U, v/U, r L/U; every column standardised. ``fit``
+    early-stops on ``validation``."""
 
     def __init__(self, identifier, length: float, draft: float):
         self.identifier, self.length, self.draft = identifier, length, draft
@@ -86,7 +97,7 @@ class PrimeInverse:
         return np.column_stack([x[:, 0] / (U * L) ** 2, x[:, 1] / (U * L) ** 2,
                                 x[:, 2] / (U * U * L ** 3), x[:, 3] / L, x[:, 4],
                                 x[:, 5] / 60.0 * L / U, self.draft / (x[:, 6] - self.draft),
-                                U / np.sqrt(GRAVITY * L)])
+                                U / np.sqrt(GRAVITY * L), x[:, 8]])
 
     def output_scale(self, x):
         return np.column_stack([x[:, 7], x[:, 7], x[:, 7] / self.length])
@@ -105,6 +116,19 @@ class PrimeInverse:
     def predict(self, x):
         scaled = self.x_scaler.transform(self.network_inputs(x))
         return self.y_scaler.inverse(self.identifier.predict(scaled)) * self.output_scale(x)
+
+
+def best_of_restarts(wrap, trainer: str, hidden, hyper: dict, arrays):
+    """(model, random_state) of the best of RESTARTS initialisations by validation MSE (the
+    test runs play no part in the choice)."""
+    best = None
+    for seed in range(RESTARTS):
+        model = wrap(make_identifier(trainer, hidden=hidden, random_state=seed, **hyper))
+        model.fit(*arrays["train"], validation=arrays["validation"])
+        loss = model.identifier.summary_["validation_mse"]
+        if best is None or loss < best[0]:
+            best = (loss, model, seed)
+    return best[1], best[2]
 
 
 def correlations(truth: np.ndarray, guess: np.ndarray) -> list[float]:
@@ -138,13 +162,13 @@ def main(argv=None) -> dict:
         for trainer, hyper in TRAINERS.items():
             for hidden in NETWORKS:
                 print(f"{set_name}: {trainer} {hidden}", file=sys.stderr, flush=True)
-                model = wrap(make_identifier(trainer, hidden=hidden, **hyper))
                 started = time.perf_counter()
-                model.fit(*arrays["train"], validation=arrays["validation"])
-                seconds = time.perf_counter() - started
+                model, seed = best_of_restarts(wrap, trainer, hidden, hyper, arrays)
+                seconds = (time.perf_counter() - started) / RESTARTS
                 for index, output in enumerate(outputs):
                     row = {"set": set_name, "output": output, "hidden": list(hidden),
-                           "trainer": trainer, "training_seconds": seconds}
+                           "trainer": trainer, "random_state": seed,
+                           "training_seconds": seconds}
                     for role, (x, y) in arrays.items():
                         row[role] = correlations(y, model.predict(x))[index]
                     results["rows"].append(row)

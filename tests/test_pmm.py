@@ -45,6 +45,24 @@ def test_prescribed_motions_follow_their_definitions():
     assert len(seed001_matrix()) == 126
 
 
+
+def test_course_over_ground_is_the_direction_of_the_path():
+    """Static drift: heading at the drift angle, course along the carriage; pure sway: the
+    course is the slope of the swaying path (atan of dy/dt over U); pure yaw: ship tangent to
+    its path, course = heading."""
+    U = 11 * KNOT
+    drift = PMMRun("static_drift", U, 2.0, drift=-5).carriage_path(P.length)
+    np.testing.assert_allclose(drift["psi"], math.radians(-5), atol=1e-15)
+    np.testing.assert_allclose(drift["course"], 0.0, atol=1e-15)
+    sway = PMMRun("pure_sway", U, 2.0, amplitude=10, frequency=0.8)
+    t, _ = sway.kinematics(P.length)
+    path = sway.carriage_path(P.length)
+    slope = np.gradient(path["y"], t, edge_order=2) / U
+    np.testing.assert_allclose(path["course"], np.arctan(slope), atol=2e-3)
+    assert np.max(path["course"]) == pytest.approx(math.radians(10), rel=1e-6)
+    yaw = PMMRun("pure_yaw", U, 1.2, amplitude=15, frequency=0.4).carriage_path(P.length)
+    np.testing.assert_allclose(yaw["course"], yaw["psi"], atol=1e-15)
+
 def test_self_propulsion_speed_inverts_the_straight_line_speed():
     assert self_propulsion_speed(straight_line_speed(80.0, 1000.0, P), 1000.0, P) == \
         pytest.approx(80.0, abs=1e-6)

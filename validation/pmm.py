@@ -90,22 +90,24 @@ class PMMRun:
                    "r": -psi0 * w * np.sin(w * t), "u_dot": zeros, "v_dot": zeros,
                    "r_dot": -psi0 * w * w * np.cos(w * t)}
 
-
     def carriage_path(self, length: float) -> dict:
-        """Sway position y [m] and heading psi [rad] relative to the carriage, per sample of
-        :meth:`kinematics` (what a PMM records besides the forces; the surge position relative
-        to the carriage is zero by construction). Heading includes the drift angle."""
-        t, _ = self.kinematics(length)
+        """Sway position y [m], heading psi [rad] and course over ground [rad] relative to the
+        carriage, per sample of :meth:`kinematics` (what a PMM records besides the forces; the
+        surge position relative to the carriage is zero by construction). Heading includes the
+        drift angle; the course is the direction of the ship's velocity over ground,
+        psi + atan2(v, u)."""
+        t, motion = self.kinematics(length)
         U, beta = self.speed, math.radians(self.drift)
         if self.kind == "static_drift":
-            return {"y": np.zeros_like(t), "psi": np.full_like(t, beta)}
-        w = self.frequency * U / length
-        if self.kind == "pure_sway":
-            y0 = U * math.tan(math.radians(self.amplitude)) / w
-            return {"y": y0 * np.sin(w * t), "psi": np.zeros_like(t)}
-        psi0 = math.radians(self.amplitude)
-        y0 = U * math.tan(psi0) / w
-        return {"y": y0 * np.sin(w * t), "psi": beta + psi0 * np.cos(w * t)}
+            path = {"y": np.zeros_like(t), "psi": np.full_like(t, beta)}
+        else:
+            w = self.frequency * U / length
+            amplitude = math.radians(self.amplitude)
+            y0 = U * math.tan(amplitude) / w  # sway: peak drift angle; yaw: peak heading
+            path = {"y": y0 * np.sin(w * t), "psi": np.zeros_like(t) if self.kind == "pure_sway"
+                    else beta + amplitude * np.cos(w * t)}
+        path["course"] = path["psi"] + np.arctan2(motion["v"], motion["u"])
+        return path
 
 
 def seed001_matrix(speeds_kn=(6.0, 11.0, 16.0), depth_ratios=(2.0, 1.2)) -> list[PMMRun]:

@@ -1,0 +1,91 @@
+"""How sensitive the free-run zig-zag errors are to the tanker's own coefficients.
+
+    python benchmarks/bench_zigzag_sensitivity.py [--output FILE]
+
+The yardstick for the surrogates' headline table (issue 3: max|e|/max|y| < 1 % on every
+channel): the tanker's 10/10 and 20/20 zig-zags from 16 kn, both sides, in deep water and at
+h/T = 2.0 and 1.2, flown on the plant FMU, are replayed (same command history, same start, free
+run) on the Python plant with one hydrodynamic coefficient changed by 0.1 % and by 1 %. The
+errors this gives are what a surrogate that had learned the plant exactly except for that one
+coefficient would score (FILE: benchmarks/results/zigzag_sensitivity.json). Printed: per coefficient and change, the worst max|e|/max|y| [%] of
+y and psi per manoeuvre and depth (both sides).
+
+Coefficients (:class:`plants.tanker.TankerParameters`): N_uv and d33 = N_ur - x_G (the yaw
+moment's linear sway and yaw-rate terms, which set the Esso tanker's course instability), Y_uv
+(linear sway force) and N_ccd (rudder yaw moment). Measured: a 1 % change gives y errors of
+2.7-4.2 % in the deep 10/10 zig-zag, 0.1 % gives 0.3-0.4 %; at h/T = 1.2 (course-stable) 1 %
+gives 0.1-1.3 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fmu_build.builder import build_plant_fmu  # noqa: E402
+from plants import get_plant  # noqa: E402
+from plants.base import replace_parameters  # noqa: E402
+from plants.integrators import simulate  # noqa: E402
+from surrogates.datasets import COMMAND_NAMES, STATE_NAMES  # noqa: E402
+from validation.accuracy import reference_runs  # noqa: E402
+from validation.metrics import error_metrics  # noqa: E402
+
+from results_file import write_results  # noqa: E402  (a benchmarks/ sibling)
+
+COEFFICIENTS = ("Nuv", "d33", "Yuv", "Nccd")
+CHANGES = (0.001, 0.01)
+CHANNELS = ("y", "psi")
+
+
+def replay_errors(plant, params, run) -> dict:
+    """max|e|/max|y| [%] per channel of ``params``' plant replaying ``run`` from its start."""
+    series = run.series
+    start = np.array([series[n][0] for n in STATE_NAMES])
+    commands = np.column_stack([series[n] for n in COMMAND_NAMES])[:-1]
+    trajectory = simulate(plant, params, start, commands, run.step, run.step)
+    return {c: error_metrics(series[c], trajectory[:, STATE_NAMES.index(c)])["max_relative_error"]
+            for c in CHANNELS}
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output", default="benchmarks/results/zigzag_sensitivity.json")
+    options = parser.parse_args(argv)
+    plant = get_plant("tanker")
+    params = plant.default_parameters
+    with tempfile.TemporaryDirectory(prefix="vesselfmu-sensitivity-") as folder:
+        runs = reference_runs(build_plant_fmu("tanker", Path(folder) / "tanker.fmu"), params)
+    cases = sorted({(run.scenario.name.rsplit("_", 1)[0], ratio) for ratio, run in runs},
+                   key=lambda case: (case[0], case[1] or 0.0))
+    results = {"machine": platform.platform(), "rows": []}
+    print(f"{'coefficient':11s} {'change':>7s}  " + "  ".join(
+        f"{name[6:]} {'deep' if ratio is None else f'h/T {ratio}':8s} y / psi"
+        for name, ratio in cases))
+    for coefficient in COEFFICIENTS:
+        for change in CHANGES:
+            changed = replace_parameters(
+                params, {coefficient: getattr(params, coefficient) * (1.0 + change)})
+            worst = {}
+            for ratio, run in runs:
+                case = (run.scenario.name.rsplit("_", 1)[0], ratio)
+                errors = replay_errors(plant, changed, run)
+                worst[case] = {c: max(worst.get(case, {}).get(c, 0.0), errors[c])
+                               for c in CHANNELS}
+            results["rows"].append({"coefficient": coefficient, "change": change, "worst": [
+                {"manoeuvre": name, "depth_ratio": ratio, **worst[(name, ratio)]}
+                for name, ratio in cases]})
+            print(f"{coefficient:11s} {100 * change:6.1f}%  " + "  ".join(
+                f"{worst[case]['y']:7.2f} / {worst[case]['psi']:5.2f}" for case in cases))
+    write_results(results, options.output)
+    return results
+
+
+if __name__ == "__main__":
+    main()

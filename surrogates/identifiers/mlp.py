@@ -22,6 +22,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 import torch
+from scipy.special import expit
 
 from plants import ConfigurationError
 
@@ -34,7 +35,7 @@ ONNX_ACTIVATIONS = {"sigmoid": "Sigmoid", "tanh": "Tanh", "relu": "Relu"}
 def activate(values: np.ndarray, activation: str) -> np.ndarray:
     """The hidden-layer activation in numpy (same as the torch module)."""
     if activation == "sigmoid":
-        return 1.0 / (1.0 + np.exp(-values))
+        return expit(values)  # no overflow warning for large negative arguments
     if activation == "tanh":
         return np.tanh(values)
     return np.maximum(values, 0.0)

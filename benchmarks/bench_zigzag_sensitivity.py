@@ -33,8 +33,8 @@ from fmu_build.builder import build_plant_fmu  # noqa: E402
 from plants import get_plant  # noqa: E402
 from plants.base import replace_parameters  # noqa: E402
 from plants.integrators import simulate  # noqa: E402
-from surrogates.datasets import COMMAND_NAMES, STATE_NAMES  # noqa: E402
-from validation.accuracy import reference_runs  # noqa: E402
+from surrogates.datasets import STATE_NAMES  # noqa: E402
+from validation.accuracy import reference_runs, start_and_commands  # noqa: E402
 from validation.metrics import error_metrics  # noqa: E402
 
 from results_file import write_results  # noqa: E402  (a benchmarks/ sibling)
@@ -46,11 +46,9 @@ CHANNELS = ("y", "psi")
 
 def replay_errors(plant, params, run) -> dict:
     """max|e|/max|y| [%] per channel of ``params``' plant replaying ``run`` from its start."""
-    series = run.series
-    start = np.array([series[n][0] for n in STATE_NAMES])
-    commands = np.column_stack([series[n] for n in COMMAND_NAMES])[:-1]
-    trajectory = simulate(plant, params, start, commands, run.step, run.step)
-    return {c: error_metrics(series[c], trajectory[:, STATE_NAMES.index(c)])["max_relative_error"]
+    trajectory = simulate(plant, params, *start_and_commands(run), run.step, run.step)
+    return {c: error_metrics(run.series[c],
+                             trajectory[:, STATE_NAMES.index(c)])["max_relative_error"]
             for c in CHANNELS}
 
 
@@ -62,8 +60,9 @@ def main(argv=None) -> dict:
     params = plant.default_parameters
     with tempfile.TemporaryDirectory(prefix="vesselfmu-sensitivity-") as folder:
         runs = reference_runs(build_plant_fmu("tanker", Path(folder) / "tanker.fmu"), params)
-    cases = sorted({(run.scenario.name.rsplit("_", 1)[0], ratio) for ratio, run in runs},
-                   key=lambda case: (case[0], case[1] or 0.0))
+    # (manoeuvre without its side, depth ratio) of each run: both sides share a case
+    cased = [((run.scenario.name.rsplit("_", 1)[0], ratio), run) for ratio, run in runs]
+    cases = sorted({case for case, _ in cased}, key=lambda case: (case[0], case[1] or 0.0))
     results = {"machine": platform.platform(), "rows": []}
     print(f"{'coefficient':11s} {'change':>7s}  " + "  ".join(
         f"{name[6:]} {'deep' if ratio is None else f'h/T {ratio}':8s} y / psi"
@@ -73,8 +72,7 @@ def main(argv=None) -> dict:
             changed = replace_parameters(
                 params, {coefficient: getattr(params, coefficient) * (1.0 + change)})
             worst = {}
-            for ratio, run in runs:
-                case = (run.scenario.name.rsplit("_", 1)[0], ratio)
+            for case, run in cased:
                 errors = replay_errors(plant, changed, run)
                 worst[case] = {c: max(worst.get(case, {}).get(c, 0.0), errors[c])
                                for c in CHANNELS}

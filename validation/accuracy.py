@@ -29,11 +29,17 @@ def reference_runs(plant_fmu, params, depth_ratios=(None, 2.0, 1.2), manoeuvres=
         return [(ratio, runner.run(scenario)) for ratio, scenario in pairs]
 
 
+def start_and_commands(run) -> tuple[np.ndarray, np.ndarray]:
+    """The run's start state (8,) and its command history (N - 1, 3), each row held over one
+    step: what a replay of the run is fed."""
+    series = run.series
+    return (np.array([series[n][0] for n in STATE_NAMES]),
+            np.column_stack([series[n] for n in COMMAND_NAMES])[:-1])
+
+
 def replay(surrogate, run) -> np.ndarray:
     """The surrogate's free-run trajectory (N, 8) under the run's command history."""
-    series = run.series
-    start = np.array([series[n][0] for n in STATE_NAMES])
-    commands = np.column_stack([series[n] for n in COMMAND_NAMES])[:-1]
+    start, commands = start_and_commands(run)
     return free_run(surrogate, start, commands, run.step, max_step=run.step)
 
 

@@ -2,8 +2,9 @@
 
     python benchmarks/bench_seed002.py [--output benchmarks/results/seed002.json]
 
-Training data: the USV plant (Otter parameters, no current) under random multi-level commands
-of both thrusters over their whole range, each direction to its own limit (holds of 2-10 s; in
+Training data: the USV plant (Otter parameters, no current) under the ``usv-random`` recipe's
+commands (:func:`surrogates.datasets.usv_random_commands` without current): random multi-level
+commands of both thrusters over their whole range, each direction to its own limit (holds of 2-10 s; in
 a third (0.33) of the holds both thrusters share one level, otherwise the levels are
 independent; 3000 s at 10 Hz). Independent levels alone almost never put both propellers near
 full ahead or full astern together, so the straight runs at +-1000 rpm (2.96 and -1.72 m/s)
@@ -42,6 +43,7 @@ import numpy as np
 from fmu_build.builder import build_plant_fmu
 from plants import get_plant
 from plants.integrators import simulate
+from surrogates.datasets import usv_random_commands
 from surrogates.identifiers import make_identifier
 from validation.cosim import FmuRunner
 from validation.thrust_scenarios import seed002_cases
@@ -59,24 +61,6 @@ EPOCHS = 30000
 LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS},
             "mlp-momentum": {"hidden": (13,), "eta_max": 0.9, "eta_min": 0.01,
                              "momentum": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS}}
-
-
-def training_commands(seconds: float = 3000.0, seed: int = 0, ahead: float = 992.0,
-                      astern: float = 971.0, common: float = 0.33):
-    """Random multi-level commands of both thrusters in [-astern, ahead] rpm, holds of 2-10 s;
-    with probability ``common`` a hold gives both thrusters the same level."""
-    rng = np.random.default_rng(seed)
-    samples = int(seconds / STEP)
-    levels, k = np.empty((samples, 2)), 0
-    while k < samples:
-        hold = int(rng.uniform(2.0, 10.0) / STEP)
-        if rng.uniform() < common:
-            levels[k:k + hold] = rng.uniform(-astern, ahead)
-        else:
-            levels[k:k + hold] = rng.uniform(-astern, ahead, 2)
-        k += hold
-    zeros = np.zeros(samples)
-    return np.column_stack([levels[:samples], zeros, zeros])
 
 
 def at_rest() -> np.ndarray:
@@ -133,8 +117,9 @@ def main(argv=None) -> dict:
     plant = get_plant("usv")
     params = plant.default_parameters
     scale = params.thruster_astern_limit / 1000.0
-    commands = training_commands(ahead=params.thruster_speed_limit,
-                                 astern=params.thruster_astern_limit)
+    # the product's usv-random recipe in still water, 3000 s
+    commands = usv_random_commands(samples=int(3000.0 / STEP), sample_time=STEP,
+                                   current_fraction=0.0)
     states = simulate(plant, params, at_rest(), commands, STEP, 0.02)
     x, y = one_step_arrays(states)
     cut = int(0.9 * len(x))

@@ -4,30 +4,30 @@
 
 Training data: the USV plant (Otter parameters, no current) under the ``usv-random`` recipe's
 commands (:func:`surrogates.datasets.usv_random_commands` without current): random multi-level
-commands of both thrusters over their whole range, each direction to its own limit (holds of 2-10 s; in
-a third (0.33) of the holds both thrusters share one level, otherwise the levels are
+commands of both thrusters over their whole range, each direction to its own limit (holds of
+2-10 s; in a third (0.33) of the holds both thrusters share one level, otherwise the levels are
 independent; 3000 s at 10 Hz). Independent levels alone almost never put both propellers near
-full ahead or full astern together, so the straight runs at +-1000 rpm (2.96 and -1.72 m/s)
-lay outside the training speeds (-1.52..2.55 m/s) and were extrapolated. Each learner
+full ahead or full astern together, so the straight runs at +-1000 rpm (2.96 and -1.72 m/s) lay
+outside the training speeds (-1.52..2.55 m/s) and were extrapolated. Each learner
 (``mlp-momentum``: seed 002's momentum back-propagation with a linearly decaying rate from
 eta_max 0.9 to 0.01; ``mlp-bp``: plain back-propagation at the same rate 0.9, held; sigmoid
-hidden layer of M = N + K + 5 = 13 units, the same 30000 full-batch epochs) learns the one-step dynamics
-(u, v, r at sample k, port and starboard propeller speeds averaged over the step,
-(n_k + n_k+1) / 2) -> (u_dot, v_dot, r_dot) (mean over the 0.1 s step), on the first 90 % of
-the record and its port-starboard mirror image (the plant is symmetric about its centreline:
-(u, -v, -r, starboard, port) -> (u_dot, -v_dot, -r_dot); validation: the last 10 %, not
-mirrored). The propeller time constant equals the step, so after a command change the speed
-at sample k alone does not determine the step's thrust: with n_k only, even a quartic
-polynomial leaves 4 / 3 / 15 % of the u_dot / v_dot / r_dot variance unexplained (0.5 / 0.6 / 3
-% with the step mean), and the network's fit was held at that floor. The propeller speeds are
-measured inputs (seed 002's two rpms), not targets; the free run reads them from the recorded
-test run. The track (x, y, psi) is integrated from the predicted velocities. Test: seed 002's
-cases (Table 1: one thruster at +-a with the other at 0, and both at +-a), for a = 100, 500 and
-1000 rpm scaled to this plant's range (x 0.9715: its astern limit is 971.5 rpm), each a 30 s
-free run from rest, never in the training data (the named scenarios of
-:func:`validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). Printed: the standard
-deviation of the track error in x and y per case for both learners, like seed 002's Table 2
-(0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length.
+hidden layer of M = N + K + 5 = 13 units, the same 30000 full-batch epochs) learns the one-step
+dynamics (u, v, r at sample k, port and starboard propeller speeds averaged over the step,
+(n_k + n_k+1) / 2) -> (u_dot, v_dot, r_dot) (mean over the 0.1 s step), on the first 90 % of the
+record and its port-starboard mirror image (``TwinThrusterCraft.mirror``; the plant is
+symmetric about its centreline: (u, -v, -r, starboard, port) -> (u_dot, -v_dot, -r_dot);
+validation: the last 10 %, not mirrored). The propeller time constant equals the step, so after
+a command change the speed at sample k alone does not determine the step's thrust: with n_k
+only, even a quartic polynomial leaves 4 / 3 / 15 % of the u_dot / v_dot / r_dot variance
+unexplained (0.5 / 0.6 / 3 % with the step mean), and the network's fit was held at that floor.
+The propeller speeds are measured inputs (seed 002's two rpms), not targets; the free run reads
+them from the recorded test run. The track (x, y, psi) is integrated from the predicted
+velocities. Test: seed 002's cases (Table 1: one thruster at +-a with the other at 0, and both
+at +-a), for a = 100, 500 and 1000 rpm scaled to this plant's range (x 0.9715: its astern limit
+is 971.5 rpm), each a 30 s free run from rest, never in the training data (the named scenarios
+of :func:`validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). Printed: the
+standard deviation of the track error in x and y per case for both learners, like seed 002's
+Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ from plants import get_plant
 from plants.integrators import simulate
 from surrogates.datasets import usv_random_commands
 from surrogates.identifiers import make_identifier
+from surrogates.vehicles import vehicle_of
 from validation.cosim import FmuRunner
 from validation.thrust_scenarios import seed002_cases
 
@@ -70,13 +71,6 @@ def at_rest() -> np.ndarray:
 def step_features(velocity: np.ndarray, speeds: np.ndarray, next_speeds: np.ndarray):
     """(u, v, r) at sample k and the propeller speeds averaged over the step k -> k + 1."""
     return np.concatenate([velocity, 0.5 * (speeds + next_speeds)], axis=-1)
-
-
-def mirrored(features: np.ndarray, targets: np.ndarray):
-    """The port-starboard mirror images of one-step samples: (u, -v, -r, starboard, port) ->
-    (u_dot, -v_dot, -r_dot). The plant is symmetric about its centreline (no current)."""
-    return (features[:, [0, 1, 2, 4, 3]] * np.array([1.0, -1.0, -1.0, 1.0, 1.0]),
-            targets * np.array([1.0, -1.0, -1.0]))
 
 
 def one_step_arrays(states: np.ndarray):
@@ -123,7 +117,8 @@ def main(argv=None) -> dict:
     states = simulate(plant, params, at_rest(), commands, STEP, 0.02)
     x, y = one_step_arrays(states)
     cut = int(0.9 * len(x))
-    mirror_x, mirror_y = mirrored(x[:cut], y[:cut])
+    # the product's port-starboard mirror image (in still water u_r, v_r = u, v)
+    mirror_x, mirror_y = vehicle_of("usv").mirror(x[:cut], y[:cut])
     train_x, train_y = np.concatenate([x[:cut], mirror_x]), np.concatenate([y[:cut], mirror_y])
     tests = {}
     with tempfile.TemporaryDirectory(prefix="vesselfmu-seed002-") as scratch, \

@@ -9,6 +9,7 @@ import numpy as np
 import onnx
 import onnxruntime as ort
 import pytest
+import torch
 
 from plants import ConfigurationError
 from plants.integrators import rk4_step
@@ -82,6 +83,20 @@ def test_same_random_state_gives_identical_results(data, trained, name):
     x = again.surrogate.features_of(data.segment(0, 50))
     np.testing.assert_array_equal(again.surrogate.predict(x), trained[name].surrogate.predict(x))
     assert again.onnx == trained[name].onnx
+
+
+def test_training_does_not_depend_on_the_callers_torch_thread_count(data, trained):
+    """Torch identifiers train on one thread (on 2 threads the weights used to differ in their
+    last digits from a one-thread fit), and the caller's thread count is restored."""
+    previous = torch.get_num_threads()
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            again = train_surrogate("mlp-lbfgs", data, hyper_parameters=QUICK["mlp-lbfgs"])
+            assert torch.get_num_threads() == threads
+            assert again.onnx == trained["mlp-lbfgs"].onnx
+    finally:
+        torch.set_num_threads(previous)
 
 
 def test_nonlinear_identifiers_predict_better_than_the_linear_baseline(trained):

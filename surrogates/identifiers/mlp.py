@@ -12,10 +12,18 @@ Model selection: every epoch scores the validation set (one-step MSE, scaled); e
 validation segments. The weights kept are those with the best free-run score (else the best
 validation MSE); training stops when the validation MSE has not improved for ``patience``
 epochs.
+
+Training runs on one torch thread, whatever the machine: MKL and torch split sums between
+threads, so the weights depend on the thread count in their last digits, and training amplifies
+those digits (measured: the tanker's mlp-lbfgs on 30,000 samples ran 69 epochs on 2 threads and
+70 on one, to different weights; a CI run once got a third result under load). On one thread the
+same data and ``random_state`` give the same model bit for bit on every machine with the same
+instruction set; the price is speed (that mlp-lbfgs fit: 86 s against 51 s on 2 threads).
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 from abc import ABC, abstractmethod
@@ -49,6 +57,17 @@ def build_network(n_in: int, hidden, n_out: int, activation: str, seed: int) -> 
         width = size
     layers.append(torch.nn.Linear(width, n_out))
     return torch.nn.Sequential(*layers).double()
+
+
+@contextlib.contextmanager
+def one_torch_thread():
+    """Run the block on a single torch (and MKL) thread; restore the thread count after."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 class EarlyStopping:
@@ -140,16 +159,17 @@ class TorchMLP(Identifier, ABC):
                          f"{train_loss:.3g} validation {loss:.3g}")
             return carry_on
 
-        epochs = self._train(network, xt, yt, end_epoch, stopper)
-        stopper.restore(network)
-        self._keep_weights(network)
-        with torch.no_grad():
-            train_mse = float(torch.mean((network(xt) - yt) ** 2))
-        self.summary_ = {"epochs": epochs, "best_epoch": stopper.best_epoch,
-                         "train_mse": train_mse, "validation_mse": validation_loss(),
-                         "best_free_run_error": (None if math.isinf(stopper.best_score)
-                                                 else stopper.best_score),
-                         "parameters": int(sum(p.numel() for p in network.parameters()))}
+        with one_torch_thread():
+            epochs = self._train(network, xt, yt, end_epoch, stopper)
+            stopper.restore(network)
+            self._keep_weights(network)
+            with torch.no_grad():
+                train_mse = float(torch.mean((network(xt) - yt) ** 2))
+            self.summary_ = {"epochs": epochs, "best_epoch": stopper.best_epoch,
+                             "train_mse": train_mse, "validation_mse": validation_loss(),
+                             "best_free_run_error": (None if math.isinf(stopper.best_score)
+                                                     else stopper.best_score),
+                             "parameters": int(sum(p.numel() for p in network.parameters()))}
         return self
 
     def _epoch_budget(self) -> int:

@@ -16,9 +16,10 @@ epochs.
 Training runs on one torch thread, whatever the machine: MKL and torch split sums between
 threads, so the weights depend on the thread count in their last digits, and training amplifies
 those digits (measured: the tanker's mlp-lbfgs on 30,000 samples ran 69 epochs on 2 threads and
-70 on one, to different weights; a CI run once got a third result under load). On one thread the
-same data and ``random_state`` give the same model bit for bit on every machine with the same
-instruction set; the price is speed (that mlp-lbfgs fit: 86 s against 51 s on 2 threads).
+70 on one, to different weights; a CI run once got two different fits in one process). On one
+thread the same data and ``random_state`` give the same model bit for bit whatever thread count
+the caller or the machine has (tested); the price is speed (that mlp-lbfgs fit: 86 s against
+51 s on 2 threads).
 """
 
 from __future__ import annotations

@@ -6,9 +6,12 @@
 For each identifier x recipe: train on the recipe (3000 samples by default; 80/10/10 split),
 then replay the tanker's 10/10 and 20/20 zig-zags from 16 kn to both sides, in deep water and at
 h/T = 2.0 and 1.2 (flown on the plant FMU, never in any training set), and report per channel
-u, v, r, x, y, psi, U the max|e|/max|y| [percent] and NRMSE (by range). The "best" rows repeat
-the chosen identifiers on larger datasets. Also: training seconds per identifier on 3000
-samples of the random recipe, and the microseconds of one onnxruntime call of the step graph.
+u, v, r, x, y, psi, U the max|e|/max|y| [percent] and NRMSE (by range) of the free run, and
+for the deep 20/20 zig-zags also of the one-step-ahead prediction (from every recorded state,
+one sample time of the dataset ahead: 1 s for the tanker's recipes), the measure seed 000's
+figures appear to be. The "best" rows repeat the chosen identifiers on larger datasets. Also:
+training seconds per identifier on 3000 samples of the random recipe, and the microseconds of
+one onnxruntime call of the step graph.
 """
 
 from __future__ import annotations
@@ -29,10 +32,12 @@ from plants import get_plant
 from surrogates.datasets import make_dataset
 from surrogates.identifiers import IDENTIFIERS
 from surrogates.training import train_surrogate
-from validation.accuracy import CHANNELS, channel_errors, reference_runs
+from validation.accuracy import CHANNELS, ahead_errors, channel_errors, reference_runs
 
 from results_file import write_results  # a benchmarks/ sibling
 
+SCOPES = {"worst_deep_20_20": "deep 20/20", "worst_deep": "deep", "worst_all": "all",
+          "worst_deep_20_20_one_step_ahead": "1-step"}
 BEST = (("mlp-lbfgs", "random", 60000, {}), ("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}))
 
 
@@ -50,13 +55,17 @@ def onnx_microseconds(model: bytes, surrogate, repeats: int = 2000) -> float:
 
 
 def evaluate(result, runs) -> list[dict]:
+    """Free-run and one-step-ahead (one sample time of the dataset) errors per run."""
     rows = []
     for ratio, run in runs:
         errors = channel_errors(result.surrogate, run)
+        ahead = ahead_errors(result.surrogate, run, result.dataset.sample_time)
         rows.append({"manoeuvre": run.scenario.name, "depth_ratio": ratio,
                      "max_relative_error_percent": {c: errors[c]["max_relative_error"]
                                                     for c in CHANNELS},
-                     "nrmse": {c: errors[c]["nrmse"] for c in CHANNELS}})
+                     "nrmse": {c: errors[c]["nrmse"] for c in CHANNELS},
+                     "one_step_ahead_max_relative_error_percent": {
+                         c: ahead[c]["max_relative_error"] for c in CHANNELS}})
     return rows
 
 
@@ -97,19 +106,22 @@ def main(argv=None):
                  "validation": result.metrics["validation"], "test": result.metrics["test"],
                  "worst_all": worst(rows), "worst_deep": worst(rows, deep_only=True),
                  "worst_deep_20_20": worst(rows, deep_only=True, manoeuvre="zigzag20_20"),
+                 "worst_deep_20_20_one_step_ahead": worst(
+                     rows, key="one_step_ahead_max_relative_error_percent", deep_only=True,
+                     manoeuvre="zigzag20_20"),
                  "runs": rows}
         results["table"].append(entry)
     header = f"{'identifier':13s} {'recipe':8s} {'samples':>7s} {'train s':>8s} {'ort us':>7s} " \
              f"{'scope':9s} " + " ".join(f"{c:>8s}" for c in CHANNELS)
-    print("max|e|/max|y| [%], worst over both sides; 'deep 20/20' is seed 000's case, "
-          "'all' = 10/10 and 20/20 at deep, h/T 2.0, 1.2")
+    print("max|e|/max|y| [%], worst over both sides, free run; 'deep 20/20' is seed 000's case, "
+          "'all' = 10/10 and 20/20 at deep, h/T 2.0, 1.2; '1-step' = deep 20/20 predicted one "
+          "sample time ahead of every recorded state")
     print(header)
     for entry in results["table"]:
-        for scope in ("worst_deep_20_20", "worst_deep", "worst_all"):
-            label = {"worst_deep_20_20": "deep 20/20", "worst_deep": "deep", "worst_all": "all"}
+        for scope, label in SCOPES.items():
             print(f"{entry['identifier']:13s} {entry['recipe']:8s} {entry['samples']:7d} "
                   f"{entry['training_seconds']:8.1f} {entry['onnx_microseconds']:7.1f} "
-                  f"{label[scope]:9s} " + " ".join(
+                  f"{label:9s} " + " ".join(
                       f"{min(entry[scope][c], 9999.0):8.2f}" for c in CHANNELS))
     units = [e["summary"].get("units") for e in results["table"] if e["identifier"] == "mdrbfn"]
     if units:

@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from plants import ConfigurationError, Plant
-from plants.integrators import advance
+from plants.integrators import advance, rk4_step
 
 from .datasets import Dataset
 from .vehicles import NUMPY, Vehicle
@@ -212,6 +212,37 @@ def free_run(surrogate: DynamicSurrogate, initial_state, commands, step: float,
                 break
             trajectory[k + 1] = state
     return trajectory
+
+
+def predict_ahead(surrogate: DynamicSurrogate, states, commands, step: float,
+                  count: int) -> np.ndarray:
+    """Predictions ``count`` steps ahead (rows k = 0 ... N - 1 - count, n_states) from each
+    recorded state (N, n_states) under the recorded commands (N - 1, n_in; row k held over step
+    k); within the horizon the surrogate is fed back its own state.
+
+    Row k is the state at t_k + count * step predicted from the true state at t_k: with
+    ``count * step`` the sample time, the one-step-ahead prediction an identifier is trained
+    for (seed 000 appears to report this). One classical RK4 step of ``step`` seconds per
+    command row, all start states at once (batched); a diverged row is NaN.
+    """
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    commands = np.atleast_2d(np.asarray(commands, dtype=float))
+    if not (isinstance(count, int) and 0 < count < len(states)):
+        raise ConfigurationError(f"count must be an integer in [1, {len(states) - 1}], got "
+                                 f"{count!r}")
+    if len(commands) != len(states) - 1:
+        raise ConfigurationError(f"commands must have one row less than states ({len(states) - 1}"
+                                 f"), got {len(commands)}")
+    actuator = surrogate.actuator_vector
+
+    def rate(state, command, _settings):
+        return surrogate.vehicle.state_rate(NUMPY, state, command, actuator, surrogate.predict)
+
+    predicted = states[:-count].copy()
+    with np.errstate(all="ignore"):
+        for j in range(count):
+            predicted = rk4_step(rate, predicted, commands[j:j + len(predicted)], None, step)
+    return predicted
 
 
 def _prescribed_free_run(predict, segment: Dataset, vehicle: Vehicle) -> np.ndarray:

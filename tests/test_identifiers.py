@@ -14,7 +14,7 @@ import torch
 from plants import ConfigurationError
 from plants.integrators import rk4_step
 from surrogates.datasets import make_dataset
-from surrogates.dynamics import training_arrays
+from surrogates.dynamics import free_run, predict_ahead, training_arrays
 from surrogates.identifiers import IDENTIFIERS, make_identifier
 from surrogates.onnx_export import metadata
 from surrogates.training import train_surrogate
@@ -149,7 +149,7 @@ def test_mdrbfn_linear_tail_keeps_the_seed000_network_bounded_on_a_zigzag(tanker
     network falls back to its bias there and the free run diverges; the linear tail keeps it
     bounded (same data, same thresholds)."""
     from plants import get_plant
-    from validation.accuracy import channel_errors, reference_runs
+    from validation.accuracy import ahead_errors, channel_errors, reference_runs
 
     data = make_dataset("seed000")
     runs = reference_runs(tanker_fmu, get_plant("tanker").default_parameters,
@@ -159,5 +159,31 @@ def test_mdrbfn_linear_tail_keeps_the_seed000_network_bounded_on_a_zigzag(tanker
     assert np.allclose(pure.identifier.linear_, 0.0) and not np.allclose(tail.identifier.linear_, 0)
     for _, run in runs:
         assert math.isfinite(channel_errors(tail, run)["psi"]["max_relative_error"])
+        # one sample time ahead of every recorded state (seed 000's kind of figure) it is close
+        ahead = ahead_errors(tail, run, horizon=1.0)
+        assert max(ahead[c]["max_relative_error"] for c in ("x", "y", "psi", "U")) < 1.0
+        assert ahead["u"]["max_relative_error"] < 6.0 and ahead["v"]["max_relative_error"] < 8.0
+    with pytest.raises(ConfigurationError, match="whole number"):
+        ahead_errors(tail, runs[0][1], horizon=1.5)
     assert any(not math.isfinite(channel_errors(pure, run)["psi"]["max_relative_error"])
                for _, run in runs)
+
+
+def test_prediction_ahead_is_a_free_run_from_every_recorded_state(trained):
+    """predict_ahead (batched, one-step-ahead error) equals free_run started from each recorded
+    state under the commands that follow it; its error grows with the horizon."""
+    surrogate = trained["mlp-lm"].surrogate
+    segment = trained["mlp-lm"].parts["test"][0]
+    states, commands, step = segment.states, segment.commands[:-1], segment.sample_time
+    ahead = predict_ahead(surrogate, states, commands, step, 3)
+    assert ahead.shape == (len(states) - 3, states.shape[1])
+    for k in (0, 11, len(states) - 4):
+        alone = free_run(surrogate, states[k], commands[k:k + 3], step, max_step=step)
+        assert np.allclose(ahead[k], alone[-1], rtol=1e-12, atol=1e-12)
+    one = predict_ahead(surrogate, states, commands, step, 1)
+    heading_error = [np.mean(np.abs(p[:, 5] - states[n:, 5])) for n, p in ((1, one), (3, ahead))]
+    assert 0.0 < heading_error[0] < heading_error[1]
+    with pytest.raises(ConfigurationError, match="count must be an integer"):
+        predict_ahead(surrogate, states, commands, step, 0)
+    with pytest.raises(ConfigurationError, match="one row less"):
+        predict_ahead(surrogate, states, segment.commands, step, 1)

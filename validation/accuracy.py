@@ -3,15 +3,20 @@
 Each manoeuvre is flown on the plant FMU (through fmpy, heading-triggered controller); the
 surrogate is then fed exactly the plant's command history from the same initial state and runs
 free (its own state fed back for the whole run). Errors per channel u, v, r, x, y, psi and U
-(speed) with :func:`validation.metrics.error_metrics`.
+(speed) with :func:`validation.metrics.error_metrics`. For comparison with figures that are
+one-step-ahead predictions, :func:`ahead_errors` scores the surrogate started from every
+recorded state for one horizon (the model's sample time) instead.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from plants import ConfigurationError
 from surrogates.datasets import COMMAND_NAMES, STATE_NAMES
-from surrogates.dynamics import free_run
+from surrogates.dynamics import free_run, predict_ahead
 
 from .campaign import standard_scenarios
 from .cosim import FmuRunner
@@ -43,12 +48,34 @@ def replay(surrogate, run) -> np.ndarray:
     return free_run(surrogate, start, commands, run.step, max_step=run.step)
 
 
-def channel_errors(surrogate, run) -> dict:
-    """Error metrics per channel of the surrogate replaying ``run``."""
-    trajectory = replay(surrogate, run)
-    series = run.series
-    predicted = {n: trajectory[:, i] for i, n in enumerate(STATE_NAMES)}
-    predicted["U"] = np.hypot(trajectory[:, 0], trajectory[:, 1])
-    reference = {n: series[n] for n in STATE_NAMES}
-    reference["U"] = series["speed"]
+def _errors(reference_states: np.ndarray, reference_speed: np.ndarray,
+            predicted_states: np.ndarray) -> dict:
+    predicted = {n: predicted_states[:, i] for i, n in enumerate(STATE_NAMES)}
+    predicted["U"] = np.hypot(predicted_states[:, 0], predicted_states[:, 1])
+    reference = {n: reference_states[:, i] for i, n in enumerate(STATE_NAMES)}
+    reference["U"] = reference_speed
     return {c: error_metrics(reference[c], predicted[c]) for c in CHANNELS}
+
+
+def _recorded_states(run) -> np.ndarray:
+    return np.column_stack([run.series[n] for n in STATE_NAMES])
+
+
+def channel_errors(surrogate, run) -> dict:
+    """Error metrics per channel of the surrogate replaying ``run`` (free run)."""
+    return _errors(_recorded_states(run), run.series["speed"], replay(surrogate, run))
+
+
+def ahead_errors(surrogate, run, horizon: float) -> dict:
+    """Error metrics per channel of the surrogate's predictions ``horizon`` seconds ahead of
+    every recorded state of ``run`` (:func:`surrogates.dynamics.predict_ahead`; with the
+    model's sample time as horizon, its one-step-ahead error). ``horizon`` must be a whole
+    number of the run's steps."""
+    count = round(horizon / run.step)
+    if count < 1 or not math.isclose(count * run.step, horizon, rel_tol=1e-9):
+        raise ConfigurationError(f"horizon {horizon} s must be a whole number (>= 1) of the "
+                                 f"run's {run.step} s steps")
+    states = _recorded_states(run)
+    _, commands = start_and_commands(run)
+    predicted = predict_ahead(surrogate, states, commands, run.step, count)
+    return _errors(states[count:], run.series["speed"][count:], predicted)

@@ -14,12 +14,19 @@ eta_max 0.9 to 0.01; ``mlp-bp``: plain back-propagation at the same rate 0.9, he
 hidden layer of M = N + K + 5 = 13 units, the same 30000 full-batch epochs) learns the one-step
 dynamics (u, v, r at sample k, port and starboard propeller speeds averaged over the step,
 (n_k + n_k+1) / 2) -> (u_dot, v_dot, r_dot) (mean over the 0.1 s step), on the first 90 % of the
-record and its port-starboard mirror image (``TwinThrusterCraft.mirror``; the plant is
+record and its port-starboard mirror image (``TwinThrusterCraft.mirror_map``; the plant is
 symmetric about its centreline: (u, -v, -r, starboard, port) -> (u_dot, -v_dot, -r_dot);
 validation: the last 10 %, not mirrored). The propeller time constant equals the step, so after
 a command change the speed at sample k alone does not determine the step's thrust: with n_k
 only, even a quartic polynomial leaves 4 / 3 / 15 % of the u_dot / v_dot / r_dot variance
 unexplained (0.5 / 0.6 / 3 % with the step mean), and the network's fit was held at that floor.
+Both learners' models are port-starboard symmetric by construction, as the plant is: the
+prediction is the mean of the network's f(s) and its mirror image M f(M s) (M: (u, -v, -r,
+starboard, port) -> (u_dot, -v_dot, -r_dot)), so a straight run (both thrusters equal) stays
+exactly straight and the two one-thruster cases of a level have the same error. Measured on the
+network alone (no symmetry): the same data and nets gave both +1000 rpm a y error of 0.81 m
+(modified) from a spurious turn, and port/starboard errors of one level differed up to 4 times
+(starboard -500: plain BP better in x); with it, both +1000 has y 0 and x 0.64 m.
 The propeller speeds are measured inputs (seed 002's two rpms), not targets; the free run reads
 them from the recorded test run. The track (x, y, psi) is integrated from the predicted
 velocities. Test: seed 002's cases (Table 1: one thruster at +-a with the other at 0, and both
@@ -27,7 +34,8 @@ at +-a), for a = 100, 500 and 1000 rpm scaled to this plant's range (x 0.9715: i
 is 971.5 rpm), each a 30 s free run from rest, never in the training data (the named scenarios
 of :func:`validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). Printed: the
 standard deviation of the track error in x and y per case for both learners, like seed 002's
-Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length.
+Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length. "Better" is a
+lower std in x and in y; in the straight runs, where y is zero for both, a lower x.
 """
 
 from __future__ import annotations
@@ -45,7 +53,7 @@ from plants import get_plant
 from plants.integrators import simulate
 from surrogates.datasets import usv_random_commands
 from surrogates.identifiers import make_identifier
-from surrogates.vehicles import vehicle_of
+from surrogates.vehicles import NUMPY, vehicle_of
 from validation.cosim import FmuRunner
 from validation.thrust_scenarios import seed002_cases
 
@@ -59,6 +67,8 @@ SEED_TABLE = {  # seed 002 Table 2: (traditional x, y), (modified x, y) [m]
     1000: ((0.147, 0.325), (0.133, 0.287)), -100: ((0.062, 0.103), (0.044, 0.088)),
     -500: ((0.118, 0.103), (0.105, 0.096)), -1000: ((0.138, 0.289), (0.115, 0.244))}
 EPOCHS = 30000
+USV = vehicle_of("usv")
+STRAIGHT = 1e-9  # m: a std of y below this is a straight run kept straight by symmetry
 LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS},
             "mlp-momentum": {"hidden": (13,), "eta_max": 0.9, "eta_min": 0.01,
                              "momentum": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS}}
@@ -82,7 +92,13 @@ def one_step_arrays(states: np.ndarray):
 
 
 class OneStepModel(ScaledModel):
-    """A learner of the one-step accelerations, run free from a start state."""
+    """A learner of the one-step accelerations, port-starboard symmetric by construction, run
+    free from a start state."""
+
+    def predict(self, x):
+        """The mean of the learned map and its mirror image, f(s) and M f(M s), as the
+        product's USV surrogate (:meth:`surrogates.vehicles.Vehicle.symmetric`)."""
+        return USV.symmetric(NUMPY, x, super().predict)
 
     def free_run(self, truth: np.ndarray) -> np.ndarray:
         """Track (N, 3: x, y, psi) from the recorded propeller speeds and the start state."""
@@ -118,7 +134,7 @@ def main(argv=None) -> dict:
     x, y = one_step_arrays(states)
     cut = int(0.9 * len(x))
     # the product's port-starboard mirror image (in still water u_r, v_r = u, v)
-    mirror_x, mirror_y = vehicle_of("usv").mirror(x[:cut], y[:cut])
+    mirror_x, mirror_y = USV.mirror(x[:cut], y[:cut])
     train_x, train_y = np.concatenate([x[:cut], mirror_x]), np.concatenate([y[:cut], mirror_y])
     tests = {}
     with tempfile.TemporaryDirectory(prefix="vesselfmu-seed002-") as scratch, \
@@ -143,8 +159,9 @@ def main(argv=None) -> dict:
     better_everywhere = True
     for name, entry in results["cases"].items():
         plain, modified = entry["mlp-bp"], entry["mlp-momentum"]
+        straight = max(modified["std_y_m"], plain["std_y_m"]) < STRAIGHT
         better = (modified["std_x_m"] < plain["std_x_m"]
-                  and modified["std_y_m"] < plain["std_y_m"])
+                  and (modified["std_y_m"] < plain["std_y_m"] or straight))
         entry["modified_better"] = better
         better_everywhere &= better
         seed = SEED_TABLE[entry["level_rpm"]][1]

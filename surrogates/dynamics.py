@@ -142,12 +142,12 @@ class DynamicSurrogate:
         return self
 
     def _predictor(self, predict_scaled):
-        def predict(x):
+        def learned(x):
             scaled = self.input_scaler_.transform(self.vehicle.network_inputs(NUMPY, x))
             acceleration = self.output_scaler_.inverse(predict_scaled(scaled))
             scale = self.vehicle.output_scale(NUMPY, x)
             return acceleration if scale is None else acceleration * scale
-        return predict
+        return lambda x: self.vehicle.symmetric(NUMPY, x, learned)
 
     def features_of(self, dataset: Dataset) -> np.ndarray:
         """The features (N, n_features) at a dataset's samples."""

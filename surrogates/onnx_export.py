@@ -135,12 +135,15 @@ class SymbolOps:
     def concat(self, *parts):
         return Symbol(self.graph, self.graph.op("Concat", *(p.name for p in parts), axis=1))
 
+    def matmul(self, x, matrix):
+        return Symbol(self.graph, self.graph.matmul(x.name, matrix))
+
 
 def _accelerations(graph: Graph, ops: SymbolOps, surrogate):
     """The learned map features -> accelerations as graph nodes; mirrors DynamicSurrogate."""
     vehicle = surrogate.vehicle
 
-    def accelerations(features):
+    def learned(features):
         scaled = ((vehicle.network_inputs(ops, features) - surrogate.input_scaler_.offset_)
                   / surrogate.input_scaler_.scale_)
         network = Symbol(graph, surrogate.identifier.onnx_forward(graph, scaled.name))
@@ -148,7 +151,7 @@ def _accelerations(graph: Graph, ops: SymbolOps, surrogate):
                         + surrogate.output_scaler_.offset_)
         scale = vehicle.output_scale(ops, features)
         return acceleration if scale is None else acceleration * scale
-    return accelerations
+    return lambda features: vehicle.symmetric(ops, features, learned)
 
 
 def step_graph(surrogate) -> onnx.GraphProto:

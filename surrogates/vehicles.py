@@ -22,7 +22,8 @@ Layouts:
   v_dot L/U^2, r_dot L^2/U^2; U at least 0.1 m/s), where hydrodynamic forces scale with U^2.
 * :class:`TwinThrusterCraft` (USV): features the velocities through the water u_r, v_r, r and the
   two propeller speeds; dimensional (the craft starts from rest, where the prime system has no
-  meaning).
+  meaning). Symmetric about its centreline: the training pairs are doubled by their mirror
+  image and the learned map is made exactly symmetric (:meth:`Vehicle.symmetric`).
 * :class:`VectoredThrustAUV` (AUV): features u, v, w, p, q, r, the roll and pitch angles (the
   restoring moments), thrust and the two deflections; dimensional.
 """
@@ -54,6 +55,10 @@ class NumpyOps:
     @staticmethod
     def concat(*parts):
         return np.concatenate(parts, axis=1)
+
+    @staticmethod
+    def matmul(x, matrix):
+        return x @ matrix
 
 
 NUMPY = NumpyOps()
@@ -198,9 +203,27 @@ class Vehicle(ABC):
     def actuator_slice(self) -> slice:
         return slice(len(self.state_names) - len(self.actuator_states), len(self.state_names))
 
+    # A vehicle symmetric about its centreline: (F x F matrix taking features to their mirror
+    # image, signs (T,) of the learned accelerations in the mirror image); None otherwise.
+    mirror_map = None
+
     def mirror(self, features: np.ndarray, targets: np.ndarray):
         """The port-starboard mirror image of training pairs, or None if not symmetric."""
-        return None
+        if self.mirror_map is None:
+            return None
+        matrix, signs = self.mirror_map
+        return features @ matrix, targets * signs
+
+    def symmetric(self, ops, features, accelerations):
+        """The learned map ``accelerations(features)`` made exactly port-starboard symmetric
+        where the vehicle is: the mean of a(s) and M a(M s), M the mirror image (so equal
+        thrusters give exactly v_dot = r_dot = 0 at v = r = 0, and a turn to port is the mirror
+        image of the turn to starboard); unchanged otherwise."""
+        learned = accelerations(features)
+        if self.mirror_map is None:
+            return learned
+        matrix, signs = self.mirror_map
+        return (learned + accelerations(ops.matmul(features, matrix)) * signs) * 0.5
 
 
 def _planar_kinematics(vehicle, ops, state):
@@ -294,6 +317,10 @@ class TwinThrusterCraft(Vehicle):
     network_input_names = feature_names
     network_output_names = ("u_dot", "v_dot", "r_dot")
     actuator_names = ("thruster_speed_limit", "thruster_astern_limit", "thruster_time_constant")
+    # The hull and thrusters are symmetric about the centreline: (u_r, -v_r, -r, starboard,
+    # port) -> (u_dot, -v_dot, -r_dot).
+    mirror_map = (np.array([[1.0, 0, 0, 0, 0], [0, -1.0, 0, 0, 0], [0, 0, -1.0, 0, 0],
+                            [0, 0, 0, 0, 1.0], [0, 0, 0, 1.0, 0]]), np.array([1.0, -1.0, -1.0]))
     start_actuators = {
         "port_thruster_speed": ("port_thruster_command", "-thruster_astern_limit",
                                 "thruster_speed_limit"),
@@ -333,11 +360,6 @@ class TwinThrusterCraft(Vehicle):
         return ((_clip(ops, ops.columns(command, 0, 2), lower, upper) - ops.columns(state, 6, 8))
                 / time_constant)
 
-    def mirror(self, features, targets):
-        """(u_r, -v_r, -r, starboard, port) -> (u_dot, -v_dot, -r_dot): the hull and thrusters
-        are symmetric about the centreline."""
-        return (features[:, [0, 1, 2, 4, 3]] * np.array([1.0, -1.0, -1.0, 1.0, 1.0]),
-                targets * np.array([1.0, -1.0, -1.0]))
 
 
 class VectoredThrustAUV(Vehicle):

@@ -126,6 +126,26 @@ def test_python_and_native_fmus_equal_the_numpy_free_run(vehicles, plant):
 
 
 @pytest.mark.parametrize("kind", ["python", "native"])
+def test_the_usv_surrogate_is_port_starboard_symmetric_like_its_plant(vehicles, kind):
+    """Equal thrusters run exactly straight; one thruster's run mirrors the other's (x, u the
+    same, y, v, r, psi of opposite sign), as for the symmetric plant."""
+    start = {"initial_surge_speed": 0.0}
+    equal = np.tile([800.0, 800.0, 0.0, 0.0], (300, 1))
+    straight = _fly(vehicles["usv"][kind], "usv", equal, start=start)
+    assert straight[-1, 0] > 1.5  # under way
+    assert np.all(straight[:, [1, 2, 4, 5]] == 0.0)  # v, r, y, psi
+    port_only = np.tile([800.0, 0.0, 0.0, 0.0], (300, 1))
+    turns = [_fly(path, "usv", commands, start=start)
+             for path in (vehicles["usv"][kind], vehicles["usv"]["plant"])
+             for commands in (port_only, port_only[:, [1, 0, 2, 3]])]
+    for port, starboard in (turns[:2], turns[2:]):
+        assert abs(port[-1, 5]) > 1.0  # a turn of more than a radian
+        np.testing.assert_allclose(starboard[:, [0, 3]], port[:, [0, 3]], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(starboard[:, [1, 2, 4, 5]], -port[:, [1, 2, 4, 5]], rtol=0,
+                                   atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["python", "native"])
 def test_a_current_carries_the_usv_surrogate_exactly_as_it_does_the_plant(vehicles, kind):
     """Fossen's irrotational constant current: the motion relative to the water does not depend
     on it, so the track in a current is the track in still water plus the current's drift.

@@ -1,6 +1,6 @@
 """Surrogates of KVLCC2, the USV and the AUV: training, campaign fidelity, step cost.
 
-    python benchmarks/bench_plant_surrogates.py [--identifier mlp-lbfgs]
+    python benchmarks/bench_plant_surrogates.py [--identifier mlp-lbfgs] [--plants usv ...]
                               [--output benchmarks/results/plant_surrogates.json]
 
 (The tanker's table is benchmarks/bench_surrogates.py.) Per plant: the identifier trained on the
@@ -36,6 +36,7 @@ from validation.thrust_scenarios import thrust_campaign  # noqa: E402
 from bench_plants import step_microseconds  # noqa: E402  (benchmarks/ siblings)
 from results_file import write_results  # noqa: E402
 
+PLANTS = ("kvlcc2", "usv", "auv")
 INDICES = ("tactical_diameter_per_length", "steady_turning_diameter_per_length",
            "first_overshoot", "second_overshoot", "depth_change")
 
@@ -84,11 +85,12 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--identifier", default="mlp-lbfgs")
     parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--plants", nargs="+", choices=PLANTS, default=list(PLANTS))
     parser.add_argument("--output", default="benchmarks/results/plant_surrogates.json")
     args = parser.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as scratch:
-        for plant in ("kvlcc2", "usv", "auv"):
+        for plant in args.plants:
             samples = DEFAULT_SURROGATES[plant][0][2]["samples"]
             print(f"  {plant}: training {args.identifier} on {samples} samples ...", flush=True)
             rows.append(measure(plant, args.identifier, samples, Path(scratch), args.steps))

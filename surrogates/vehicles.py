@@ -86,6 +86,9 @@ class Vehicle(ABC):
     # (input, lower, upper); a bound is a number or an actuator setting ("-name": its negative).
     # The other actuator states start at 0.
     start_actuators: dict = {}
+    # A vehicle symmetric about its centreline: (F x F matrix taking features to their mirror
+    # image, signs (T,) of the learned accelerations in the mirror image); None otherwise.
+    mirror_map = None
 
     def __init__(self, length: float, draft: float | None = None):
         """``draft`` [m] only for a vehicle whose water depth matters (None otherwise)."""
@@ -202,10 +205,6 @@ class Vehicle(ABC):
     @property
     def actuator_slice(self) -> slice:
         return slice(len(self.state_names) - len(self.actuator_states), len(self.state_names))
-
-    # A vehicle symmetric about its centreline: (F x F matrix taking features to their mirror
-    # image, signs (T,) of the learned accelerations in the mirror image); None otherwise.
-    mirror_map = None
 
     def mirror(self, features: np.ndarray, targets: np.ndarray):
         """The port-starboard mirror image of training pairs, or None if not symmetric."""
@@ -359,7 +358,6 @@ class TwinThrusterCraft(Vehicle):
         time_constant = self.setting(ops, actuator, "thruster_time_constant")
         return ((_clip(ops, ops.columns(command, 0, 2), lower, upper) - ops.columns(state, 6, 8))
                 / time_constant)
-
 
 
 class VectoredThrustAUV(Vehicle):

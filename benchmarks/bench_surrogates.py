@@ -38,7 +38,8 @@ from results_file import write_results  # a benchmarks/ sibling
 
 SCOPES = {"worst_deep_20_20": "deep 20/20", "worst_deep": "deep", "worst_all": "all",
           "worst_deep_20_20_one_step_ahead": "1-step"}
-BEST = (("mlp-lbfgs", "random", 60000, {}), ("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}))
+BEST = (("mlp-lbfgs", "random", 60000, {}),
+        ("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}))
 
 
 def onnx_microseconds(model: bytes, surrogate, repeats: int = 2000) -> float:

@@ -34,12 +34,20 @@ def reference_runs(plant_fmu, params, depth_ratios=(None, 2.0, 1.2), manoeuvres=
         return [(ratio, runner.run(scenario)) for ratio, scenario in pairs]
 
 
+def _recorded_states(run) -> np.ndarray:
+    """The run's states (N, 8) at its samples."""
+    return np.column_stack([run.series[n] for n in STATE_NAMES])
+
+
+def _held_commands(run) -> np.ndarray:
+    """The run's command history (N - 1, 3), row k held over step k."""
+    return np.column_stack([run.series[n] for n in COMMAND_NAMES])[:-1]
+
+
 def start_and_commands(run) -> tuple[np.ndarray, np.ndarray]:
     """The run's start state (8,) and its command history (N - 1, 3), each row held over one
     step: what a replay of the run is fed."""
-    series = run.series
-    return (np.array([series[n][0] for n in STATE_NAMES]),
-            np.column_stack([series[n] for n in COMMAND_NAMES])[:-1])
+    return _recorded_states(run)[0], _held_commands(run)
 
 
 def replay(surrogate, run) -> np.ndarray:
@@ -57,10 +65,6 @@ def _errors(reference_states: np.ndarray, reference_speed: np.ndarray,
     return {c: error_metrics(reference[c], predicted[c]) for c in CHANNELS}
 
 
-def _recorded_states(run) -> np.ndarray:
-    return np.column_stack([run.series[n] for n in STATE_NAMES])
-
-
 def channel_errors(surrogate, run) -> dict:
     """Error metrics per channel of the surrogate replaying ``run`` (free run)."""
     return _errors(_recorded_states(run), run.series["speed"], replay(surrogate, run))
@@ -76,6 +80,5 @@ def ahead_errors(surrogate, run, horizon: float) -> dict:
         raise ConfigurationError(f"horizon {horizon} s must be a whole number (>= 1) of the "
                                  f"run's {run.step} s steps")
     states = _recorded_states(run)
-    _, commands = start_and_commands(run)
-    predicted = predict_ahead(surrogate, states, commands, run.step, count)
+    predicted = predict_ahead(surrogate, states, _held_commands(run), run.step, count)
     return _errors(states[count:], run.series["speed"][count:], predicted)

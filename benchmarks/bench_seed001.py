@@ -34,12 +34,19 @@ its best validation epoch over 20,000 is 19,924: 0.9952). LM keeps 200 epochs, p
 
 Each trainer and network is trained from RESTARTS = 3 initialisations (random_state 0, 1, 2)
 and the one with the lowest validation MSE is kept (the test runs play no part in the choice).
+The hidden layers start as MATLAB's feed-forward networks do (Nguyen-Widrow, initnw; the
+figures above that compare inputs were measured with torch's uniform start). Measured against
+torch's start, set 2's yaw-rate r (train, validation, test): LM (10) 0.995-0.996 ->
+0.9960-0.9969, LM (10, 8, 5) >= 0.996 -> 0.9982-0.9986; Rprop (10)'s 0.985-0.991 -> 0.993-0.996, but Rprop (10, 8, 5)'s 0.9953-0.997 ->
+0.991-0.997. More restarts do not close the gap: with this start, validation yaw-rate r over
+random_state 0-8 is 0.979-0.994 for Rprop (10) and over 0-5 0.982-0.994 for (10, 8, 5).
 
 Prints Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
-and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: set 1 (every r >= 0.9990)
-and set 2 by LM, (10) and (10, 8, 5), and by Rprop (10, 8, 5) meet it (yaw rate r >= 0.9953);
-set 2's Rprop (10) does not (yaw rate r 0.985-0.991, sway 0.998): one hidden layer of 10 units
-by Rprop's sign-based steps stops short of LM's fit of the same network (0.995-0.996).
+and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: set 1 (every r >= 0.9993)
+and set 2 by LM, (10) and (10, 8, 5), meet it (yaw rate r >= 0.9960); set 2 by Rprop does not
+(yaw rate r: (10) 0.9932-0.9963, (10, 8, 5) 0.9914-0.9969; sway >= 0.9965): Rprop's
+sign-based steps overfit the training runs' yaw rate (train r 0.996-0.997, validation 0.993)
+where LM's fit of the same network generalises.
 """
 
 from __future__ import annotations
@@ -63,8 +70,9 @@ from results_file import write_results  # benchmarks/ siblings
 from surrogates.dynamics import Scaler
 from surrogates.vehicles import GRAVITY
 
-TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20},
-            "mlp-rprop": {"max_epochs": 20000, "patience": 20000}}
+TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20, "initialisation": "nguyen-widrow"},
+            "mlp-rprop": {"max_epochs": 20000, "patience": 20000,
+                          "initialisation": "nguyen-widrow"}}
 NETWORKS = ((10,), (10, 8, 5))
 RESTARTS = 3  # initialisations per trainer and network; the lowest validation MSE is kept
 

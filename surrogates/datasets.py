@@ -17,7 +17,7 @@ equilibrium):
 * ``random`` (ships): episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five,
   else 30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.15-4 with the
   shallow-water parameter T / (h - T) uniform, so h/T = 1.2 lies inside the range; changed over
-  120 s ramps): a straight run of 150-400 s, then multi-level rudder alternately to port and
+  120 s ramps linear in T / (h - T)): a straight run of 150-400 s, then multi-level rudder alternately to port and
   starboard (0-35 deg, holds 15-150 s).
 * ``prbs`` (ships): a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
   127 clocks), constant shaft speed and depth.
@@ -186,7 +186,10 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
     Each episode (400-1000 s) draws a shaft speed (the maximum with probability
     ``full_fraction``, else uniform in ``shaft_speed_range``) and a depth (deep with probability
     ``deep_fraction``, else h/T in ``depth_ratio_range`` drawn so that z = T / (h - T), the
-    shallow-water parameter the hydrodynamics depend on, is uniform; changed over a 120 s ramp),
+    shallow-water parameter the hydrodynamics depend on, is uniform; changed over a 120 s ramp
+    linear in z: a ramp linear in h would pass the shallow end of a 1000 m change within a few
+    seconds, where the mean acceleration between samples is no longer the acceleration at their
+    mean state (measured, 1 s samples: 99 % of the targets' error in u_dot and v_dot),
     runs straight for 150-400 s so the ship settles near its approach speed, then steers with
     rudder levels alternately to port and starboard (0-``rudder_max_deg``, held 15-150 s).
     The first episode is at full shaft speed in deep water. Every duration is multiplied by
@@ -214,7 +217,11 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
             j += hold
         k += length
         first = False
-    return np.column_stack([rudder, shaft, _ramped(depth, max(1, int(120 * per_second)))])
+    levels = draft / (depth - draft)
+    ramped = _ramped(levels, max(1, int(120 * per_second)))
+    settled = np.isclose(ramped, levels, rtol=1e-12, atol=0.0)  # keep the drawn depth exactly
+    return np.column_stack([rudder, shaft,
+                            np.where(settled, depth, draft * (1.0 + 1.0 / ramped))])
 
 
 def prbs_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,

@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 
 from plants import ConfigurationError, get_plant
+from plants import tanker
 from plants.integrators import advance
 from surrogates import datasets
 from surrogates.datasets import load_trial_csv, make_dataset, split_segments, write_trial_csv
+from surrogates.dynamics import midpoint_pairs
+from surrogates.vehicles import vehicle_of
 
 DEG = math.pi / 180
 TANKER = get_plant("tanker")
@@ -45,6 +48,29 @@ def test_random_recipe_spans_speeds_depths_and_both_rudder_sides():
     rudder = data.column("rudder_angle")
     assert rudder.min() < -25 * DEG and rudder.max() > 25 * DEG
     assert data.column("u").max() > 7.0 and data.column("u").min() < 4.0
+    # depth changes ramp linearly in z = T / (h - T) over 120 s (not in h, whose ramp from
+    # 1000 m would cross the shallow end within seconds)
+    draft = TANKER.default_parameters.draft
+    z = draft / (data.water_depth - draft)
+    assert np.ptp(z) > 3.0
+    assert np.max(np.abs(np.diff(z))) <= np.ptp(z) / 120 + 1e-12
+
+
+def test_random_recipe_midpoint_targets_are_the_plants_accelerations():
+    """The training targets (mean accelerations between 1 s samples at the mean state) agree
+    with the tanker's own equations of motion at that state to within 1 % of each channel's
+    largest acceleration, through depth changes and rudder steps (a depth ramp linear in h put
+    errors of 10-22 % there)."""
+    data = make_dataset("random", samples=8000, seed=3)
+    vehicle = vehicle_of("tanker")
+    _, targets = midpoint_pairs(data, vehicle)
+    params = TANKER.default_parameters
+    middle = 0.5 * (data.states[1:] + data.states[:-1])
+    depth = 0.5 * (data.water_depth[1:] + data.water_depth[:-1])
+    exact = np.array([tanker.derivatives(state, np.array([0.0, 0.0, h]), params)[:3]
+                      for state, h in zip(middle, depth)])
+    worst = np.max(np.abs(targets - exact), axis=0) / np.max(np.abs(exact), axis=0)
+    assert np.all(worst < 0.01), worst
     assert make_dataset("random", samples=300, seed=1).sha256() != \
         make_dataset("random", samples=300, seed=2).sha256()
     assert make_dataset("random", samples=300, seed=1).sha256() == \

@@ -5,7 +5,8 @@ Each epoch: the Jacobian of all residuals with respect to all weights, per sampl
 (no explicit inverse). A step that does not lower the training loss is never accepted: mu grows
 tenfold and the step is recomputed until one does, or mu exceeds ``mu_max`` (training then
 stops). After an accepted step mu shrinks tenfold. Defaults as trainlm: mu = 1e-3, factors 0.1
-and 10, mu_max 1e10, and early stopping on the validation set.
+and 10, mu_max 1e10, and early stopping on the validation set. ``initialisation="nguyen-widrow"``
+starts the hidden layers as MATLAB's initnw does (:func:`.mlp.nguyen_widrow`).
 """
 
 from __future__ import annotations
@@ -22,10 +23,12 @@ class MLPLevenbergMarquardt(TorchMLP):
 
     def __init__(self, hidden=(10,), mu: float = 1e-3, mu_decrease: float = 0.1,
                  mu_increase: float = 10.0, mu_max: float = 1e10, max_epochs: int = 300,
-                 patience: int = 12, monitor_every: int = 5, random_state: int = 0):
+                 patience: int = 12, monitor_every: int = 5, random_state: int = 0,
+                 initialisation: str = "pytorch"):
         self.hidden, self.mu, self.mu_decrease, self.mu_increase = hidden, mu, mu_decrease, mu_increase
         self.mu_max, self.max_epochs, self.patience = mu_max, max_epochs, patience
         self.monitor_every, self.random_state = monitor_every, random_state
+        self.initialisation = initialisation
 
     def _check_hyper_parameters(self):
         for name in ("mu", "mu_decrease", "mu_increase", "mu_max"):

@@ -50,14 +50,54 @@ def activate(values: np.ndarray, activation: str) -> np.ndarray:
     return np.maximum(values, 0.0)
 
 
-def build_network(n_in: int, hidden, n_out: int, activation: str, seed: int) -> torch.nn.Module:
+INITIALISATIONS = ("pytorch", "nguyen-widrow")
+# Half-width of the input range over which a hidden unit's activation is not saturated (MATLAB's
+# "active input range": logsig [-4, 4], tansig [-2, 2]), and the range of its output.
+ACTIVE_RANGES = {"sigmoid": 4.0, "tanh": 2.0}
+OUTPUT_RANGES = {"sigmoid": (0.0, 1.0), "tanh": (-1.0, 1.0)}
+
+
+def build_network(n_in: int, hidden, n_out: int, activation: str, seed: int,
+                  initialisation: str = "pytorch", inputs: np.ndarray | None = None
+                  ) -> torch.nn.Module:
+    """The float64 network; ``initialisation`` "pytorch" (torch.nn.Linear's uniform
+    +-1/sqrt(fan_in)) or "nguyen-widrow" over the training ``inputs``' ranges
+    (:func:`nguyen_widrow`)."""
     torch.manual_seed(seed)
     layers, width = [], n_in
     for size in hidden:
         layers += [torch.nn.Linear(width, size), ACTIVATIONS[activation]()]
         width = size
     layers.append(torch.nn.Linear(width, n_out))
-    return torch.nn.Sequential(*layers).double()
+    network = torch.nn.Sequential(*layers).double()
+    if initialisation == "nguyen-widrow":
+        rng = np.random.default_rng(seed)
+        linears = [m for m in network if isinstance(m, torch.nn.Linear)]
+        low, high = inputs.min(axis=0), inputs.max(axis=0)
+        for linear in linears[:-1]:  # the linear output layer keeps its uniform start
+            weight, bias = nguyen_widrow(rng, linear.out_features, low, high,
+                                         ACTIVE_RANGES[activation])
+            with torch.no_grad():
+                linear.weight.copy_(torch.from_numpy(weight))
+                linear.bias.copy_(torch.from_numpy(bias))
+            low, high = np.full(linear.out_features, OUTPUT_RANGES[activation][0]), np.full(
+                linear.out_features, OUTPUT_RANGES[activation][1])
+    return network
+
+
+def nguyen_widrow(rng, units: int, low: np.ndarray, high: np.ndarray, active: float):
+    """Nguyen & Widrow (1990) start of a layer of ``units`` sigmoid-type units whose inputs span
+    [low, high] (per input): random directions of length 0.7 units^(1/inputs), biases spread
+    evenly so that the units' active regions [-active, active] tile the input box (MATLAB's
+    initnw, the default of seed 001's networks). Returns (weight (units, inputs), bias)."""
+    magnitude = 0.7 * units ** (1.0 / len(low))
+    direction = rng.uniform(-1.0, 1.0, (units, len(low)))
+    weight = magnitude * direction / np.linalg.norm(direction, axis=1, keepdims=True)
+    bias = magnitude * np.linspace(-1.0, 1.0, units) * np.sign(weight[:, 0])
+    weight, bias = active * weight, active * bias
+    span = np.where(high > low, high - low, 2.0)  # a constant input: any span will do
+    scale = 2.0 / span  # maps [low, high] onto [-1, 1]
+    return weight * scale, bias + weight @ (-1.0 - low * scale)
 
 
 @contextlib.contextmanager
@@ -115,6 +155,7 @@ class TorchMLP(Identifier, ABC):
     """Shared parts of the torch-trained MLP identifiers."""
 
     activation = "sigmoid"
+    initialisation = "pytorch"  # a hyper-parameter of the trainers that offer Nguyen-Widrow
 
     def _check_common(self):
         if not (len(self.hidden) > 0 and all(isinstance(h, int) and h > 0 for h in self.hidden)):
@@ -125,6 +166,9 @@ class TorchMLP(Identifier, ABC):
         check_positive("monitor_every", self.monitor_every, integer=True)
         if not isinstance(self.random_state, int):
             raise ConfigurationError(f"random_state must be an integer, got {self.random_state!r}")
+        if self.initialisation not in INITIALISATIONS:
+            raise ConfigurationError(f"initialisation must be one of {', '.join(INITIALISATIONS)}, "
+                                     f"got {self.initialisation!r}")
 
     def _check_hyper_parameters(self):
         """Trainer-specific checks (override)."""
@@ -135,7 +179,7 @@ class TorchMLP(Identifier, ABC):
         x, y = self._check_training_data(x, y)
         self.n_features_in_ = x.shape[1]
         network = build_network(x.shape[1], tuple(self.hidden), y.shape[1], self.activation,
-                                self.random_state)
+                                self.random_state, self.initialisation, x)
         xt, yt = torch.from_numpy(x), torch.from_numpy(y)
         if validation is None:
             validation = (x, y)

@@ -1,7 +1,8 @@
 """Sigmoid MLP trained by resilient back-propagation, full batch (seed 001; MATLAB trainrp).
 
 torch.optim.Rprop with trainrp's settings: initial step 0.07, factors 0.5 and 1.2, step sizes
-between 1e-6 and 50; early stopping on the validation set.
+between 1e-6 and 50; early stopping on the validation set. ``initialisation="nguyen-widrow"``
+starts the hidden layers as MATLAB's initnw does (:func:`.mlp.nguyen_widrow`).
 """
 
 from __future__ import annotations
@@ -17,11 +18,13 @@ class MLPRprop(TorchMLP):
 
     def __init__(self, hidden=(10,), initial_step: float = 0.07, decrease: float = 0.5,
                  increase: float = 1.2, max_step: float = 50.0, max_epochs: int = 3000,
-                 patience: int = 100, monitor_every: int = 25, random_state: int = 0):
+                 patience: int = 100, monitor_every: int = 25, random_state: int = 0,
+                 initialisation: str = "pytorch"):
         self.hidden, self.initial_step, self.decrease, self.increase = (
             hidden, initial_step, decrease, increase)
         self.max_step, self.max_epochs, self.patience = max_step, max_epochs, patience
         self.monitor_every, self.random_state = monitor_every, random_state
+        self.initialisation = initialisation
 
     def _check_hyper_parameters(self):
         for name in ("initial_step", "decrease", "increase", "max_step"):

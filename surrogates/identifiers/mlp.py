@@ -1,7 +1,8 @@
 """Multi-layer perceptrons in torch (float64): the network, early stopping and the shared loop.
 
 A network is ``hidden`` layers of ``activation`` units ("sigmoid", "tanh" or "relu") and a
-linear output layer. Trainers (Levenberg-Marquardt, Rprop, L-BFGS, momentum back-propagation, the
+linear output layer, started by torch.nn.Linear's uniform default or, where a trainer offers
+the ``initialisation`` hyper-parameter, by Nguyen-Widrow (:func:`nguyen_widrow`). Trainers (Levenberg-Marquardt, Rprop, L-BFGS, momentum back-propagation, the
 wide ReLU network)
 subclass :class:`TorchMLP` and implement ``_train(network, data, stopper, progress)``. After
 training the weights are kept as numpy arrays (``coefs_``, ``intercepts_``, like scikit-learn's

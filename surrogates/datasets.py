@@ -17,8 +17,8 @@ equilibrium):
 * ``random`` (ships): episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five,
   else 30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.15-4 with the
   shallow-water parameter T / (h - T) uniform, so h/T = 1.2 lies inside the range; changed over
-  120 s ramps linear in T / (h - T)): a straight run of 150-400 s, then multi-level rudder alternately to port and
-  starboard (0-35 deg, holds 15-150 s).
+  120 s ramps linear in T / (h - T)): a straight run of 150-400 s, then multi-level rudder
+  alternately to port and starboard (0-35 deg, holds 15-150 s).
 * ``prbs`` (ships): a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
   127 clocks), constant shaft speed and depth.
 * ``usv-random`` and ``auv-random`` (``random`` for those plants): :func:`usv_random_commands`,

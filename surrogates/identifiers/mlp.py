@@ -2,8 +2,8 @@
 
 A network is ``hidden`` layers of ``activation`` units ("sigmoid", "tanh" or "relu") and a
 linear output layer, started by torch.nn.Linear's uniform default or, where a trainer offers
-the ``initialisation`` hyper-parameter, by Nguyen-Widrow (:func:`nguyen_widrow`). Trainers (Levenberg-Marquardt, Rprop, L-BFGS, momentum back-propagation, the
-wide ReLU network)
+the ``initialisation`` hyper-parameter, by Nguyen-Widrow (:func:`nguyen_widrow`). Trainers
+(Levenberg-Marquardt, Rprop, L-BFGS, momentum back-propagation, the wide ReLU network)
 subclass :class:`TorchMLP` and implement ``_train(network, data, stopper, progress)``. After
 training the weights are kept as numpy arrays (``coefs_``, ``intercepts_``, like scikit-learn's
 MLP), so ``predict`` and the ONNX export need no torch.

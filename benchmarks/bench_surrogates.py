@@ -38,7 +38,7 @@ from results_file import write_results  # a benchmarks/ sibling
 
 SCOPES = {"worst_deep_20_20": "deep 20/20", "worst_deep": "deep", "worst_all": "all",
           "worst_deep_20_20_one_step_ahead": "1-step"}
-BEST = (("mlp-lbfgs", "random", 60000, {}),
+BEST = (("mlp-lbfgs", "random", 60000, {"hidden": (128, 128)}),
         ("mlp-lm", "random", 30000, {"hidden": (24,), "patience": 25}))
 
 

@@ -37,9 +37,10 @@ and the one with the lowest validation MSE is kept (the test runs play no part i
 The hidden layers start as MATLAB's feed-forward networks do (Nguyen-Widrow, initnw; the
 figures above that compare inputs were measured with torch's uniform start). Measured against
 torch's start, set 2's yaw-rate r (train, validation, test): LM (10) 0.995-0.996 ->
-0.9960-0.9969, LM (10, 8, 5) >= 0.996 -> 0.9982-0.9986; Rprop (10)'s 0.985-0.991 -> 0.993-0.996, but Rprop (10, 8, 5)'s 0.9953-0.997 ->
-0.991-0.997. More restarts do not close the gap: with this start, validation yaw-rate r over
-random_state 0-8 is 0.979-0.994 for Rprop (10) and over 0-5 0.982-0.994 for (10, 8, 5).
+0.9960-0.9969, LM (10, 8, 5) >= 0.996 -> 0.9982-0.9986; Rprop (10)'s 0.985-0.991 ->
+0.993-0.996, but Rprop (10, 8, 5)'s 0.9953-0.997 -> 0.991-0.997. More restarts do not close
+the gap: with this start, validation yaw-rate r over random_state 0-8 is 0.979-0.994 for
+Rprop (10) and over 0-5 0.982-0.994 for (10, 8, 5).
 
 Prints Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
 and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: set 1 (every r >= 0.9993)

@@ -54,6 +54,10 @@ def test_random_recipe_spans_speeds_depths_and_both_rudder_sides():
     z = draft / (data.water_depth - draft)
     assert np.ptp(z) > 3.0
     assert np.max(np.abs(np.diff(z))) <= np.ptp(z) / 120 + 1e-12
+    assert make_dataset("random", samples=300, seed=1).sha256() != \
+        make_dataset("random", samples=300, seed=2).sha256()
+    assert make_dataset("random", samples=300, seed=1).sha256() == \
+        make_dataset("random", samples=300, seed=1).sha256()
 
 
 def test_random_recipe_midpoint_targets_are_the_plants_accelerations():
@@ -71,10 +75,6 @@ def test_random_recipe_midpoint_targets_are_the_plants_accelerations():
                       for state, h in zip(middle, depth)])
     worst = np.max(np.abs(targets - exact), axis=0) / np.max(np.abs(exact), axis=0)
     assert np.all(worst < 0.01), worst
-    assert make_dataset("random", samples=300, seed=1).sha256() != \
-        make_dataset("random", samples=300, seed=2).sha256()
-    assert make_dataset("random", samples=300, seed=1).sha256() == \
-        make_dataset("random", samples=300, seed=1).sha256()
 
 
 def test_prbs_rudder_is_binary():

@@ -81,8 +81,8 @@ def build_network(n_in: int, hidden, n_out: int, activation: str, seed: int,
             with torch.no_grad():
                 linear.weight.copy_(torch.from_numpy(weight))
                 linear.bias.copy_(torch.from_numpy(bias))
-            low, high = np.full(linear.out_features, OUTPUT_RANGES[activation][0]), np.full(
-                linear.out_features, OUTPUT_RANGES[activation][1])
+            low, high = (np.full(linear.out_features, bound)
+                         for bound in OUTPUT_RANGES[activation])  # the next layer's inputs
     return network
 
 

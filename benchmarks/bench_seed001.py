@@ -35,19 +35,20 @@ its best validation epoch over 20,000 is 19,924: 0.9952). LM keeps 200 epochs, p
 Each trainer and network is trained from RESTARTS = 3 initialisations (random_state 0, 1, 2)
 and the one with the lowest validation MSE is kept (the test runs play no part in the choice).
 The hidden layers start as MATLAB's feed-forward networks do (Nguyen-Widrow, initnw; the
-figures above that compare inputs were measured with torch's uniform start). Measured against
-torch's start, set 2's yaw-rate r (train, validation, test): LM (10) 0.995-0.996 ->
-0.9960-0.9969, LM (10, 8, 5) >= 0.996 -> 0.9982-0.9986; Rprop (10)'s 0.985-0.991 ->
-0.993-0.996, but Rprop (10, 8, 5)'s 0.9953-0.997 -> 0.991-0.997. More restarts do not close
-the gap: with this start, validation yaw-rate r over random_state 0-8 is 0.979-0.994 for
-Rprop (10) and over 0-5 0.982-0.994 for (10, 8, 5).
+figures above that compare inputs were measured with torch's uniform start).
+
+Set 1 trains one network for X, Y and N (the product's force surrogate). Set 2 trains one
+network per output (u, v, r), where seed 001 trained one with three outputs: shared hidden units
+serve all three maps, and the yaw rate, the hardest, is fitted worst. Measured on Rprop (10),
+random_state 0: the three-output network's yaw-rate r (train, validation, test) 0.99605 /
+0.99316 / 0.99625 with its best validation epoch at 13,005 of 60,000 (not a matter of epochs), a
+yaw-rate network of its own 0.99909 / 0.99723 / 0.99911 in 20,000 epochs. With three-output
+networks (best of the restarts) set 2's yaw-rate r was LM (10) 0.9960-0.9969, LM (10, 8, 5)
+0.9982-0.9986, Rprop (10) 0.9932-0.9963 and Rprop (10, 8, 5) 0.9914-0.9969, below the goal.
 
 Prints Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
-and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: set 1 (every r >= 0.9993)
-and set 2 by LM, (10) and (10, 8, 5), meet it (yaw rate r >= 0.9960); set 2 by Rprop does not
-(yaw rate r: (10) 0.9932-0.9963, (10, 8, 5) 0.9914-0.9969; sway >= 0.9965): Rprop's
-sign-based steps overfit the training runs' yaw rate (train r 0.996-0.997, validation 0.993)
-where LM's fit of the same network generalises.
+and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: every r >= 0.9993 in set 1
+and >= 0.9971 in set 2 (yaw rate: LM 0.9971-0.9990, Rprop 0.9972-0.9996; u and v >= 0.99998).
 """
 
 from __future__ import annotations
@@ -93,13 +94,14 @@ def inverse_arrays(results, length: float):
 
 
 class PrimeInverse:
-    """Set 2's network in the prime system of the carriage speed U (column 7 of the inputs):
-    inputs X/(U^2 L^2), Y/(U^2 L^2), N/(U^2 L^3), y/L, psi, n L/U, T/(h - T), U/sqrt(g L) and
-    the course over ground; outputs u/U, v/U, r L/U; every column standardised. ``fit``
-    early-stops on ``validation``."""
+    """Set 2's network for the outputs ``outputs`` (indices into u, v, r) in the prime system of
+    the carriage speed U (column 7 of the inputs): inputs X/(U^2 L^2), Y/(U^2 L^2),
+    N/(U^2 L^3), y/L, psi, n L/U, T/(h - T), U/sqrt(g L) and the course over ground; outputs
+    u/U, v/U, r L/U; every column standardised. ``fit`` early-stops on ``validation``."""
 
-    def __init__(self, identifier, length: float, draft: float):
+    def __init__(self, identifier, length: float, draft: float, outputs):
         self.identifier, self.length, self.draft = identifier, length, draft
+        self.outputs = list(outputs)
 
     def network_inputs(self, x):
         L, U = self.length, x[:, 7]
@@ -109,20 +111,21 @@ class PrimeInverse:
                                 U / np.sqrt(GRAVITY * L), x[:, 8]])
 
     def output_scale(self, x):
-        return np.column_stack([x[:, 7], x[:, 7], x[:, 7] / self.length])
+        return np.column_stack([x[:, 7], x[:, 7], x[:, 7] / self.length])[:, self.outputs]
 
     def fit(self, x, y, validation):
         self.x_scaler = Scaler().fit(self.network_inputs(x))
-        self.y_scaler = Scaler().fit(y / self.output_scale(x))
+        self.y_scaler = Scaler().fit(y[:, self.outputs] / self.output_scale(x))
         xv, yv = validation
         self.identifier.fit(
             self.x_scaler.transform(self.network_inputs(x)),
-            self.y_scaler.transform(y / self.output_scale(x)),
+            self.y_scaler.transform(y[:, self.outputs] / self.output_scale(x)),
             validation=(self.x_scaler.transform(self.network_inputs(xv)),
-                        self.y_scaler.transform(yv / self.output_scale(xv))))
+                        self.y_scaler.transform(yv[:, self.outputs] / self.output_scale(xv))))
         return self
 
     def predict(self, x):
+        """The predicted outputs (N, len(outputs))."""
         scaled = self.x_scaler.transform(self.network_inputs(x))
         return self.y_scaler.inverse(self.identifier.predict(scaled)) * self.output_scale(x)
 
@@ -140,10 +143,6 @@ def best_of_restarts(wrap, trainer: str, hidden, hyper: dict, arrays):
     return best[1], best[2]
 
 
-def correlations(truth: np.ndarray, guess: np.ndarray) -> list[float]:
-    return [float(np.corrcoef(truth[:, i], guess[:, i])[0, 1]) for i in range(truth.shape[1])]
-
-
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/seed001.json")
@@ -153,34 +152,42 @@ def main(argv=None) -> dict:
         captive = build_plant_fmu("tanker", Path(folder) / "captive.fmu", captive=True)
         flown = fly_captive(captive, seed001_matrix())
     roles = split_runs(flown)
+    L, T = params.length, params.draft
+    # Per set: arrays, output names, the networks as (wrapper, output indices it predicts).
     sets = {
         "set 1 (kinematics -> X, Y, N)": (
             {role: (np.concatenate([r["inputs"] for r in runs]),
                     np.concatenate([r["forces"] for r in runs])) for role, runs in roles.items()},
-            ("X", "Y", "N"), lambda identifier: ForceSurrogate(identifier, params.length,
-                                                                params.draft)),
+            ("X", "Y", "N"), [(lambda identifier: ForceSurrogate(identifier, L, T), (0, 1, 2))]),
         "set 2 (forces, path, n, U -> u, v, r)": (
-            {role: inverse_arrays(runs, params.length) for role, runs in roles.items()},
-            ("u", "v", "r"), lambda identifier: PrimeInverse(identifier, params.length,
-                                                              params.draft)),
+            {role: inverse_arrays(runs, L) for role, runs in roles.items()},
+            ("u", "v", "r"),
+            [(lambda identifier, i=i: PrimeInverse(identifier, L, T, (i,)), (i,))
+             for i in range(3)]),
     }
     results = {"machine": platform.platform(), "runs": len(flown),
                "samples": {role: int(sum(len(r["forces"]) for r in runs))
                            for role, runs in roles.items()}, "rows": []}
-    for set_name, (arrays, outputs, wrap) in sets.items():
+    for set_name, (arrays, outputs, networks) in sets.items():
         for trainer, hyper in TRAINERS.items():
             for hidden in NETWORKS:
-                print(f"{set_name}: {trainer} {hidden}", file=sys.stderr, flush=True)
-                started = time.perf_counter()
-                model, seed = best_of_restarts(wrap, trainer, hidden, hyper, arrays)
-                seconds = (time.perf_counter() - started) / RESTARTS
-                for index, output in enumerate(outputs):
-                    row = {"set": set_name, "output": output, "hidden": list(hidden),
-                           "trainer": trainer, "random_state": seed,
-                           "training_seconds": seconds}
-                    for role, (x, y) in arrays.items():
-                        row[role] = correlations(y, model.predict(x))[index]
-                    results["rows"].append(row)
+                for wrap, indices in networks:
+                    print(f"{set_name}: {trainer} {hidden} -> "
+                          f"{', '.join(outputs[i] for i in indices)}", file=sys.stderr,
+                          flush=True)
+                    started = time.perf_counter()
+                    model, seed = best_of_restarts(wrap, trainer, hidden, hyper, arrays)
+                    seconds = (time.perf_counter() - started) / RESTARTS
+                    predictions = {role: model.predict(x) for role, (x, _) in arrays.items()}
+                    for column, index in enumerate(indices):
+                        row = {"set": set_name, "output": outputs[index],
+                               "hidden": list(hidden), "trainer": trainer,
+                               "network_outputs": [outputs[i] for i in indices],
+                               "random_state": seed, "training_seconds": seconds}
+                        for role, (_, y) in arrays.items():
+                            row[role] = float(np.corrcoef(y[:, index],
+                                                          predictions[role][:, column])[0, 1])
+                        results["rows"].append(row)
     print(f"{'set':38s} {'output':6s} {'hidden':10s} {'trainer':10s} {'train r':>9s} "
           f"{'valid. r':>9s} {'test r':>9s}")
     for row in results["rows"]:

@@ -113,15 +113,18 @@ class PrimeInverse:
     def output_scale(self, x):
         return np.column_stack([x[:, 7], x[:, 7], x[:, 7] / self.length])[:, self.outputs]
 
+    def prime_targets(self, x, y):
+        """The chosen outputs of ``y`` (N, 3: u, v, r) in prime units (u/U, v/U, r L/U)."""
+        return y[:, self.outputs] / self.output_scale(x)
+
     def fit(self, x, y, validation):
-        self.x_scaler = Scaler().fit(self.network_inputs(x))
-        self.y_scaler = Scaler().fit(y[:, self.outputs] / self.output_scale(x))
+        inputs, targets = self.network_inputs(x), self.prime_targets(x, y)
+        self.x_scaler, self.y_scaler = Scaler().fit(inputs), Scaler().fit(targets)
         xv, yv = validation
         self.identifier.fit(
-            self.x_scaler.transform(self.network_inputs(x)),
-            self.y_scaler.transform(y[:, self.outputs] / self.output_scale(x)),
+            self.x_scaler.transform(inputs), self.y_scaler.transform(targets),
             validation=(self.x_scaler.transform(self.network_inputs(xv)),
-                        self.y_scaler.transform(yv[:, self.outputs] / self.output_scale(xv))))
+                        self.y_scaler.transform(self.prime_targets(xv, yv))))
         return self
 
     def predict(self, x):

@@ -36,6 +36,13 @@ of :func:`validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). P
 standard deviation of the track error in x and y per case for both learners, like seed 002's
 Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length. "Better" is a
 lower std in x and in y; in the straight runs, where y is zero for both, a lower x.
+
+Read one case's verdict as one draw: with other excitation draws, initial weights and settings
+(18 units; a fifth of the shared levels at full ahead or astern; the map also made zero at rest;
+the mean of two networks), plain BP's std x on port -100 rpm ranged 0.0008-0.23 m, while the
+modified BP's validation MSE stayed 6-11 times lower (0.005-0.016 against 0.061-0.132) in
+every draw; none of those settings met both "better" and seed 002's error per length in all 18
+cases (with 30 units the modified BP diverges at eta_max 0.9).
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ from google.protobuf.message import DecodeError
 
 import plants
 from plants import ConfigurationError
-from plants.atomic import write_bytes
+from plants.atomic import OutputKind, check_output, write_bytes
 from plants.base import exposed_parameters, parameter_table, replace_parameters
 from surrogates.onnx_export import metadata
 
@@ -41,6 +41,19 @@ NOT_VENDORED = {"reference.py", "atomic.py"}
 ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 DEFAULT_STOP_TIME = 1000.0
 DEFAULT_STEP_SIZE = 0.1
+
+
+def read_model_card(fmu_path) -> dict | None:
+    """The model card of a vesselfmu FMU (resources/model_card.json), or None if it has none."""
+    try:
+        with zipfile.ZipFile(fmu_path) as archive:
+            card = json.loads(archive.read("resources/model_card.json"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    return card if isinstance(card, dict) and "vesselfmu_version" in card else None
+
+
+FMU_OUTPUT = OutputKind("FMU", ".fmu", lambda path: read_model_card(path) is not None)
 
 
 def package_version() -> str:
@@ -151,7 +164,7 @@ def model_card_markdown(card: dict) -> str:
 
 def _package(*, stem: str, title: str, model_name: str, slave: str, modules, with_plants: bool,
              config: dict, variables, card: dict, resources: dict[str, bytes], output,
-             direct_feedthrough: bool = False) -> Path:
+             force: bool = False, direct_feedthrough: bool = False) -> Path:
     """Assemble and atomically write an FMU; the identifier hashes everything it runs."""
     version = package_version()
     runtime = _runtime_files(modules, with_plants)
@@ -182,11 +195,13 @@ def _package(*, stem: str, title: str, model_name: str, slave: str, modules, wit
     members["resources/model_card.json"] = json.dumps(card, indent=2).encode()
     members["resources/model_card.md"] = model_card_markdown(card).encode()
     members["documentation/index.md"] = members["resources/model_card.md"]
-    return write_fmu(members, output)
+    return write_fmu(members, output, force)
 
 
-def write_fmu(members: dict[str, bytes], output) -> Path:
-    """Zip ``members`` (archive path -> bytes) reproducibly and write the FMU atomically."""
+def write_fmu(members: dict[str, bytes], output, force: bool = False) -> Path:
+    """Zip ``members`` (archive path -> bytes) reproducibly and write the FMU atomically
+    (:func:`plants.atomic.write_bytes`: an existing file that is not a vesselfmu FMU only with
+    ``force``)."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
         for name in sorted(members):
@@ -194,17 +209,19 @@ def write_fmu(members: dict[str, bytes], output) -> Path:
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
             archive.writestr(info, members[name])
-    return write_bytes(output, buffer.getvalue())
+    return write_bytes(output, buffer.getvalue(), FMU_OUTPUT, force)
 
 
 def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None = None,
-                    captive: bool = False) -> Path:
+                    captive: bool = False, force: bool = False) -> Path:
     """Build the co-simulation FMU of plant ``plant_name`` at ``output`` (written atomically).
 
     ``parameters`` overrides plant parameter defaults (e.g. ``{"rudder_limit": 0.6}``); exposed
     ones remain settable in the FMU before initialisation ends. ``captive`` builds the captive
-    (PMM) model instead: prescribed kinematics and actuators in, X, Y, N out.
+    (PMM) model instead: prescribed kinematics and actuators in, X, Y, N out. An existing
+    ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
     """
+    check_output(output, FMU_OUTPUT, force)
     plant = plants.get_plant(plant_name)
     params = replace_parameters(plant.default_parameters, parameters or {})
     config = {"plant": plant.name, "parameters": dict(parameters or {})}
@@ -217,11 +234,11 @@ def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None
                         modules=(captive_slave, onnx_session),
                         with_plants=True, config=config, variables=interface.captive_variables(),
                         card={**model_card(plant, params), "kind": "captive plant"},
-                        resources={}, output=output, direct_feedthrough=True)
+                        resources={}, output=output, force=force, direct_feedthrough=True)
     return _package(stem=plant.name, title=plant.title, model_name=f"vesselfmu {plant.name} plant",
                     slave="plant_slave.PlantSlave", modules=(plant_slave,), with_plants=True,
                     config=config, variables=interface.plant_variables(plant, params),
-                    card=model_card(plant, params), resources={}, output=output)
+                    card=model_card(plant, params), resources={}, output=output, force=force)
 
 
 def read_surrogate(model_path: str | Path) -> tuple[bytes, dict]:
@@ -262,17 +279,20 @@ def surrogate_card(meta: dict, plant, params, host_requirements: str) -> dict:
             "host_requirements": host_requirements}
 
 
-def build_surrogate_fmu(model_path: str | Path, output: str | Path, native: bool = False) -> Path:
+def build_surrogate_fmu(model_path: str | Path, output: str | Path, native: bool = False,
+                        force: bool = False) -> Path:
     """Build the co-simulation FMU of a trained surrogate from its ONNX file and metadata.
 
     The FMU has the interface of the plant it imitates (same inputs, parameters, outputs and
     units) plus the output ``in_envelope``. ``native`` builds it as compiled C instead of on
-    pythonfmu and onnxruntime (:mod:`fmu_build.native`; dynamic surrogates only).
+    pythonfmu and onnxruntime (:mod:`fmu_build.native`; dynamic surrogates only). An existing
+    ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
     """
+    check_output(output, FMU_OUTPUT, force)
     model, meta = read_surrogate(model_path)
     if native:
         from .native import build_native_surrogate_fmu
-        return build_native_surrogate_fmu(model, meta, output)
+        return build_native_surrogate_fmu(model, meta, output, force)
     plant = plants.get_plant(meta["vesselfmu.plant"])
     identifier = meta["vesselfmu.identifier"]
     if meta.get("vesselfmu.kind") == "captive":
@@ -293,7 +313,8 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path, native: bool
                         with_plants=False, config={"model": "model.onnx",
                                                    "draft": meta["vesselfmu.draft"]},
                         variables=interface.captive_variables(), card=card,
-                        resources={"model.onnx": model}, output=output, direct_feedthrough=True)
+                        resources={"model.onnx": model}, output=output, force=force,
+                        direct_feedthrough=True)
     missing = [k for k in DYNAMIC_KEYS if k not in meta]
     if missing:
         raise ConfigurationError(f"{model_path} is not a dynamic vesselfmu surrogate of this "
@@ -311,4 +332,4 @@ def build_surrogate_fmu(model_path: str | Path, output: str | Path, native: bool
                     modules=(surrogate_slave, onnx_session),
                     with_plants=False, config=config,
                     variables=interface.surrogate_variables(plant, params), card=card,
-                    resources={"model.onnx": model}, output=output)
+                    resources={"model.onnx": model}, output=output, force=force)

@@ -145,7 +145,7 @@ def compile_library(sources: dict[str, bytes], library_name: str) -> bytes:
         return target.read_bytes()
 
 
-def build_native_surrogate_fmu(model: bytes, meta: dict, output) -> Path:
+def build_native_surrogate_fmu(model: bytes, meta: dict, output, force: bool = False) -> Path:
     """Build the native FMU of a dynamic surrogate (ONNX bytes and metadata) at ``output``."""
     if meta.get("vesselfmu.kind") == "captive":
         raise ConfigurationError("native FMUs are built for dynamic surrogates only; build "
@@ -181,4 +181,4 @@ def build_native_surrogate_fmu(model: bytes, meta: dict, output) -> Path:
                "resources/model_card.md": builder.model_card_markdown(card).encode()}
     members.update({f"sources/{name}": data for name, data in sources.items()})
     members["documentation/index.md"] = members["resources/model_card.md"]
-    return builder.write_fmu(members, output)
+    return builder.write_fmu(members, output, force)

@@ -308,10 +308,12 @@ EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 }
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    /* A failed initialisation is an error (the reason is logged): every later doStep is refused,
+     * and fmi2Reset starts afresh. */
     Instance *instance = c;
     instance->now.failed = !initialise(instance, 1);
     instance->now.phase = STEPPING;
-    return fmi2OK;
+    return instance->now.failed ? fmi2Error : fmi2OK;
 }
 
 EXPORT fmi2Status fmi2Terminate(fmi2Component c) {

@@ -7,8 +7,9 @@ match by construction. A slave holds inputs and parameters in ``values``, its st
 from the values; raises ValueError on impossible settings), ``_advance`` (the state after one
 communication step with held inputs) and ``_publish`` (outputs from the state).
 
-Errors never escape to the host: impossible settings are logged when initialisation ends and
-every later doStep answers fmi2Discard; a failing step (NaN input, depth below the limit, a
+Errors never escape to the host: impossible settings are logged when initialisation ends, which
+then answers fmi2Fatal (pythonfmu knows no fmi2Error there), and every later doStep answers
+fmi2Discard until fmi2Reset; a failing step (NaN input, depth below the limit, a
 communication step that is not finite and > 0 or needs more than ``MAX_SUBSTEPS`` sub-steps) is
 logged and answered with fmi2Discard, leaving the state as it was. doStep outside the stepping
 phase (before exitInitializationMode, after terminate) is refused the same way. An unexpected
@@ -22,6 +23,7 @@ printf). get/setFMUstate and serialisation cover the whole hidden state.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
@@ -36,6 +38,20 @@ from .interface import MAX_STEP_NAME
 CONFIG_FILE = "config.json"
 # Most sub-steps of max_integration_step one doStep may take (about a minute of a Python plant).
 MAX_SUBSTEPS = 1_000_000
+
+
+class InitialisationFailed(RuntimeError):
+    """Raised out of exit_initialization_mode after a failed initialisation."""
+
+
+def _survive_pythonfmu_exception_handling(slave) -> None:
+    """pythonfmu 0.7.0's handler of a Python exception (PySlaveInstance::handle_py_exception)
+    releases one reference each to the slave class, the slave and its log queue, which it goes
+    on using (the next calls, fmi2Reset, fmi2FreeInstance): after a few failures in one process
+    the host crashes. One reference each is added here, with no container holding them (a
+    container would point to freed memory after the release), so the counts come out right."""
+    for target in (type(slave), slave, slave.log_queue):
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(target))
 
 
 def printf_safe(text: str) -> str:
@@ -127,6 +143,11 @@ class VesselSlave(Fmi2Slave, ABC):
     def exit_initialization_mode(self):
         self.failed = not self._initialise(log_failure=True)
         self.phase = "stepping"
+        if self.failed:
+            # The loudest answer pythonfmu 0.7.0 can give: an exception here becomes fmi2Fatal
+            # (it has no fmi2Error for this call); the reason was logged just before.
+            _survive_pythonfmu_exception_handling(self)
+            raise InitialisationFailed("initialisation failed (see the error logged before)")
 
     def terminate(self):
         self.phase = "terminated"

@@ -42,7 +42,7 @@ from fmpy.fmi2 import FMU2Slave
 
 import plants
 from plants import ConfigurationError
-from plants.atomic import write_bytes
+from plants.atomic import OutputKind, write_bytes
 from plants.integrators import advance, simulate
 
 STATE_NAMES = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed")
@@ -121,7 +121,12 @@ class Dataset:
                        alignment=self.alignment, state_names=self.state_names)
 
 
-def split_segments(count: int, segments: int = 20, gap: int = 10):
+SPLIT_SEGMENTS, SPLIT_GAP = 20, 10
+# The fewest samples split_segments takes with its defaults.
+MINIMUM_SAMPLES = SPLIT_SEGMENTS * (2 * SPLIT_GAP + 2)
+
+
+def split_segments(count: int, segments: int = SPLIT_SEGMENTS, gap: int = SPLIT_GAP):
     """Contiguous index ranges for training, validation and test (80/10/10 by samples).
 
     The run is cut into ``segments`` equal pieces; every tenth piece (the 5th, 15th, ...) is
@@ -131,7 +136,8 @@ def split_segments(count: int, segments: int = 20, gap: int = 10):
     """
     if count < segments * (2 * gap + 2):
         raise ConfigurationError(f"{count} samples are too few to split into {segments} "
-                                 f"segments with {gap}-sample gaps")
+                                 f"segments with {gap}-sample gaps: give at least "
+                                 f"{segments * (2 * gap + 2)}")
     edges = np.linspace(0, count, segments + 1).astype(int)
     roles = ["validation" if i % 10 == 4 else "test" if i % 10 == 9 else "train"
              for i in range(segments)]
@@ -149,7 +155,8 @@ def split_segments(count: int, segments: int = 20, gap: int = 10):
     return ranges
 
 
-def split(dataset: Dataset, segments: int = 20, gap: int = 10) -> dict[str, list[Dataset]]:
+def split(dataset: Dataset, segments: int = SPLIT_SEGMENTS,
+          gap: int = SPLIT_GAP) -> dict[str, list[Dataset]]:
     """The dataset's training, validation and test segments (see :func:`split_segments`)."""
     return {role: [dataset.segment(a, b) for a, b in pieces]
             for role, pieces in split_segments(len(dataset), segments, gap).items()}
@@ -527,12 +534,24 @@ def load_trial_csv(path, water_depth: float | None = None) -> Dataset:
                    sample_time=sample_time, recipe={"name": "trial", "file": path.name})
 
 
-def write_trial_csv(dataset: Dataset, path) -> Path:
-    """Write a dataset in the trial schema (atomically)."""
+def _is_written_trial(path) -> bool:
+    try:
+        with open(path, encoding="utf-8") as handle:
+            return handle.readline().strip() == ",".join(TRIAL_COLUMNS + ("water_depth",))
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+TRIAL_OUTPUT = OutputKind("trial CSV", ".csv", _is_written_trial)
+
+
+def write_trial_csv(dataset: Dataset, path, force: bool = False) -> Path:
+    """Write a dataset in the trial schema (atomically; an existing file that is not such a CSV
+    is replaced only with ``force``)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(TRIAL_COLUMNS + ("water_depth",))
     for t, state, depth in zip(dataset.time, dataset.states, dataset.water_depth):
         writer.writerow([repr(float(t)), *(repr(float(s)) for s in state), repr(float(depth))])
-    return write_bytes(path, buffer.getvalue().encode())
+    return write_bytes(path, buffer.getvalue().encode(), TRIAL_OUTPUT, force)
 

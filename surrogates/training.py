@@ -9,17 +9,30 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from google.protobuf.message import DecodeError
 
 from plants import get_plant
-from plants.atomic import write_bytes
+from plants.atomic import OutputKind, write_bytes
 
 from . import datasets
 from .dynamics import DynamicSurrogate, free_run_error, training_arrays
 from .identifiers import make_identifier
-from .onnx_export import export_model
+from .onnx_export import export_model, metadata
 from .vehicles import vehicle_of
+
+
+def is_surrogate_model(path) -> bool:
+    """True for an ONNX file written by vesselfmu (a surrogate with vesselfmu metadata)."""
+    try:
+        return "vesselfmu.identifier" in metadata(Path(path).read_bytes())
+    except (OSError, ValueError, DecodeError):
+        return False
+
+
+ONNX_OUTPUT = OutputKind("ONNX model", ".onnx", is_surrogate_model)
 
 
 @dataclass
@@ -76,7 +89,8 @@ def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: str = "ta
                           metrics=metrics, seconds=seconds, onnx=model)
 
 
-def save(result: TrainingResult, path) -> None:
-    """Write the ONNX model atomically."""
-    write_bytes(path, result.onnx)
+def save(result: TrainingResult, path, force: bool = False) -> None:
+    """Write the ONNX model atomically (an existing file that is not a vesselfmu ONNX model is
+    replaced only with ``force``)."""
+    write_bytes(path, result.onnx, ONNX_OUTPUT, force)
 

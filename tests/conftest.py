@@ -1,12 +1,48 @@
 """Shared fixtures, built once per test session: the tanker plant FMU, a small trained tanker
-surrogate (mlp-lm on 2500 random samples) and its pythonfmu and native surrogate FMUs."""
+surrogate (mlp-lm on 2500 random samples) and its pythonfmu and native surrogate FMUs.
+
+The suite tests the installed package: it refuses to run when vesselfmu is imported from
+anywhere but the running interpreter's site-packages (a checkout on sys.path, an editable
+install). In CI (VESSELFMU_CI=1, set by .ci/run) a skipped test is a failure, except the ecos
+host tests when VESSELFMU_ALLOW_SKIP=ecos (libtbb12 could not be installed).
+"""
 
 from __future__ import annotations
 
 import os
 import sys
+import sysconfig
+from pathlib import Path
 
 import pytest
+
+ECOS_SKIP = "ecos host unavailable"
+
+
+def pytest_configure(config):
+    import fmu_build
+
+    installed = Path(sysconfig.get_paths()["purelib"]).resolve()
+    location = Path(fmu_build.__file__).resolve()
+    if installed not in location.parents:
+        raise pytest.UsageError(
+            f"the tests must exercise the installed vesselfmu, but fmu_build was imported from "
+            f"{location.parent} (not under {installed}): install it (pip install '.[test]') and "
+            "run the suite as the README says (.venv/bin/pytest, which keeps the checkout off "
+            "sys.path)")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if not (report.skipped and os.environ.get("VESSELFMU_CI") == "1"):
+        return
+    reason = str(report.longrepr[-1]) if isinstance(report.longrepr, tuple) else ""
+    if os.environ.get("VESSELFMU_ALLOW_SKIP") == "ecos" and ECOS_SKIP in reason:
+        return
+    report.outcome = "failed"
+    report.longrepr = f"skipped in CI, where nothing may be skipped: {reason}"
 
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from surrogates.datasets import make_dataset

@@ -1,16 +1,26 @@
-"""The vesselfmu command line: exit codes, messages, and nothing half-written on bad input."""
+"""The vesselfmu command line: exit codes, messages naming the problem and what is allowed, no
+traceback, checks made before any work starts, nothing half-written on bad input."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import os
+import stat
+import time
 
+import onnx
 import pytest
 
+from fmu_build.builder import build_plant_fmu
+from surrogates.datasets import make_dataset, write_trial_csv
 
-def vesselfmu(*arguments, cwd):
-    return subprocess.run([sys.executable, "-m", "validation.cli", *map(str, arguments)],
-                          cwd=cwd, capture_output=True, text=True, timeout=600)
+from .command import cli, vesselfmu
+
+
+def _refused(done, message):
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert message in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr  # one line, the reason
 
 
 def test_build_plant_writes_a_valid_fmu(tmp_path):
@@ -22,35 +32,138 @@ def test_build_plant_writes_a_valid_fmu(tmp_path):
 
 
 @pytest.mark.parametrize("arguments, message", [
-    (("build-plant", "supertanker", "-o", "x.fmu"), "unknown plant 'supertanker'; allowed: auv, kvlcc2, tanker, usv"),
+    (("build-plant", "supertanker", "-o", "x.fmu"),
+     "unknown plant 'supertanker'; allowed: auv, kvlcc2, tanker, usv"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_limit=0"), "rudder_limit must be"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "minimum_water_depth=10"),
      "must exceed the draft"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_lim=1"), "allowed:"),
     (("build-plant", "tanker", "-o", "x.fmu", "--set", "rudder_limit"), "NAME=NUMBER"),
-    (("build-plant", "tanker", "-o", "no/such/folder/x.fmu"), "does not exist"),
+    (("build-plant", "tanker", "-o", "no/such/folder/x.fmu"), "no/such/folder does not exist"),
+    (("build-plant", "tanker", "-o", "/proc/t.fmu"), "folder /proc does not take new files"),
+    (("build-plant", "tanker", "-o", "x.zip"), "FMU file names must end in .fmu"),
+    (("build-surrogate", "missing.onnx", "-o", "x.fmu"), "cannot read ONNX model missing.onnx"),
     (("run", "--plant", "supertanker", "-o", "out"), "allowed: auv, kvlcc2, tanker, usv"),
     (("run", "--plant", "usv", "--manoeuvre", "turn35", "-o", "out"),
      "plant 'usv' is steered by thrust and flies its own campaign (thrust_turn50_starboard"),
     (("run", "--step", "0", "-o", "out"), "communication step"),
     (("run", "--step", "-0.1", "-o", "out"), "communication step"),
     (("run", "--manoeuvre", "zigzag", "-o", "out"), "unknown manoeuvre 'zigzag'; allowed:"),
+    (("run", "--manoeuvre", "turn90", "-o", "out"),
+     "'turn90' needs 90 deg of rudder, beyond the plant's rudder_limit of 35 deg"),
+    (("run", "--manoeuvre", "zigzag40_10", "-o", "out"), "beyond the plant's rudder_limit"),
+    (("run", "--plant", "kvlcc2", "--manoeuvre", "turn36", "-o", "out"),
+     "beyond the plant's rudder_limit of 35 deg"),
     (("run", "--depth-ratio", "1.001", "-o", "out"), "at or below the shallowest water"),
     (("run", "--depth-ratio", "0.8", "-o", "out"), "h/T > 1"),
+    (("train", "--identifier", "mlp-lm", "--samples", "-5", "-o", "m.onnx"),
+     "--samples must be between 440"),
+    (("train", "--identifier", "mlp-lm", "--samples", "0", "-o", "m.onnx"),
+     "--samples must be between 440"),
+    (("train", "--identifier", "mlp-lm", "--samples", "50", "-o", "m.onnx"),
+     "--samples must be between 440 (the fewest the training, validation and test split takes)"),
+    (("train", "--identifier", "mlp-lm", "--samples", "ten", "-o", "m.onnx"),
+     "invalid int value"),
+    (("train", "--identifier", "mlp-lm", "--seed", "-1", "-o", "m.onnx"), "--seed must be"),
+    (("train", "--identifier", "mlp-lm", "--plant", "ferry", "-o", "m.onnx"),
+     "unknown plant 'ferry'; allowed: auv, kvlcc2, tanker, usv"),
+    (("train", "--identifier", "mlp-lm", "--plant", "kvlcc2", "--recipe", "seed000", "-o",
+      "m.onnx"), "recipe 'seed000' is for tanker, not 'kvlcc2'; allowed for kvlcc2: random"),
+    (("train", "--identifier", "mlp-lm", "-o", "m.txt"), "ONNX model file names must end in .onnx"),
+    (("train", "--identifier", "mlp-lm", "--trial", "t.csv", "--water-depth", "-5", "-o",
+      "m.onnx"), "--water-depth must be a finite depth in m greater than 18.5 m"),
+    (("train", "--identifier", "mlp-lm", "--trial", "t.csv", "--water-depth", "nan", "-o",
+      "m.onnx"), "--water-depth must be a finite depth"),
+    (("train", "--identifier", "mlp-lm", "--water-depth", "50", "-o", "m.onnx"),
+     "--water-depth applies to --trial"),
+    (("train", "--identifier", "mlp-lm", "--trial", "t.csv", "--fmu", "k.fmu", "-o", "m.onnx"),
+     "--trial identifies from a recorded trial: it cannot be combined with --fmu"),
+    (("train", "--identifier", "mlp-lm", "--trial", "t.csv", "--samples", "900", "-o",
+      "m.onnx"), "cannot be combined with --samples"),
+    (("train", "--identifier", "mlp-lm", "--trial", "missing.csv", "-o", "m.onnx"),
+     "trial missing.csv does not exist"),
+    (("validate", "missing.fmu", "other.fmu"), "plant FMU missing.fmu does not exist"),
+    (("host-env", "missing.fmu"), "missing.fmu"),
     (("frobnicate",), "invalid choice"),
 ])
 def test_bad_input_exits_2_with_a_clear_message_and_leaves_nothing(tmp_path, arguments, message):
-    done = vesselfmu(*arguments, cwd=tmp_path)
-    assert done.returncode == 2
-    assert message in done.stderr
+    done = cli(*arguments, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr
     assert list(tmp_path.iterdir()) == []
 
 
-def test_output_folder_that_is_a_file_is_refused(tmp_path):
-    (tmp_path / "out").write_text("not a folder")
-    done = vesselfmu("run", "-o", "out", cwd=tmp_path)
-    assert done.returncode == 2 and "a file of that name exists" in done.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+def _folder(path):
+    path.mkdir()
+    return path
+
+
+def _file(path, text="not ours\n"):
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("arguments, prepare, message", [
+    (("build-plant", "tanker", "-o", "existing"), lambda d: _folder(d / "existing"),
+     "a folder of that name exists; give a file name ending in .fmu"),
+    (("build-plant", "tanker", "-o", "existing.fmu"), lambda d: _folder(d / "existing.fmu"),
+     "a folder of that name exists"),
+    (("build-plant", "tanker", "-o", "afile/t.fmu"), lambda d: _file(d / "afile"),
+     "afile is a file, not a folder"),
+    (("build-plant", "tanker", "-o", "mine.fmu"), lambda d: _file(d / "mine.fmu"),
+     "mine.fmu: it exists and is not a vesselfmu FMU; choose another name or give --force"),
+    (("train", "--identifier", "linear", "-o", "mine.onnx"), lambda d: _file(d / "mine.onnx"),
+     "it exists and is not a vesselfmu ONNX model"),
+    (("run", "-o", "out"), lambda d: _file(d / "out"), "a file of that name exists"),
+    (("run", "-o", "mine"), lambda d: (_folder(d / "mine"), _file(d / "mine" / "precious.txt")),
+     "it exists and is not a vesselfmu main-job output folder (it holds precious.txt)"),
+    (("train", "--identifier", "mlp-lm", "--fmu", "kvlcc2.fmu", "-o", "m.onnx"),
+     lambda d: build_plant_fmu("kvlcc2", d / "kvlcc2.fmu"),
+     "--fmu kvlcc2.fmu is a plant FMU of 'kvlcc2', not a plant FMU of 'tanker' (--plant)"),
+])
+def test_existing_outputs_and_mismatches_are_refused_and_left_as_they_were(tmp_path, arguments,
+                                                                           prepare, message):
+    prepare(tmp_path)
+    before = {p: p.read_bytes() if p.is_file() else None for p in tmp_path.rglob("*")}
+    done = cli(*arguments, cwd=tmp_path)
+    _refused(done, message)
+    assert {p: p.read_bytes() if p.is_file() else None for p in tmp_path.rglob("*")} == before
+
+
+def test_outputs_are_checked_before_any_work_starts(tmp_path):
+    """A bad -o fails in the time it takes to start, before the dataset is simulated."""
+    started = time.perf_counter()
+    done = vesselfmu("train", "--identifier", "mlp-lbfgs", "--recipe", "random", "--samples",
+                     "60000", "-o", "no/such/dir/m.onnx", cwd=tmp_path)
+    _refused(done, "no/such/dir does not exist")
+    assert "simulating" not in done.stderr and "training" not in done.stderr
+    assert time.perf_counter() - started < 60  # the training itself takes minutes
+
+
+@pytest.mark.parametrize("target", ["/dev/full", "fifo.fmu"])
+def test_a_non_regular_target_is_never_written_even_with_force(tmp_path, target):
+    if target == "fifo.fmu":
+        os.mkfifo(tmp_path / target)
+    for force in ((), ("--force",)):
+        done = cli("build-plant", "tanker", "-o", target, *force, cwd=tmp_path)
+        _refused(done, "vesselfmu writes only regular files and folders")
+    mode = os.stat(target if target.startswith("/") else tmp_path / target).st_mode
+    assert stat.S_ISCHR(mode) or stat.S_ISFIFO(mode)
+
+
+def test_force_replaces_a_foreign_file_and_a_previous_fmu_is_replaced_without_it(tmp_path):
+    (tmp_path / "t.fmu").write_text("somebody's file")
+    assert vesselfmu("build-plant", "tanker", "-o", "t.fmu", cwd=tmp_path).returncode == 2
+    assert (tmp_path / "t.fmu").read_text() == "somebody's file"
+    assert vesselfmu("build-plant", "tanker", "-o", "t.fmu", "--force",
+                     cwd=tmp_path).returncode == 0
+    first = (tmp_path / "t.fmu").read_bytes()
+    done = vesselfmu("build-plant", "tanker", "-o", "t.fmu", "--set", "rudder_limit=0.5",
+                     cwd=tmp_path)
+    assert done.returncode == 0, done.stderr  # our own FMU: replaced
+    assert (tmp_path / "t.fmu").read_bytes() != first
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.fmu"]
 
 
 def test_plants_lists_the_tanker(tmp_path):
@@ -58,18 +171,39 @@ def test_plants_lists_the_tanker(tmp_path):
     assert done.returncode == 0 and "tanker" in done.stdout
 
 
+@pytest.mark.parametrize("arguments, message", [
+    (("train", "--identifier", "mlp-lm", "--samples", "-5", "-o", "m.onnx"), "--samples must be"),
+    (("build-plant", "tanker", "-o", "/proc/t.fmu"), "does not take new files"),
+    (("run", "--manoeuvre", "turn90", "-o", "out"), "beyond the plant's rudder_limit"),
+    (("train", "--identifier", "mlp-lm", "--samples"), "expected one argument"),
+])
+def test_the_executable_exits_2_without_a_traceback(tmp_path, arguments, message):
+    """The same refusals as above from the installed executable, as a process."""
+    done = vesselfmu(*arguments, cwd=tmp_path)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_train_writes_an_onnx_model_with_metadata(tmp_path):
     done = vesselfmu("train", "--identifier", "mdrbfn", "--recipe", "prbs", "--samples", "600",
                      "-o", tmp_path / "m.onnx", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "units" in done.stdout and "free-run NRMSE" in done.stdout
+    assert "simulating recipe prbs on the Python tanker plant" in done.stderr
     assert "training mdrbfn [100.0%]" in done.stderr
-    import onnx
-
     model = onnx.load(tmp_path / "m.onnx")
     keys = {p.key for p in model.metadata_props}
     assert {"vesselfmu.identifier", "vesselfmu.recipe", "vesselfmu.envelope"} <= keys
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.onnx"]
+
+
+def test_train_on_a_trial_says_it_reads_the_trial(tmp_path):
+    write_trial_csv(make_dataset("prbs", samples=600), tmp_path / "trial.csv")
+    done = vesselfmu("train", "--identifier", "linear", "--trial", "trial.csv", "-o", "m.onnx",
+                     cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "reading trial trial.csv" in done.stderr
+    assert "recipe" not in done.stderr and "seed000" not in done.stderr
 
 
 @pytest.mark.parametrize("arguments, message", [
@@ -79,6 +213,6 @@ def test_train_writes_an_onnx_model_with_metadata(tmp_path):
     (("--identifier", "mlp-lm", "--set", "hidden"), "NAME=JSON"),
 ])
 def test_train_refuses_unknown_names_with_exit_2_and_no_file(tmp_path, arguments, message):
-    done = vesselfmu("train", *arguments, "-o", tmp_path / "m.onnx", cwd=tmp_path)
+    done = cli("train", *arguments, "-o", tmp_path / "m.onnx", cwd=tmp_path)
     assert done.returncode == 2 and message in done.stderr
     assert list(tmp_path.iterdir()) == []

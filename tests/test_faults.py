@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 from fmu_build.builder import build_plant_fmu
@@ -116,10 +117,29 @@ def test_depth_below_the_draft_is_refused(fmu):
         _refused(instance, messages, r"water_depth = 15(\.0)? m")
         instance.setReal([refs["water_depth"]], [200.0])
         instance.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.5)
-    messages.clear()
-    with open_fmu(fmu, {**START, "water_depth": 10.0}, messages=messages) as (instance, _):
-        assert any("initialisation failed" in text for _, text in messages), messages
-        _refused(instance, messages, "error state")
+
+
+def test_an_impossible_setting_fails_initialisation_loudly(fmu):
+    """exitInitializationMode answers fmi2Error (native) or fmi2Fatal (pythonfmu, which knows no
+    fmi2Error there) with the reason logged; every doStep is refused; fmi2Reset starts afresh;
+    fmpy's simulate_fmu raises instead of returning two rows at t = 0."""
+    messages = []
+    instance, refs = instantiate(fmu, messages=messages)
+    status = "error" if "native" in fmu.name else "fatal"
+    with pytest.raises(FMICallException, match=f"fmi2ExitInitializationMode failed with status "
+                                               f"[34] \\({status}\\)"):
+        initialise(instance, refs, {**START, "water_depth": 10.0})
+    assert any(s == ERROR and re.search(r"initialisation failed: water_depth = 10(\.0)? m", text)
+               for s, text in messages), messages
+    _refused(instance, messages, "error state")
+    instance.reset()
+    initialise(instance, refs, START)
+    instance.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.5)
+    assert read(instance, refs, ("x",))["x"] > 0.0
+    instance.terminate()
+    instance.freeInstance()
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        simulate_fmu(str(fmu), stop_time=10.0, start_values={"water_depth": 10.0})
 
 
 def test_zero_negative_and_huge_communication_steps_are_refused(fmu):
@@ -254,6 +274,7 @@ def _injected_surrogate(python_surrogate_fmu, tmp_path):
 EXCEPTION_CHECK = """
 import os
 import sys
+from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from tests.fmu_driver import open_fmu, read
 messages = []
@@ -307,14 +328,18 @@ def test_an_exception_and_percent_signs_reach_a_c_host_safely(tanker_fmu, tmp_pa
 def test_a_missing_or_corrupted_onnx_resource(damage, python_surrogate_fmu,
                                               native_surrogate_fmu, tmp_path):
     """The pythonfmu surrogate instantiates (libcosim and ecos crash on a failed fmi2Instantiate:
-    tests/test_hosts.py), says why when initialisation ends and refuses every step."""
+    tests/test_hosts.py), fails initialisation saying why, and refuses every step."""
     python_fmu = damaged_onnx(python_surrogate_fmu, tmp_path / "python.fmu", damage)
     messages = []
-    with open_fmu(python_fmu, START, messages=messages) as (instance, _):
-        reason = "is missing" if damage == "missing" else "is not a valid ONNX model"
-        assert any(status == ERROR and "initialisation failed: the FMU's model resource "
-                   f"resources/model.onnx {reason}" in text for status, text in messages), messages
-        _refused(instance, messages, "error state")
+    instance, refs = instantiate(python_fmu, messages=messages)
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        initialise(instance, refs, START)
+    reason = "is missing" if damage == "missing" else "is not a valid ONNX model"
+    assert any(status == ERROR and "initialisation failed: the FMU's model resource "
+               f"resources/model.onnx {reason}" in text for status, text in messages), messages
+    _refused(instance, messages, "error state")
+    instance.terminate()
+    instance.freeInstance()
     # The native FMU carries the network compiled in: the ONNX copy is documentation only.
     native_fmu = damaged_onnx(native_surrogate_fmu, tmp_path / "native.fmu", damage)
     commands = {"rudder_command": 10 * DEG}

@@ -7,15 +7,14 @@ ecos step a fixed step size, so the cross-host sequence is fixed-step; fmpy agai
 is also run with variable steps. The native surrogate FMU needs nothing from the host; the
 pythonfmu FMUs need the host's libpython preloaded and the Python packages on PYTHONPATH in the C
 master (what fmu.md measured; libcosim and ecos run here inside this Python process, which has
-them). When a host package is missing the test is skipped, except under
-VESSELFMU_REQUIRE_HOSTS=1 (set by .ci/run), where it fails.
+them). A missing host package fails the test; only ecospy, whose library needs Debian's libtbb12,
+is skipped when libtbb12 is missing (and in CI only when .ci/run could not install it).
 """
 
 from __future__ import annotations
 
 import importlib
-import os
-import shutil
+import json
 import subprocess
 import sys
 import sysconfig
@@ -30,21 +29,22 @@ from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
 from .fmu_driver import damaged_onnx
-from .host_drivers import (compile_master, python_host_environment, relative_difference,
-                           run_c_master, run_ecos, run_fmpy, run_libcosim)
+from .host_drivers import (c_master_process, compile_master, python_host_environment,
+                           relative_difference, run_c_master, run_ecos, run_fmpy, run_libcosim)
 
 OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 START = {"water_depth": 200.0, "shaft_speed_command": 70.0}
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 
 def _require(module):
+    """Import a host package; ecospy without libtbb12 skips with the reason conftest.py allows
+    in CI when .ci/run could not install libtbb12."""
     try:
         importlib.import_module(module)
-    except (ImportError, OSError) as error:  # ecospy raises OSError without libtbb12
-        if os.environ.get("VESSELFMU_REQUIRE_HOSTS") == "1":
-            raise
-        pytest.skip(f"host package {module} unavailable: {error}")
+    except OSError as error:  # ecospy's library cannot load without libtbb12
+        if module == "ecospy" and "libtbb" in str(error):
+            pytest.skip(f"ecos host unavailable: {error}")
+        raise
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +106,49 @@ def test_a_refused_step_stops_libcosim_and_is_held_over_by_ecos(tanker_fmu, capf
     assert x[0] == x[1] == x[2] < x[3] < x[4]
 
 
+INITIALISATION_FAILURE = """
+import os
+import sys
+from tests.host_drivers import run_ecos, run_libcosim
+rows, _ = {{"libcosim": run_libcosim, "ecos": run_ecos}}[sys.argv[2]](
+    sys.argv[1], {start!r}, [(0.1, {{}})] * 3, ("u", "x"))
+print("ROWS", rows.tolist())
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+@pytest.mark.parametrize("host", ["c-master", "libcosim", "ecos"])
+def test_what_each_host_sees_of_a_failed_initialisation(host, fmu, master, tmp_path):
+    """water_depth below the draft before initialisation ends (README, Faults): fmi2Error from
+    the native FMU, fmi2Fatal from pythonfmu ones, the reason logged. The C master gets the
+    status and the reason, and every step refused; libcosim 0.0.6 prints the reason and ends
+    the process (it throws from its worker thread); ecos ignores the status and goes on with
+    the state held (x stays 0)."""
+    start = {**START, "water_depth": 10.0}
+    expected = 3 if "native" in fmu.name else 4
+    if host == "c-master":
+        done = c_master_process(master, fmu, start, ["STEP 0.1 0"] * 2, ("u", "x"), tmp_path,
+                                None if "native" in fmu.name else python_host_environment(fmu))
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert f"INIT STATUS {expected}" in done.stdout
+        assert done.stdout.count("\nSTATUS 2") + done.stdout.count("\nSTATUS 3") == 2  # steps
+        assert "initialisation failed: water_depth = 10" in done.stderr
+        return
+    _require({"libcosim": "libcosimpy", "ecos": "ecospy"}[host])
+    done = subprocess.run([sys.executable, "-c", INITIALISATION_FAILURE.format(start=start),
+                           str(fmu), host], capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).parents[1])
+    if host == "libcosim":
+        assert done.returncode != 0 and "ROWS" not in done.stdout
+        assert "water_depth = 10" in done.stdout + done.stderr or \
+            "Fatal py exception encountered: [exitInitializationMode]" in done.stderr
+    else:
+        assert done.returncode == 0, done.stderr[-2000:]
+        rows = json.loads(done.stdout.split("ROWS", 1)[1].strip())
+        assert [x for _, x in rows] == [0.0, 0.0, 0.0]
+
+
 HOST_SURVIVAL = """
 import os
 import sys
@@ -123,17 +166,22 @@ os._exit(0)
 
 
 @pytest.mark.parametrize("host", ["libcosim", "ecos"])
-def test_a_surrogate_without_its_onnx_resource_does_not_crash_the_host(host,
-                                                                     python_surrogate_fmu,
-                                                                     tmp_path):
-    """In a fresh process, in case it crashes (as both did when fmi2Instantiate failed): the
-    host gets the refusal and the process ends normally."""
+def test_a_surrogate_without_its_onnx_resource_in_libcosim_and_ecos(host, python_surrogate_fmu,
+                                                                    tmp_path):
+    """In a fresh process: both hosts crashed when fmi2Instantiate failed, so the FMU
+    instantiates and fails its initialisation instead, saying why. ecos goes on (every step
+    refused) and the process ends normally; libcosim 0.0.6 prints the reason and ends the
+    process, as for any failed initialisation."""
     _require({"libcosim": "libcosimpy", "ecos": "ecospy"}[host])
     damaged = damaged_onnx(python_surrogate_fmu, tmp_path / "no_onnx.fmu", "missing")
     done = subprocess.run([sys.executable, "-c", HOST_SURVIVAL.format(start=START), str(damaged),
                            host], capture_output=True, text=True, timeout=300,
                           cwd=Path(__file__).parents[1])
-    assert done.returncode == 0 and "SURVIVED" in done.stdout, done.stdout + done.stderr[-1500:]
+    if host == "ecos":
+        assert done.returncode == 0 and "SURVIVED" in done.stdout, done.stderr[-1500:]
+    else:
+        assert "model resource resources/model.onnx is missing" in done.stdout + done.stderr
+        assert "SURVIVED" not in done.stdout
 
 
 def test_variable_steps_in_the_c_master_equal_fmpy(master, tanker_fmu, native_surrogate_fmu,

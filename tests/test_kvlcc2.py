@@ -27,8 +27,7 @@ from surrogates.training import save, train_surrogate
 from validation import campaign
 from validation.comparison import compare
 from validation.metrics import turning_circle_metrics
-
-shipmmg = pytest.importorskip("shipmmg.mmg_3dof")
+from shipmmg import mmg_3dof as shipmmg
 
 PLANT = get_plant("kvlcc2")
 DEG = math.pi / 180

@@ -17,7 +17,7 @@ from plants import get_plant
 from plants.integrators import advance
 from plants.tanker import straight_line_speed
 
-from .fmu_driver import open_fmu, read
+from .fmu_driver import initialise, instantiate, open_fmu, read
 
 TANKER = get_plant("tanker")
 P = TANKER.default_parameters
@@ -159,9 +159,13 @@ def test_bad_inputs_and_settings_get_a_discard_not_a_crash(tanker_fmu):
             fmu.doStep(currentCommunicationPoint=0.1, communicationStepSize=-1.0)
     for setting in ({"rudder_limit": 0.0}, {"max_integration_step": 0.0},
                     {"initial_surge_speed": -1.0}, {"water_depth": 18.0}):
-        with open_fmu(tanker_fmu, setting) as (fmu, refs):
-            with pytest.raises(FMICallException, match="discard"):
-                fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+        fmu, refs = instantiate(tanker_fmu)
+        with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+            initialise(fmu, refs, setting)
+        with pytest.raises(FMICallException, match="discard"):
+            fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+        fmu.terminate()
+        fmu.freeInstance()
 
 
 def test_fmus_of_different_settings_run_side_by_side_in_one_process(tanker_fmu, tmp_path):

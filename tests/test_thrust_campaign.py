@@ -1,13 +1,11 @@
 """The campaigns of the vehicles steered by thrust, flown on their plant FMUs through fmpy: the
 USV's differential-thrust turns and spiral, the AUV's vectored-thrust turns and vertical
-zig-zags; and `vesselfmu run --plant usv|auv`."""
+zig-zags; and `vesselfmu run --plant usv|auv --quick`."""
 
 from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
@@ -17,6 +15,8 @@ from validation.campaign import fly
 from validation.cosim import FmuRunner
 from validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach, VectoredTurn,
                                          VerticalZigZag, seed002_cases, thrust_campaign)
+
+from .command import vesselfmu
 
 
 def _fly(fmu, scenarios, plant):
@@ -99,8 +99,8 @@ def test_a_scenario_needs_its_variables(usv_fmu):
                                            ("auv", ("## Turning circles", "## Vertical zig"))])
 def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
     output = tmp_path / "out"
-    done = subprocess.run([sys.executable, "-m", "validation.cli", "run", "--plant", plant,
-                           "-o", str(output)], capture_output=True, text=True, timeout=600)
+    done = vesselfmu("run", "--plant", plant, "--quick", "-o", output, cwd=tmp_path,
+                     timeout=2400)
     assert done.returncode == 0, done.stderr[-2000:]
     report = (output / "report.md").read_text()
     assert all(table in report for table in tables)

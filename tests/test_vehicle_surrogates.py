@@ -3,6 +3,7 @@ and native), the known physics they integrate exactly, and their fidelity to the
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -18,7 +19,8 @@ from surrogates.training import save, train_surrogate
 from validation.comparison import CHANNELS, channels_of, compare
 from validation.thrust_scenarios import thrust_campaign
 
-from tests.fmu_driver import open_fmu, read
+from .command import cli
+from .fmu_driver import open_fmu, read
 
 SAMPLES = 8000  # 800 s at 0.1 s
 HYPER = {"hidden": (32, 32), "max_epochs": 40}
@@ -199,3 +201,25 @@ def test_surrogate_fmus_fly_the_campaign_like_the_plant(vehicles, plant, channel
                 assert abs(c["index_errors"][name]["relative_error_percent"]) < 10.0, \
                     (c["scenario"], name, c["index_errors"][name])
         assert c["series_errors"]["speed"]["max_relative_error"] < 5.0, c["scenario"]
+
+
+@pytest.mark.parametrize("plant, gate, foreign", [("usv", "v", "w"), ("auv", "w", "rudder")])
+def test_validate_gates_the_craft_steered_by_thrust_on_its_campaign(vehicles, tmp_path, plant,
+                                                                    gate, foreign):
+    """`vesselfmu validate` takes the USV and AUV: their campaign, their channels as gates."""
+    pair = (vehicles[plant]["plant"], vehicles[plant]["native"])
+    refused = cli("validate", *pair, "--max-error", f"{foreign}=5", cwd=tmp_path)
+    assert refused.returncode == 2 and f"unknown channel '{foreign}'" in refused.stderr
+    refused = cli("validate", *pair, "--manoeuvre", "turn35", cwd=tmp_path)
+    assert refused.returncode == 2 and "steered by thrust" in refused.stderr
+    done = cli("validate", *pair, "--max-error", f"{gate}=1e6", "--max-error", "speed=1e-9",
+               "-o", "report", cwd=tmp_path)
+    assert done.returncode == 1, done.stderr  # the speed gate cannot pass, the other can
+    document = json.loads((tmp_path / "report" / "report.json").read_text())
+    assert document["plant"] == plant
+    assert [c["scenario"] for c in document["comparisons"]] == [
+        s.name for _, s in thrust_campaign(plant)]
+    assert all(set(c["series_errors"]) == set(channels_of(plant))
+               for c in document["comparisons"])
+    gates = {g["channel"]: g["passed"] for g in document["gates"]}
+    assert gates == {gate: True, "speed": False}

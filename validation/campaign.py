@@ -8,6 +8,7 @@ equilibrium at the approach shaft speed.
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import sys
 import time
@@ -16,8 +17,9 @@ from dataclasses import dataclass
 from plants import ConfigurationError
 
 from . import criteria, metrics
-from .cosim import FmuRunner, Run
+from .cosim import SURFACE_VESSEL_INPUTS, FmuRunner, Run
 from .scenarios import DEEP_WATER, SIDES, Approach, TurningCircle, ZigZag
+from .thrust_scenarios import thrust_campaign
 
 STANDARD_DEPTH_RATIOS = (None, 2.0, 1.2)  # None: deep water
 
@@ -94,9 +96,18 @@ def standard_scenarios(params, shaft_speed: float = 80.0, depth_ratios=None,
     ``shaft_speed`` [rpm] is the approach (the plant's start value of shaft_speed_command).
     A depth ratio h/T (None: deep water, 1000 m) must leave the depth above the plant's
     ``minimum_water_depth``; ``depth_ratios=None`` takes the standard ratios the plant accepts.
+    A manoeuvre's rudder angle may not exceed the plant's ``rudder_limit``: it could not be
+    flown as named.
     """
     if depth_ratios is None:
         depth_ratios = accepted_depth_ratios(params)
+    limit = math.degrees(params.rudder_limit)
+    for name in manoeuvres:
+        rudder = manoeuvre(name, SIDES[0], Approach()).rudder
+        if rudder > limit * (1.0 + 1e-12):
+            raise ConfigurationError(f"manoeuvre '{name}' needs {rudder:g} deg of rudder, beyond "
+                                     f"the plant's rudder_limit of {limit:.4g} deg; allowed: "
+                                     f"rudder angles up to {limit:.4g} deg")
     pairs = []
     for ratio in depth_ratios:
         depth = DEEP_WATER if ratio is None else ratio * params.draft
@@ -109,6 +120,28 @@ def standard_scenarios(params, shaft_speed: float = 80.0, depth_ratios=None,
         for side in SIDES:
             pairs += [(ratio, manoeuvre(name, side, approach)) for name in manoeuvres]
     return pairs
+
+
+def steered_by_thrust(plant) -> bool:
+    """True for a craft steered by its thrusters (USV, AUV): it flies its own campaign."""
+    return plant.input_names != SURFACE_VESSEL_INPUTS
+
+
+def plant_campaign(plant, params, manoeuvres=None, depth_ratios=None) -> list:
+    """(depth ratio, scenario) pairs of ``plant``'s campaign with parameters ``params``: for a
+    rudder-steered ship the standard campaign (``manoeuvres``, default
+    :data:`STANDARD_MANOEUVRES`, and ``depth_ratios``) from its approach shaft speed; for a
+    craft steered by thrust its own campaign, which takes neither."""
+    if steered_by_thrust(plant):
+        if manoeuvres or depth_ratios:
+            raise ConfigurationError(
+                f"plant '{plant.name}' is steered by thrust and flies its own campaign "
+                f"({', '.join(s.name for _, s in thrust_campaign(plant.name))}); manoeuvres and "
+                "depth ratios apply to rudder-steered ships")
+        return thrust_campaign(plant.name)
+    return standard_scenarios(params, plant.input_start("shaft_speed_command"),
+                              depth_ratios=depth_ratios,
+                              manoeuvres=manoeuvres or STANDARD_MANOEUVRES)
 
 
 def measure(run: Run, length: float, depth_ratio: float | None) -> Result:

@@ -1,6 +1,6 @@
 """The ``vesselfmu`` command line.
 
-  vesselfmu run [--plant tanker] [-o vesselfmu-out] [--manoeuvre zigzag20_20 ...]
+  vesselfmu run [--plant tanker] [-o vesselfmu-out] [--quick] [--manoeuvre zigzag20_20 ...]
                 [--depth-ratio deep ...]                 build the FMU, fly the campaign, report
   vesselfmu build-plant tanker -o tanker.fmu          build a plant FMU
   vesselfmu train --identifier mdrbfn --recipe seed000 -o model.onnx
@@ -14,8 +14,11 @@
                                                       exit 1 when something is missing here
   vesselfmu plants                                    list the plants
 
-Exit codes: 0 success, 1 a simulation failed or a validation threshold failed, 2 bad input (unknown name, impossible parameter,
-unwritable path); the message names the problem and what is allowed.
+Exit codes: 0 success; 1 a simulation failed, a validation gate failed or a host lacks what an
+FMU needs; 2 bad input (unknown name, impossible value, an output that may not be written), with
+a message naming the problem and what is allowed; 130 interrupted (SIGINT, Ctrl-C); 143
+terminated (SIGTERM). Every check on the input is made before any work starts; an interrupted or
+failed command leaves nothing half-written.
 """
 
 from __future__ import annotations
@@ -24,29 +27,57 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
+from pathlib import Path
 
 import plants
 from fmu_build import host_env
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from surrogates.datasets import RECIPES, SHIPS
+from fmu_build.builder import FMU_OUTPUT, build_plant_fmu, build_surrogate_fmu, read_model_card
+from plants.atomic import check_output
+from surrogates.datasets import MINIMUM_SAMPLES, recipe_for
 from surrogates.identifiers import IDENTIFIERS, make_identifier
-from surrogates.training import load_data, save, train_surrogate
+from surrogates.training import ONNX_OUTPUT, load_data, save, train_surrogate
 
-from .campaign import STANDARD_MANOEUVRES
+from . import thresholds, validate_job
+from .campaign import STANDARD_MANOEUVRES, plant_campaign
 from .cosim import SimulationError
-from . import thresholds
-from .main_job import DEFAULT_OUTPUT, DEFAULT_PLANT, run_main_job, run_validation
+from .main_job import DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUTPUT, job_campaign, run_main_job
 
 USAGE_ERROR = 2
+# The most samples a recipe may be asked for (about 5 GB of float64 training arrays).
+MAXIMUM_SAMPLES = 10_000_000
+
+
+class Interrupted(BaseException):
+    """SIGINT or SIGTERM arrived: unwind (atomic outputs remove their temporaries), then exit
+    with 128 + the signal number."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+_RECEIVED: list[int] = []
+
+
+def _on_signal(signum, _frame):
+    for name in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut the clean-up
+        signal.signal(name, signal.SIG_IGN)
+    _RECEIVED.append(signum)
+    raise Interrupted(signum)
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
 
 
 def _parameter(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
-    try:
-        number = float(value)
-    except ValueError:
-        number = math.nan
+    number = _number(value)
     if not sep or not name or not math.isfinite(number):
         raise argparse.ArgumentTypeError(f"expected NAME=NUMBER, got '{text}'")
     return name, number
@@ -64,10 +95,7 @@ def _hyper_parameter(text: str) -> tuple[str, object]:
 
 
 def _step(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
+    value = _number(text)
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"communication step must be a number > 0 s, got '{text}'")
     return value
@@ -76,14 +104,34 @@ def _step(text: str) -> float:
 def _depth_ratio(text: str) -> float | None:
     if text == "deep":
         return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
+    value = _number(text)
     if not (math.isfinite(value) and value > 1.0):
         raise argparse.ArgumentTypeError(f"depth ratio must be 'deep' or a number h/T > 1, got "
                                          f"'{text}'")
     return value
+
+
+def _output_options(command, help_text: str, default: str | None = None) -> None:
+    if default is None:
+        command.add_argument("-o", "--output", required=True, help=help_text)
+    else:
+        command.add_argument("-o", "--output", default=default,
+                             help=f"{help_text} (default ./{default})")
+    command.add_argument("--force", action="store_true",
+                         help="write even where something that vesselfmu did not write exists "
+                              "(a file is replaced; in a folder, entries of other names are kept)")
+
+
+def _campaign_options(command) -> None:
+    command.add_argument("--manoeuvre", dest="manoeuvres", action="append", metavar="NAME",
+                         help="turn<rudder deg> or zigzag<rudder>_<heading>, each flown to both "
+                              "sides, at most the plant's rudder limit; repeatable (default: "
+                              f"{' '.join(STANDARD_MANOEUVRES)}; ships only)")
+    command.add_argument("--depth-ratio", dest="depth_ratios", action="append",
+                         type=_depth_ratio, metavar="H/T",
+                         help="'deep' (1000 m) or water depth / draft; repeatable (default: "
+                              "deep 2.0 1.2, those the plant accepts; ships only)")
+    command.add_argument("--step", type=_step, default=0.1, help="communication step [s] (0.1)")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -91,58 +139,52 @@ def parser() -> argparse.ArgumentParser:
     commands = main.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="build the plant FMU, fly the standard campaign, report")
     run.add_argument("--plant", default=DEFAULT_PLANT, help=f"plant (default {DEFAULT_PLANT})")
-    run.add_argument("-o", "--output", default=DEFAULT_OUTPUT,
-                     help=f"output folder (default ./{DEFAULT_OUTPUT})")
-    run.add_argument("--step", type=_step, default=0.1, help="communication step [s] (0.1)")
-    run.add_argument("--manoeuvre", dest="manoeuvres", action="append", metavar="NAME",
-                     help="turn<rudder deg> or zigzag<rudder>_<heading>, each flown to both "
-                          f"sides; repeatable (default: {' '.join(STANDARD_MANOEUVRES)})")
-    run.add_argument("--depth-ratio", dest="depth_ratios", action="append", type=_depth_ratio,
-                     metavar="H/T", help="'deep' (1000 m) or water depth / draft; repeatable "
-                                         "(default: deep 2.0 1.2)")
+    _output_options(run, "output folder", DEFAULT_OUTPUT)
+    run.add_argument("--quick", action="store_true",
+                     help="the reduced job: turn35 and zigzag10_10, deep and h/T 1.2, a fifth of "
+                          "the training samples, a smaller PMM matrix")
+    _campaign_options(run)
     build = commands.add_parser("build-plant", help="build a plant FMU")
     build.add_argument("plant", help="plant name (see 'vesselfmu plants')")
-    build.add_argument("-o", "--output", required=True, help="FMU file to write")
+    _output_options(build, "FMU file to write (.fmu)")
     build.add_argument("--captive", action="store_true",
                        help="the captive (PMM) model: kinematics in, forces X, Y, N out")
     build.add_argument("--set", dest="parameters", type=_parameter, action="append", default=[],
                        metavar="NAME=VALUE", help="override a plant parameter (SI units)")
     surrogate = commands.add_parser("build-surrogate", help="build a surrogate FMU from ONNX")
     surrogate.add_argument("model", help="ONNX file written by 'vesselfmu train'")
-    surrogate.add_argument("-o", "--output", required=True, help="FMU file to write")
+    _output_options(surrogate, "FMU file to write (.fmu)")
     surrogate.add_argument("--native", action="store_true",
                            help="compile the step graph and the FMI 2.0 API to C (needs a C "
                                 "compiler here; the FMU then needs no Python on the host)")
     validate = commands.add_parser(
         "validate", help="co-simulate a surrogate FMU against its plant FMU; exit 1 when a "
                          "threshold fails")
-    validate.add_argument("plant_fmu")
-    validate.add_argument("surrogate_fmu")
+    validate.add_argument("plant_fmu", help="the plant FMU (vesselfmu build-plant)")
+    validate.add_argument("surrogate_fmu", help="a surrogate FMU of the same plant")
     validate.add_argument("--max-error", dest="max_errors", action="append", default=[],
                           metavar="CHANNEL=PERCENT",
-                          help="worst replay max|e|/max|y| allowed for a channel (u, v, r, x, "
-                               "y, psi, speed); repeatable")
+                          help="worst replay max|e|/max|y| allowed for a channel (the "
+                               "surrogate's motion outputs and speed); repeatable")
     validate.add_argument("--thresholds", help="TOML file with a [max_error] table")
-    validate.add_argument("-o", "--output", default="vesselfmu-validate",
-                          help="report folder (default ./vesselfmu-validate)")
-    validate.add_argument("--manoeuvre", dest="manoeuvres", action="append", metavar="NAME")
-    validate.add_argument("--depth-ratio", dest="depth_ratios", action="append",
-                          type=_depth_ratio, metavar="H/T")
-    validate.add_argument("--step", type=_step, default=0.1, help="communication step [s]")
+    _output_options(validate, "report folder", validate_job.DEFAULT_OUTPUT)
+    _campaign_options(validate)
     train = commands.add_parser("train", help="identify a surrogate and export it to ONNX")
     train.add_argument("--plant", default=DEFAULT_PLANT,
                        help="plant simulated by the recipe (and whose actuators and draft the "
                             "surrogate takes)")
     train.add_argument("--identifier", required=True, help="one of: " + ", ".join(IDENTIFIERS))
-    train.add_argument("--recipe", help="one of: " + ", ".join(RECIPES) + "; 'random' is the "
-                       "plant's own random excitation (default: seed000 for ships, random for "
-                       "the usv and auv)")
-    train.add_argument("-o", "--output", required=True, help="ONNX file to write")
-    train.add_argument("--samples", type=int, help="samples in the dataset (recipe default)")
-    train.add_argument("--seed", type=int, help="random seed of the recipe (random, prbs)")
+    train.add_argument("--recipe", help="the plant's recipes (see the README); 'random' is the "
+                       "plant's own random excitation (default: seed000 for the tanker, random "
+                       "for the others)")
+    _output_options(train, "ONNX file to write (.onnx)")
+    train.add_argument("--samples", type=int, help=f"samples in the dataset, {MINIMUM_SAMPLES} "
+                                                   "or more (recipe default)")
+    train.add_argument("--seed", type=int, help="random seed of the recipe, >= 0")
     train.add_argument("--fmu", help="run the recipe on this plant FMU instead of the Python plant")
     train.add_argument("--trial", help="identify from this recorded trial CSV instead of a recipe")
-    train.add_argument("--water-depth", type=float, help="depth [m] for a trial without one")
+    train.add_argument("--water-depth", type=_number,
+                       help="depth [m] for a trial CSV without a water_depth column")
     train.add_argument("--set", dest="hyper_parameters", type=_hyper_parameter, action="append",
                        default=[], metavar="NAME=JSON", help="identifier hyper-parameter")
     host = commands.add_parser("host-env", help="print and check what a non-Python host needs "
@@ -175,23 +217,70 @@ class ProgressBar:
             sys.stderr.write("\n")
 
 
+def _refuse(message: str):
+    raise plants.ConfigurationError(message)
+
+
+def _training_source(arguments, plant) -> str:
+    """Check the data options of ``train`` against each other; what the data come from."""
+    if arguments.trial is not None:
+        given = [option for option, value in (("--fmu", arguments.fmu),
+                                              ("--recipe", arguments.recipe),
+                                              ("--samples", arguments.samples),
+                                              ("--seed", arguments.seed)) if value is not None]
+        if given:
+            _refuse(f"--trial identifies from a recorded trial: it cannot be combined with "
+                    f"{', '.join(given)} (they set up a simulated recipe)")
+        depth = arguments.water_depth
+        if depth is not None:
+            shallowest = getattr(plant.default_parameters, "minimum_water_depth", 0.0)
+            if not (math.isfinite(depth) and depth > shallowest):
+                _refuse(f"--water-depth must be a finite depth in m greater than {shallowest:g} m "
+                        f"(the shallowest water of the {plant.name} model), got {depth:g}")
+        if not Path(arguments.trial).is_file():
+            _refuse(f"trial {arguments.trial} does not exist or is not a file")
+        return f"reading trial {arguments.trial}"
+    if arguments.water_depth is not None:
+        _refuse("--water-depth applies to --trial (a trial CSV without a water_depth column); a "
+                "recipe sets its own depths")
+    arguments.recipe = arguments.recipe or ("seed000" if plant.name == DEFAULT_PLANT else "random")
+    recipe, _ = recipe_for(arguments.recipe, plant.name)
+    if arguments.samples is not None and not (MINIMUM_SAMPLES <= arguments.samples
+                                              <= MAXIMUM_SAMPLES):
+        _refuse(f"--samples must be between {MINIMUM_SAMPLES} (the fewest the training, "
+                f"validation and test split takes) and {MAXIMUM_SAMPLES}, got {arguments.samples}")
+    if arguments.seed is not None and arguments.seed < 0:
+        _refuse(f"--seed must be an integer >= 0, got {arguments.seed}")
+    if arguments.fmu is None:
+        return f"simulating recipe {recipe} on the Python {plant.name} plant"
+    fmu = Path(arguments.fmu)
+    if not fmu.is_file():
+        _refuse(f"--fmu {fmu} does not exist or is not a file")
+    card = read_model_card(fmu)
+    if card is not None and (card.get("kind"), card.get("plant")) != ("plant", plant.name):
+        _refuse(f"--fmu {fmu} is a {card.get('kind')} FMU of '{card.get('plant')}', not a plant "
+                f"FMU of '{plant.name}' (--plant); give --plant {card.get('plant')} or the "
+                f"{plant.name} plant FMU")
+    return f"simulating recipe {recipe} on the FMU {fmu.name} (a {plant.name} plant)"
+
+
 def _train(arguments) -> None:
+    plant = plants.get_plant(arguments.plant)
     make_identifier(arguments.identifier, **dict(arguments.hyper_parameters))  # fail fast
-    if arguments.recipe is None:
-        arguments.recipe = "seed000" if arguments.plant in SHIPS else "random"
+    what = _training_source(arguments, plant)
+    check_output(arguments.output, ONNX_OUTPUT, arguments.force)
     settings = {k: v for k, v in (("samples", arguments.samples), ("seed", arguments.seed))
                 if v is not None}
-    print(f"simulating recipe {arguments.recipe} on "
-          f"{arguments.fmu or arguments.trial or arguments.plant}", file=sys.stderr)
-    dataset = load_data(arguments.recipe, plant=arguments.plant, fmu=arguments.fmu,
+    print(what, file=sys.stderr, flush=True)
+    dataset = load_data(arguments.recipe, plant=plant.name, fmu=arguments.fmu,
                         trial=arguments.trial, water_depth=arguments.water_depth, **settings)
     bar = ProgressBar(f"training {arguments.identifier}")
     try:
-        result = train_surrogate(arguments.identifier, dataset, plant=arguments.plant,
+        result = train_surrogate(arguments.identifier, dataset, plant=plant.name,
                                  hyper_parameters=dict(arguments.hyper_parameters), progress=bar)
     finally:
         bar.close()
-    save(result, arguments.output)
+    save(result, arguments.output, arguments.force)
     summary = result.surrogate.identifier.summary_
     print(f"identifier      {arguments.identifier} {result.surrogate.identifier.get_params()}")
     print(f"dataset         {dataset.recipe.get('name')}: {len(dataset)} samples at "
@@ -206,41 +295,81 @@ def _train(arguments) -> None:
     print(f"written         {arguments.output}")
 
 
+def _run(arguments) -> None:
+    plant = plants.get_plant(arguments.plant)
+    job_campaign(plant, arguments.manoeuvres, arguments.depth_ratios, arguments.quick)
+    check_output(arguments.output, RUN_OUTPUT, arguments.force)
+    run_main_job(plant.name, arguments.output, step=arguments.step,
+                 manoeuvres=arguments.manoeuvres, depth_ratios=arguments.depth_ratios,
+                 quick=arguments.quick, force=arguments.force)
+
+
+def _validate(arguments) -> int:
+    pair = validate_job.check_pair(arguments.plant_fmu, arguments.surrogate_fmu)
+    limits = thresholds.parse(arguments.max_errors, arguments.thresholds, pair.channels)
+    plant_campaign(pair.plant, pair.params, arguments.manoeuvres, arguments.depth_ratios)
+    check_output(arguments.output, validate_job.VALIDATION_OUTPUT, arguments.force)
+    passed = validate_job.run_validation(pair, arguments.output, limits,
+                                         manoeuvres=arguments.manoeuvres,
+                                         depth_ratios=arguments.depth_ratios,
+                                         step=arguments.step, force=arguments.force)
+    return 0 if passed else 1
+
+
+def _command(arguments) -> int:
+    if arguments.command == "run":
+        _run(arguments)
+    elif arguments.command == "train":
+        _train(arguments)
+    elif arguments.command == "validate":
+        return _validate(arguments)
+    elif arguments.command == "build-surrogate":
+        check_output(arguments.output, FMU_OUTPUT, arguments.force)
+        print(build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native,
+                                  force=arguments.force))
+    elif arguments.command == "host-env":
+        environment = host_env.inspect(arguments.fmu)
+        print("\n".join(environment.lines()))
+        return 1 if environment.missing else 0
+    elif arguments.command == "build-plant":
+        print(build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters),
+                              captive=arguments.captive, force=arguments.force))
+    else:
+        for name, plant in sorted(plants.PLANTS.items()):
+            print(f"{name:10s} {plant.title}")
+    return 0
+
+
 def main(argv=None) -> int:
+    """Run one command; returns its exit code (see the module docstring)."""
     arguments = parser().parse_args(argv)
+    previous = {name: signal.signal(name, _on_signal) for name in (signal.SIGINT, signal.SIGTERM)}
     try:
-        if arguments.command == "run":
-            run_main_job(arguments.plant, arguments.output, step=arguments.step,
-                         manoeuvres=arguments.manoeuvres, depth_ratios=arguments.depth_ratios)
-        elif arguments.command == "train":
-            _train(arguments)
-        elif arguments.command == "validate":
-            return 0 if run_validation(
-                arguments.plant_fmu, arguments.surrogate_fmu, arguments.output,
-                thresholds.parse(arguments.max_errors, arguments.thresholds),
-                manoeuvres=arguments.manoeuvres or STANDARD_MANOEUVRES,
-                depth_ratios=arguments.depth_ratios,
-                step=arguments.step) else 1
-        elif arguments.command == "build-surrogate":
-            print(build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native))
-        elif arguments.command == "host-env":
-            environment = host_env.inspect(arguments.fmu)
-            print("\n".join(environment.lines()))
-            return 1 if environment.missing else 0
-        elif arguments.command == "build-plant":
-            path = build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters),
-                                   captive=arguments.captive)
-            print(path)
-        else:
-            for name, plant in sorted(plants.PLANTS.items()):
-                print(f"{name:10s} {plant.title}")
+        return _command(arguments)
+    except Interrupted as interruption:
+        return _interrupted(interruption.signum)
     except (plants.ConfigurationError, plants.PlantDomainError) as error:
+        if _RECEIVED:  # the signal surfaced inside an FMU call as that call's error
+            return _interrupted(_RECEIVED[0])
         print(f"vesselfmu: error: {error}", file=sys.stderr)
         return USAGE_ERROR
     except SimulationError as error:
+        if _RECEIVED:
+            return _interrupted(_RECEIVED[0])
         print(f"vesselfmu: simulation failed: {error}", file=sys.stderr)
         return 1
-    return 0
+    except OSError as error:  # the machine's, not the input's: a full disk, a vanished folder
+        print(f"vesselfmu: error: {error}", file=sys.stderr)
+        return 1
+    finally:
+        for name, handler in previous.items():
+            signal.signal(name, handler)
+
+
+def _interrupted(signum: int) -> int:
+    print(f"vesselfmu: interrupted by {signal.Signals(signum).name}; nothing half-written was "
+          "left", file=sys.stderr)
+    return 128 + signum
 
 
 def entry_point() -> None:

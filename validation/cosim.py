@@ -19,12 +19,15 @@ from dataclasses import dataclass
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       free)
 
 from plants import ConfigurationError
 
 SURFACE_VESSEL_OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 SURFACE_VESSEL_INPUTS = ("rudder_command", "shaft_speed_command", "water_depth")
+ERROR_STATUS = 3  # fmi2Error: the log messages that say why a call was refused
 
 
 class SimulationError(RuntimeError):
@@ -45,6 +48,25 @@ class Run:
     def approach_speed(self) -> float:
         """Speed at time zero (the rudder order) [m/s]."""
         return float(self.series["speed"][0])
+
+
+class _Log:
+    """An FMU instance's log callbacks, keeping its error messages (the reasons of refusals)."""
+
+    def __init__(self):
+        self.errors: list[str] = []
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+
+    def _log(self, _environment, _name, status, _category, message):
+        if status >= ERROR_STATUS:
+            self.errors.append(message.decode(errors="replace"))
+
+    def why(self, error: Exception) -> str:
+        """The refusal ``error`` with the FMU's last logged reason."""
+        return f"{error} ({self.errors[-1]})" if self.errors else str(error)
 
 
 class FmuRunner:
@@ -92,8 +114,9 @@ class FmuRunner:
     def run(self, scenario, tolerate_failure: bool = False) -> Run:
         """Fly ``scenario`` from its approach until its controller is finished or time runs out.
 
-        A refused step raises :class:`SimulationError`, or with ``tolerate_failure`` ends the
-        run there (``Run.failure`` says why): a diverging surrogate is a result, not a crash.
+        A refused initialisation or step raises :class:`SimulationError`, or with
+        ``tolerate_failure`` ends the run there (``Run.failure`` says why): a diverging surrogate
+        is a result, not a crash.
         """
         self.check(scenario)
         controller = scenario.controller()
@@ -107,16 +130,23 @@ class FmuRunner:
         steps = int(math.ceil(scenario.max_duration / self.step - 1e-9))
         rows = np.zeros((steps + 1, 1 + len(self.outputs) + len(self.inputs)))
         failure = None
+        log = _Log()
         try:
-            fmu.instantiate()
+            fmu.instantiate(callbacks=log.callbacks, loggingOn=True)
             try:
                 fmu.setupExperiment(startTime=0.0)
                 fmu.enterInitializationMode()
                 fmu.setReal([self.references[n] for n in settings], list(settings.values()))
-                fmu.exitInitializationMode()
+                try:
+                    fmu.exitInitializationMode()
+                except FMICallException as error:
+                    if not tolerate_failure:
+                        raise
+                    failure = f"initialisation refused: {log.why(error)}"
                 values = fmu.getReal(outputs)
+                rows[0] = (0.0, *values, *held.values())
                 k = 0
-                while True:
+                while failure is None:
                     time = k * self.step
                     changes = controller.inputs(time, dict(zip(self.outputs, values)))
                     held.update(changes)
@@ -129,7 +159,7 @@ class FmuRunner:
                     except FMICallException as error:
                         if not tolerate_failure:
                             raise
-                        failure = f"step at t = {time:g} s refused: {error}"
+                        failure = f"step at t = {time:g} s refused: {log.why(error)}"
                         break
                     values = fmu.getReal(outputs)
                     k += 1
@@ -137,7 +167,8 @@ class FmuRunner:
             finally:
                 fmu.freeInstance()
         except Exception as error:  # fmpy raises FMICallException (an Exception) on bad status
-            raise SimulationError(f"{scenario.name} on {self.fmu_path} failed: {error}") from error
+            raise SimulationError(f"{scenario.name} on {self.fmu_path} failed: "
+                                  f"{log.why(error)}") from error
         names = ("time",) + self.outputs + self.inputs
         series = np.rec.fromarrays(rows[:k + 1].T, names=",".join(names))
         return Run(scenario=scenario, series=np.asarray(series), executes=controller.executes,

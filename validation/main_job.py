@@ -1,7 +1,10 @@
 """The main job: build a plant's FMU, fly the standard campaign on it through fmpy, train the
 default surrogates, build their FMUs and co-simulate each against the plant FMU.
 
-Output folder (written atomically): the FMUs and ONNX files, report.md, report.json and PNGs.
+Output folder (written atomically, see :mod:`plants.atomic`): the FMUs and ONNX files,
+report.md, report.json and PNGs. ``quick`` runs the same pipeline on a reduced but real
+configuration (two manoeuvres, deep water and the shallowest standard depth, a fifth of the
+training samples, a smaller PMM matrix): for smoke tests and first looks.
 """
 
 from __future__ import annotations
@@ -10,21 +13,17 @@ import dataclasses
 import json
 import sys
 import time
-import zipfile
 from pathlib import Path
-from types import SimpleNamespace
 
 import plants
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu, package_version
-from plants import ConfigurationError
-from plants.atomic import atomic_directory
+from plants.atomic import OutputKind, atomic_directory
 from surrogates.datasets import make_dataset
 from surrogates.training import save, train_surrogate
 
-from . import campaign, comparison, report, thresholds, vehicle_report
-from .cosim import SURFACE_VESSEL_INPUTS
-from .pmm import run_pmm
-from .thrust_scenarios import thrust_campaign
+from . import campaign, comparison, report, vehicle_report
+from .pmm import run_pmm, seed001_matrix
+from .validate_job import validate_surrogate
 
 # Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains.
 # Seed 000's recipe and seed 001's PMM matrix are the tanker's; the ship recipe "random" is
@@ -36,66 +35,78 @@ DEFAULT_SURROGATES = {
     "auv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
 }
 PMM_PLANTS = ("tanker",)
+# The quick job: these manoeuvres and depths (those the plant accepts), a fifth of the samples
+# of the random recipes, seed 001's matrix at two speeds in the shallower water.
+QUICK_MANOEUVRES = ("turn35", "zigzag10_10")
+QUICK_DEPTH_RATIOS = (None, 1.2)
+QUICK_SAMPLE_FRACTION = 0.2
+QUICK_PMM_MATRIX = {"speeds_kn": (11.0, 16.0), "depth_ratios": (1.2,)}
 
 DEFAULT_PLANT = "tanker"
 DEFAULT_OUTPUT = "vesselfmu-out"
+RUN_OUTPUT = OutputKind("main-job output folder", folder="run")
 
 
-def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
-                       step: float = 0.1, progress=None,
-                       channels=comparison.CHANNELS) -> tuple[list, str]:
-    """Compare one surrogate FMU with the plant FMU; write its plots into ``folder``.
+def default_surrogates(plant_name: str, quick: bool = False) -> tuple:
+    """The surrogates the main job trains for a plant (:data:`DEFAULT_SURROGATES`); ``quick``
+    takes a fifth of the samples of each recipe that sets them."""
+    surrogates = DEFAULT_SURROGATES.get(plant_name, ())
+    if not quick:
+        return surrogates
+    return tuple((identifier, recipe,
+                  {k: int(v * QUICK_SAMPLE_FRACTION) if k == "samples" else v
+                   for k, v in settings.items()}, hyper)
+                 for identifier, recipe, settings, hyper in surrogates)
 
-    Returns (comparisons, Markdown section linking the plots).
-    """
-    comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
-                                     progress=progress, channels=channels)
-    plots = report.plot_comparison(name, comparisons, folder, length)
-    section = report.comparison_markdown(name, comparisons)
-    section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
-    return comparisons, section
+
+def job_campaign(plant, manoeuvres=None, depth_ratios=None, quick: bool = False) -> list:
+    """(depth ratio, scenario) pairs the main job flies on ``plant`` (see
+    :func:`campaign.plant_campaign`); ``quick`` defaults to the quick manoeuvres and depths."""
+    params = plant.default_parameters
+    if quick and not campaign.steered_by_thrust(plant):
+        manoeuvres = manoeuvres or QUICK_MANOEUVRES
+        depth_ratios = depth_ratios or campaign.accepted_depth_ratios(params,
+                                                                      QUICK_DEPTH_RATIOS)
+    return campaign.plant_campaign(plant, params, manoeuvres, depth_ratios)
 
 
 def run_main_job(plant_name: str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
                  step: float = 0.1, manoeuvres=None, depth_ratios=None, surrogates=None,
-                 pmm: bool = True, progress=None) -> dict:
+                 pmm: bool = True, progress=None, quick: bool = False,
+                 force: bool = False) -> dict:
     """Build, fly and report; returns the report header (with the wall time in seconds).
 
     ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides;
     default :data:`campaign.STANDARD_MANOEUVRES`); ``depth_ratios`` are h/T values, None meaning
     deep water (default: the standard ratios the plant accepts); ``surrogates`` default to
-    :data:`DEFAULT_SURROGATES` of the plant. A plant steered by thrust (usv, auv) flies its own
-    campaign instead (:func:`run_thrust_campaign`).
+    :func:`default_surrogates` of the plant. A plant steered by thrust (usv, auv) flies its own
+    campaign instead (:func:`run_thrust_campaign`). ``quick``: the reduced job (module
+    docstring). ``force``: write into an existing folder that is not a previous main-job
+    output (its other entries are kept).
     """
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     plant = plants.get_plant(plant_name)
     params = plant.default_parameters
-    if plant.input_names != SURFACE_VESSEL_INPUTS:
-        if manoeuvres or depth_ratios:
-            raise ConfigurationError(
-                f"plant '{plant.name}' is steered by thrust and flies its own campaign "
-                f"({', '.join(s.name for _, s in thrust_campaign(plant.name))}); manoeuvres and "
-                "depth ratios apply to rudder-steered ships")
-        return run_thrust_campaign(plant, output, step, progress, surrogates)
-    manoeuvres = manoeuvres or campaign.STANDARD_MANOEUVRES
+    pairs = job_campaign(plant, manoeuvres, depth_ratios, quick)
     if surrogates is None:
-        surrogates = DEFAULT_SURROGATES.get(plant.name, ())
-    pairs = campaign.standard_scenarios(params, plant.input_start("shaft_speed_command"),
-                                        depth_ratios=depth_ratios, manoeuvres=manoeuvres)
+        surrogates = default_surrogates(plant.name, quick)
+    if campaign.steered_by_thrust(plant):
+        return run_thrust_campaign(plant, output, step, progress, surrogates, force)
     started = time.perf_counter()
     output = Path(output)
-    with atomic_directory(output) as folder:
+    with atomic_directory(output, RUN_OUTPUT, force) as folder:
         fmu_name, fmu_path, results = _build_and_fly(plant, folder, pairs, step, progress)
         header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,
                   "vesselfmu_version": package_version(), "length_m": params.length,
                   "draft_m": params.draft, "shaft_speed_rpm": pairs[0][1].approach.shaft_speed,
-                  "communication_step_s": step}
+                  "communication_step_s": step, "quick": quick}
         header = report.write_report(results, folder, header)
         sections, documents = train_and_compare(plant, folder, fmu_path, pairs, surrogates, step,
                                                 progress)
         document = json.loads((folder / "report.json").read_text())
         if pmm and plant.name in PMM_PLANTS:
-            captive = run_pmm(folder, plant.name, progress=progress)
+            matrix = seed001_matrix(**QUICK_PMM_MATRIX) if quick else seed001_matrix()
+            captive = run_pmm(folder, plant.name, runs=matrix, progress=progress)
             plot = report.plot_pmm(captive, folder / "pmm_forces.png")
             sections.append(report.pmm_markdown(captive) + f"\n![{plot}]({plot})\n")
             document["pmm"] = report.pmm_json(captive)
@@ -148,17 +159,18 @@ def append_sections(folder: Path, sections, document: dict) -> None:
     (folder / "report.json").write_text(report.json_text(document))
 
 
-def run_thrust_campaign(plant, output, step: float, progress, surrogates=None) -> dict:
+def run_thrust_campaign(plant, output, step: float, progress, surrogates=None,
+                        force: bool = False) -> dict:
     """The main job of a vehicle steered by thrust (USV, AUV): its plant FMU and campaign of
     :func:`validation.thrust_scenarios.thrust_campaign` flown through fmpy, the report, and its
     default surrogates trained and co-simulated against the plant FMU on the same campaign."""
-    pairs = thrust_campaign(plant.name)
+    pairs = campaign.plant_campaign(plant, plant.default_parameters)
     length = plant.default_parameters.length
     if surrogates is None:
-        surrogates = DEFAULT_SURROGATES.get(plant.name, ())
+        surrogates = default_surrogates(plant.name)
     started = time.perf_counter()
     output = Path(output)
-    with atomic_directory(output) as folder:
+    with atomic_directory(output, RUN_OUTPUT, force) as folder:
         fmu_name, fmu_path, results = _build_and_fly(plant, folder, pairs, step, progress)
         approach = pairs[0][1].approach
         header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,
@@ -175,49 +187,3 @@ def run_thrust_campaign(plant, output, step: float, progress, surrogates=None) -
         header["wall_time_s"] = time.perf_counter() - started
     progress(f"report written to {output}/report.md in {header['wall_time_s']:.1f} s")
     return header
-
-
-def fmu_particulars(fmu_path) -> SimpleNamespace:
-    """Length, draft and shallowest depth of a vesselfmu plant FMU, from its model card."""
-    try:
-        with zipfile.ZipFile(fmu_path) as archive:
-            card = json.loads(archive.read("resources/model_card.json"))
-        values = {p["name"]: p["value"] for p in card["parameters"]}
-        shaft = next(s["start"] for s in card["inputs"] if s["name"] == "shaft_speed_command")
-        return SimpleNamespace(length=values["length"], draft=values["draft"],
-                               minimum_water_depth=values.get("minimum_water_depth",
-                                                              values["draft"]),
-                               approach_shaft_speed=shaft)
-    except (OSError, KeyError, ValueError, StopIteration, zipfile.BadZipFile) as error:
-        raise ConfigurationError(f"{fmu_path} is not a vesselfmu plant FMU with a model card "
-                                 f"({error})") from None
-
-
-def run_validation(plant_fmu, surrogate_fmu, output, limits: dict,
-                   manoeuvres=campaign.STANDARD_MANOEUVRES,
-                   depth_ratios=None, step: float = 0.1, progress=None) -> bool:
-    """Compare a surrogate FMU with its plant FMU, write the report; True when all gates pass."""
-    progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
-    particulars = fmu_particulars(plant_fmu)
-    pairs = campaign.standard_scenarios(particulars, particulars.approach_shaft_speed,
-                                        depth_ratios=depth_ratios, manoeuvres=manoeuvres)
-    name = Path(surrogate_fmu).stem
-    with atomic_directory(Path(output)) as folder:
-        comparisons, section = validate_surrogate(plant_fmu, surrogate_fmu, name, pairs,
-                                                         particulars.length, folder, step,
-                                                         progress)
-        gates = thresholds.evaluate(comparisons, limits)
-        lines = ["| channel | worst max|e|/max|y| [%] | limit [%] | result |", "|---|---|---|---|"]
-        lines += [f"| {g['channel']} | {g['worst_percent']:.3f} | {g['limit_percent']:g} | "
-                  f"{'pass' if g['passed'] else 'FAIL'} |" for g in gates]
-        (folder / "report.md").write_text(
-            f"# Validation of {Path(surrogate_fmu).name} against {Path(plant_fmu).name}\n\n"
-            + ("## Gates\n\n" + "\n".join(lines) + "\n\n" if gates else "") + section)
-        (folder / "report.json").write_text(report.json_text(
-            {"plant_fmu": str(plant_fmu), "surrogate_fmu": str(surrogate_fmu), "gates": gates,
-             "comparisons": report.comparison_json(comparisons)}))
-    for gate in gates:
-        print(f"{gate['channel']:6s} worst {gate['worst_percent']:9.3f} %  limit "
-              f"{gate['limit_percent']:g} %  {'pass' if gate['passed'] else 'FAIL'}")
-    print(f"report written to {output}/report.md")
-    return all(g["passed"] for g in gates)

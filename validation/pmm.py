@@ -39,6 +39,7 @@ from plants.surface import bisect_root
 from plants.tanker import straight_line_speed
 from surrogates.captive import INPUT_NAMES, INPUT_UNITS, OUTPUT_NAMES, OUTPUT_UNITS, ForceSurrogate
 from surrogates.identifiers import make_identifier
+from surrogates.training import ONNX_OUTPUT
 
 from .metrics import error_metrics
 
@@ -256,18 +257,18 @@ DEFAULT_FORCE_IDENTIFIER = ("mlp-lm", {"hidden": (10, 8, 5), "max_epochs": 60})
 
 
 def run_pmm(folder: Path, plant_name: str = "tanker", identifier=DEFAULT_FORCE_IDENTIFIER,
-            progress=print) -> dict:
+            runs=None, progress=print) -> dict:
     """Captive plant FMU -> seed 001 matrix -> force surrogate -> its FMU -> the same matrix.
 
     Writes ``{plant}_captive.fmu``, ``{plant}_captive_{identifier}.onnx`` and ``.fmu`` into
     ``folder``; returns the comparison (pooled r and NRMSE per split, per test run, linear
-    derivatives of plant and surrogate).
+    derivatives of plant and surrogate). ``runs`` default to :func:`seed001_matrix`.
     """
     plant = get_plant(plant_name)
     params = plant.default_parameters
     name, hyper = identifier
     captive = build_plant_fmu(plant.name, folder / f"{plant.name}_captive.fmu", captive=True)
-    runs = seed001_matrix()
+    runs = seed001_matrix() if runs is None else runs
     progress(f"PMM: flying {len(runs)} captive runs on {captive.name}")
     flown = fly_captive(captive, runs, plant.name)
     roles = split_runs(flown)
@@ -289,7 +290,7 @@ def run_pmm(folder: Path, plant_name: str = "tanker", identifier=DEFAULT_FORCE_I
         "vesselfmu.recipe": {"name": "seed001 PMM matrix", "runs": len(runs)},
         "vesselfmu.dataset_sha256": digest, "vesselfmu.draft": params.draft,
         "vesselfmu.metrics": {}})
-    write_bytes(folder / f"{stem}.onnx", model)
+    write_bytes(folder / f"{stem}.onnx", model, ONNX_OUTPUT)
     surrogate_fmu = build_surrogate_fmu(folder / f"{stem}.onnx", folder / f"{stem}.fmu")
     progress(f"PMM: flying the matrix on {surrogate_fmu.name}")
     predicted = fly_captive(surrogate_fmu, runs, plant.name)

@@ -71,6 +71,9 @@ def markdown(results, header: dict) -> str:
              f"{header['shaft_speed_rpm']:g} rpm from the straight-line equilibrium. "
              "Rudder sign: positive turns to starboard. Time zero is the rudder order; positions "
              "are midship; crossings are interpolated.", ""]
+    if header.get("quick"):
+        lines += ["Quick job (`vesselfmu run --quick`): fewer manoeuvres and depths, a fifth of "
+                  "the training samples, a smaller PMM matrix.", ""]
     turns = [r for r in results if r.scenario.kind == "turning_circle"]
     if turns:
         lines += ["## Turning circles", "",

@@ -16,8 +16,9 @@ from plants import ConfigurationError
 from .comparison import CHANNELS as COMPARED
 
 
-def parse(pairs=(), toml_path=None) -> dict[str, float]:
-    """Thresholds {channel: percent} from CHANNEL=PERCENT strings and/or a TOML file."""
+def parse(pairs=(), toml_path=None, channels=COMPARED) -> dict[str, float]:
+    """Thresholds {channel: percent} from CHANNEL=PERCENT strings and/or a TOML file; a channel
+    must be one of ``channels`` (those the replays are compared on)."""
     thresholds = {}
     if toml_path is not None:
         try:
@@ -36,8 +37,8 @@ def parse(pairs=(), toml_path=None) -> dict[str, float]:
         thresholds[channel.strip()] = value
     checked = {}
     for channel, value in thresholds.items():
-        if channel not in COMPARED:
-            raise ConfigurationError(f"unknown channel '{channel}'; allowed: {', '.join(COMPARED)}")
+        if channel not in channels:
+            raise ConfigurationError(f"unknown channel '{channel}'; allowed: {', '.join(channels)}")
         try:
             number = float(value)
         except (TypeError, ValueError):

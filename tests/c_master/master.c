@@ -6,8 +6,8 @@
  * first line "START n vr value vr value ..." (values set before initialisation ends) and then
  * one line per step "STEP h n vr value ..." (inputs set, then doStep of h seconds). After
  * initialisation and after each step it prints the requested outputs, comma separated, with 17
- * significant digits. A status other than fmi2OK is printed as a line "STATUS s" and the run
- * goes on; log messages go to standard error. The last line, "SECONDS=t", is the time spent in
+ * significant digits. A status other than fmi2OK is printed as a line "STATUS s" ("INIT STATUS
+ * s" for fmi2ExitInitializationMode) and the run goes on; log messages go to standard error. The last line, "SECONDS=t", is the time spent in
  * the FMU's SetReal, DoStep and GetReal calls of the steps (not in reading or printing). Exit
  * code 0 when the FMU never crashed the host.
  */
@@ -113,7 +113,8 @@ int main(int argc, char **argv) {
     if (scanf("%15s", word) != 1 || strcmp(word, "START") != 0 || (n = read_values(vr, value)) < 0)
         return 5;
     set_real(instance, vr, (size_t)n, value);
-    exit_init(instance);
+    fmi2Status init_status = exit_init(instance);
+    if (init_status != 0) printf("INIT STATUS %d\n", init_status);
     fmi2Status status = get_real(instance, outputs, n_outputs, result);
     while (1) {
         if (status != 0) printf("STATUS %d\n", status);

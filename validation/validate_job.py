@@ -1,0 +1,153 @@
+"""`vesselfmu validate`: a surrogate FMU co-simulated against the plant FMU it imitates, with
+pass/fail gates for CI.
+
+Before anything is flown the pair is checked from the FMUs themselves: the first must be a
+vesselfmu plant FMU, the second a vesselfmu surrogate FMU (pythonfmu or native) of the same
+plant, and the surrogate must have the plant's inputs and outputs with the same units. The
+campaign is the plant's (:func:`campaign.plant_campaign`, with the plant FMU's own parameters:
+its rudder limit, draft and shallowest depth); the gated channels are the surrogate's motion
+outputs (:func:`comparison.channels_of`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from fmpy import read_model_description
+
+import plants
+from fmu_build.builder import read_model_card
+from plants import ConfigurationError
+from plants.atomic import OutputKind, atomic_directory
+
+from . import campaign, comparison, report, thresholds
+
+VALIDATION_OUTPUT = OutputKind("validation report folder", folder="validate")
+DEFAULT_OUTPUT = "vesselfmu-validate"
+
+
+@dataclass(frozen=True)
+class ValidationPair:
+    """A checked plant FMU and surrogate FMU: the imitated plant, the plant FMU's parameters
+    and the channels the replays are compared (and gated) on."""
+
+    plant_fmu: Path
+    surrogate_fmu: Path
+    plant: plants.Plant
+    params: object
+    channels: tuple[str, ...]
+
+
+def _card(path: Path, role: str) -> dict:
+    if not path.is_file():
+        raise ConfigurationError(f"{role} {path} does not exist or is not a file")
+    card = read_model_card(path)
+    if card is None:
+        raise ConfigurationError(f"{role} {path} is not a vesselfmu FMU (it has no vesselfmu "
+                                 "model card, resources/model_card.json)")
+    return card
+
+
+def _variables(path: Path) -> dict[str, tuple[str, str]]:
+    """name -> (causality, unit) of an FMU's variables."""
+    try:
+        description = read_model_description(str(path))
+    except Exception as error:  # noqa: BLE001 - fmpy raises bare exceptions for bad archives
+        raise ConfigurationError(f"cannot read the modelDescription of {path}: {error}") from None
+    return {v.name: (v.causality, v.unit or (v.declaredType.unit if v.declaredType else "") or "")
+            for v in description.modelVariables}
+
+
+def _interface_differences(plant: dict, surrogate: dict) -> list[str]:
+    differences = []
+    for name, (causality, unit) in plant.items():
+        if causality not in ("input", "output"):
+            continue
+        if name not in surrogate:
+            differences.append(f"the surrogate has no {causality} {name}")
+        elif surrogate[name] != (causality, unit):
+            differences.append(f"{name} is {causality} [{unit}] in the plant FMU but "
+                               f"{surrogate[name][0]} [{surrogate[name][1]}] in the surrogate")
+    extra = [n for n, (c, _) in surrogate.items() if c == "input" and n not in plant]
+    differences += [f"the surrogate has an input {n} the plant FMU lacks" for n in extra]
+    return differences
+
+
+def plant_parameters(plant, card: dict):
+    """The plant FMU's parameters: the plant's defaults with the values on its model card."""
+    names = {f.name for f in dataclasses.fields(plant.default_parameters)}
+    values = {p["name"]: p["value"] for p in card.get("parameters", []) if p.get("name") in names}
+    return plants.base.replace_parameters(plant.default_parameters, values)
+
+
+def check_pair(plant_fmu, surrogate_fmu) -> ValidationPair:
+    """The checked pair (module docstring); :class:`ConfigurationError` says what is wrong."""
+    plant_fmu, surrogate_fmu = Path(plant_fmu), Path(surrogate_fmu)
+    plant_card = _card(plant_fmu, "plant FMU")
+    surrogate_card = _card(surrogate_fmu, "surrogate FMU")
+    if plant_card.get("kind") != "plant":
+        raise ConfigurationError(f"the first FMU must be a plant FMU: {plant_fmu} is a "
+                                 f"{plant_card.get('kind')} FMU of '{plant_card.get('plant')}'")
+    if surrogate_card.get("kind") != "surrogate":
+        raise ConfigurationError(f"the second FMU must be a surrogate FMU: {surrogate_fmu} is a "
+                                 f"{surrogate_card.get('kind')} FMU of "
+                                 f"'{surrogate_card.get('plant')}'")
+    if surrogate_card.get("plant") != plant_card.get("plant"):
+        raise ConfigurationError(f"{surrogate_fmu} is a surrogate of '{surrogate_card.get('plant')}'"
+                                 f", not of the plant FMU's '{plant_card.get('plant')}' "
+                                 f"({plant_fmu}); compare a surrogate with its own plant")
+    differences = _interface_differences(_variables(plant_fmu), _variables(surrogate_fmu))
+    if differences:
+        raise ConfigurationError(f"the interfaces of {plant_fmu} and {surrogate_fmu} differ: "
+                                 + "; ".join(differences))
+    plant = plants.get_plant(plant_card["plant"])
+    return ValidationPair(plant_fmu, surrogate_fmu, plant, plant_parameters(plant, plant_card),
+                          comparison.channels_of(plant.name))
+
+
+def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
+                       step: float = 0.1, progress=None,
+                       channels=comparison.CHANNELS) -> tuple[list, str]:
+    """Compare one surrogate FMU with the plant FMU; write its plots into ``folder``.
+
+    Returns (comparisons, Markdown section linking the plots).
+    """
+    comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
+                                     progress=progress, channels=channels)
+    plots = report.plot_comparison(name, comparisons, folder, length)
+    section = report.comparison_markdown(name, comparisons)
+    section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
+    return comparisons, section
+
+
+def run_validation(pair: ValidationPair, output, limits: dict, manoeuvres=None,
+                   depth_ratios=None, step: float = 0.1, progress=None,
+                   force: bool = False) -> bool:
+    """Compare the checked ``pair`` on the plant's campaign, write the report into ``output``;
+    True when every gate in ``limits`` ({channel: percent}) passes."""
+    progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
+    pairs = campaign.plant_campaign(pair.plant, pair.params, manoeuvres, depth_ratios)
+    name = pair.surrogate_fmu.stem
+    with atomic_directory(Path(output), VALIDATION_OUTPUT, force) as folder:
+        comparisons, section = validate_surrogate(pair.plant_fmu, pair.surrogate_fmu, name,
+                                                  pairs, pair.params.length, folder, step,
+                                                  progress, pair.channels)
+        gates = thresholds.evaluate(comparisons, limits)
+        lines = ["| channel | worst max|e|/max|y| [%] | limit [%] | result |", "|---|---|---|---|"]
+        lines += [f"| {g['channel']} | {g['worst_percent']:.3f} | {g['limit_percent']:g} | "
+                  f"{'pass' if g['passed'] else 'FAIL'} |" for g in gates]
+        (folder / "report.md").write_text(
+            f"# Validation of {pair.surrogate_fmu.name} against {pair.plant_fmu.name}\n\n"
+            + ("## Gates\n\n" + "\n".join(lines) + "\n\n" if gates else "") + section)
+        (folder / "report.json").write_text(report.json_text(
+            {"plant": pair.plant.name, "plant_fmu": str(pair.plant_fmu),
+             "surrogate_fmu": str(pair.surrogate_fmu), "gates": gates,
+             "comparisons": report.comparison_json(comparisons)}))
+    for gate in gates:
+        print(f"{gate['channel']:6s} worst {gate['worst_percent']:9.3f} %  limit "
+              f"{gate['limit_percent']:g} %  {'pass' if gate['passed'] else 'FAIL'}")
+    print(f"report written to {output}/report.md")
+    return all(g["passed"] for g in gates)

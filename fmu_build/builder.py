@@ -43,6 +43,21 @@ DEFAULT_STOP_TIME = 1000.0
 DEFAULT_STEP_SIZE = 0.1
 
 
+# Our FMUs' Python modules are named vesselfmu_<stem>_<hash>[_lib]; pythonfmu's own run them.
+FMU_MODULE_PREFIXES = ("vesselfmu_", "pythonfmu")
+
+
+def runs_fmu_code(frame) -> bool:
+    """True when ``frame`` (or a caller of it) is the Python code of a pythonfmu FMU loaded in
+    this process: an exception raised there ends in pythonfmu's C++ wrapper, which answers
+    fmi2Fatal and drops it, instead of reaching the host."""
+    while frame is not None:
+        if frame.f_globals.get("__name__", "").startswith(FMU_MODULE_PREFIXES):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def read_model_card(fmu_path) -> dict | None:
     """The model card of a vesselfmu FMU (resources/model_card.json), or None if it has none."""
     try:
@@ -174,7 +189,7 @@ def _package(*, stem: str, title: str, model_name: str, slave: str, modules, wit
         digest.update(name.encode() + b"\0" + data + b"\0")
     digest.update(json.dumps(config, sort_keys=True).encode())
     digest.update(version.encode())
-    model_identifier = f"vesselfmu_{stem}_{digest.hexdigest()[:12]}"
+    model_identifier = f"{FMU_MODULE_PREFIXES[0]}{stem}_{digest.hexdigest()[:12]}"
     library = f"{model_identifier}_lib"
     card = {**card, "model_identifier": model_identifier, "vesselfmu_version": version,
             "runtime": f"pythonfmu {pythonfmu.__version__}"}

@@ -178,12 +178,12 @@ static void check_envelope(Instance *instance, const double point[FEATURE_COUNT]
 }
 
 static void publish(Instance *instance) {
-    double square = 0.0;
+    double speed = 0.0; /* hypot, as math.hypot in the Python slave: no overflow of the squares */
     for (int i = 0; i < STATE_SIZE; ++i)
         instance->now.values[STATE_VR[i]] = instance->now.state[i];
     for (int i = 0; i < SPEED_COUNT; ++i)
-        square += instance->now.state[SPEED_STATE[i]] * instance->now.state[SPEED_STATE[i]];
-    instance->now.values[SPEED_VR] = sqrt(square);
+        speed = hypot(speed, instance->now.state[SPEED_STATE[i]]);
+    instance->now.values[SPEED_VR] = speed;
     instance->now.values[ENVELOPE_VR] = instance->now.inside ? 1.0 : 0.0;
 }
 

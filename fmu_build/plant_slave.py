@@ -50,5 +50,12 @@ class PlantSlave(VesselSlave):
             self.outputs[name] = float(value)
         self.outputs.update(self.plant.derived_outputs(self.state, self.params))
 
+    def _extra_state(self):
+        # The parameters in effect (set when initialisation ended), not the values set since:
+        # a restored state runs on as it ran when saved.
+        return {"parameters": {name: getattr(self.params, name)
+                               for name in self.values_of("parameter")}}
+
     def _restore_extra_state(self, saved):
-        self.params = self._parameters()
+        self.params = self.plant_package.base.replace_parameters(self.base_parameters,
+                                                                 saved["parameters"])

@@ -24,6 +24,7 @@ printf). get/setFMUstate and serialisation cover the whole hidden state.
 from __future__ import annotations
 
 import ctypes
+import functools
 import json
 import math
 import os
@@ -44,6 +45,11 @@ class InitialisationFailed(RuntimeError):
     """Raised out of exit_initialization_mode after a failed initialisation."""
 
 
+# The pythonfmu calls into a slave; an exception escaping one becomes fmi2Fatal.
+FMI_HOOKS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode",
+             "do_step", "terminate", "get_real", "set_real", "_get_fmu_state", "_set_fmu_state")
+
+
 def _survive_pythonfmu_exception_handling(slave) -> None:
     """pythonfmu 0.7.0's handler of a Python exception (PySlaveInstance::handle_py_exception)
     releases one reference each to the slave class, the slave and its log queue, which it goes
@@ -54,6 +60,22 @@ def _survive_pythonfmu_exception_handling(slave) -> None:
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(target))
 
 
+def _pythonfmu_safe(hook):
+    """``hook`` with :func:`_survive_pythonfmu_exception_handling` done once for any exception
+    that leaves it (a failed initialisation; a host's KeyboardInterrupt that lands here, which
+    pythonfmu then answers with fmi2Fatal)."""
+    @functools.wraps(hook)
+    def guarded(self, *args, **kwargs):
+        try:
+            return hook(self, *args, **kwargs)
+        except BaseException as error:
+            if not getattr(error, "_vesselfmu_survived", False):
+                _survive_pythonfmu_exception_handling(self)
+                error._vesselfmu_survived = True
+            raise
+    return guarded
+
+
 def printf_safe(text: str) -> str:
     """Log text reaches C hosts through printf-style formatting: no raw '%' may pass."""
     return text.replace("%", " percent")
@@ -61,6 +83,12 @@ def printf_safe(text: str) -> str:
 
 class VesselSlave(Fmi2Slave, ABC):
     """Variable registration, FMI life cycle, error handling and FMU state for vessel slaves."""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        for name in FMI_HOOKS:
+            if name in cls.__dict__:
+                setattr(cls, name, _pythonfmu_safe(cls.__dict__[name]))
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -146,7 +174,6 @@ class VesselSlave(Fmi2Slave, ABC):
         if self.failed:
             # The loudest answer pythonfmu 0.7.0 can give: an exception here becomes fmi2Fatal
             # (it has no fmi2Error for this call); the reason was logged just before.
-            _survive_pythonfmu_exception_handling(self)
             raise InitialisationFailed("initialisation failed (see the error logged before)")
 
     def terminate(self):
@@ -211,3 +238,7 @@ class VesselSlave(Fmi2Slave, ABC):
         self.state = np.array(saved["state"], dtype=float)
         self._restore_extra_state(saved["extra"])
         self._publish()
+
+
+for _name in FMI_HOOKS:
+    setattr(VesselSlave, _name, _pythonfmu_safe(getattr(VesselSlave, _name)))

@@ -54,6 +54,8 @@ class SurrogateSlave(VesselSlave):
         self.state_names = self.vehicle["states"]
         self.envelope = [self.config["envelope"][name] for name in self.vehicle["features"]]
         self.input_names = [v["name"] for v in self.variables if v["role"] == "input"]
+        self.actuators = np.array([[self.config["actuators"][name]
+                                    for name in self.config["actuator_names"]]])
         self.inside = True
         self._initialise(log_failure=False)
 
@@ -166,9 +168,10 @@ class SurrogateSlave(VesselSlave):
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
 
     def _extra_state(self):
-        return {"inside": self.inside}
+        # The actuator settings in effect (set when initialisation ended), not the values set
+        # since: a restored state runs on as it ran when saved.
+        return {"inside": self.inside, "actuators": self.actuators.tolist()}
 
     def _restore_extra_state(self, saved):
         self.inside = bool(saved["inside"])
-        self.actuators = np.array([[self._settings()[name]
-                                    for name in self.config["actuator_names"]]])
+        self.actuators = np.array(saved["actuators"], dtype=float)

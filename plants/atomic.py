@@ -15,7 +15,8 @@ a destination may be written:
   we write into any folder. Entries of such a folder that the manifest does not list (a user's
   notes) are kept: only our own earlier entries are replaced or removed.
 
-Commits run with SIGINT and SIGTERM held back, so an interruption cannot split one.
+Commits and the removal of temporaries run with SIGINT and SIGTERM held back, so an
+interruption cannot split one or leave a temporary behind.
 """
 
 from __future__ import annotations
@@ -180,7 +181,7 @@ def atomic_file(path: str | os.PathLike, kind: OutputKind, force: bool = False):
             check_output(path, kind, force)  # nothing else appeared there meanwhile
             os.replace(temporary, target)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
+        with signals_held(), contextlib.suppress(FileNotFoundError):
             os.unlink(temporary)
         raise
 
@@ -256,5 +257,6 @@ def atomic_directory(path: str | os.PathLike, kind: OutputKind, force: bool = Fa
             check_output(path, kind, force)
             _commit_folder(temporary, target, kind, force)
     except BaseException:
-        shutil.rmtree(temporary, ignore_errors=True)
+        with signals_held():
+            shutil.rmtree(temporary, ignore_errors=True)
         raise

@@ -4,7 +4,9 @@ traceback, checks made before any work starts, nothing half-written on bad input
 from __future__ import annotations
 
 import os
+import signal
 import stat
+import subprocess
 import time
 
 import onnx
@@ -13,7 +15,7 @@ import pytest
 from fmu_build.builder import build_plant_fmu
 from surrogates.datasets import make_dataset, write_trial_csv
 
-from .command import cli, vesselfmu
+from .command import VESSELFMU, cli, vesselfmu
 
 
 def _refused(done, message):
@@ -215,4 +217,36 @@ def test_train_on_a_trial_says_it_reads_the_trial(tmp_path):
 def test_train_refuses_unknown_names_with_exit_2_and_no_file(tmp_path, arguments, message):
     done = cli("train", *arguments, "-o", tmp_path / "m.onnx", cwd=tmp_path)
     assert done.returncode == 2 and message in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signum, code, command, phase", [
+    (signal.SIGINT, 130, ("run", "--quick", "-o", "out"), "[3/8]"),  # flying the plant FMU
+    (signal.SIGTERM, 143, ("run", "--quick", "-o", "out"),            # in the pythonfmu surrogate
+     "co-simulating tanker_mdrbfn.fmu"),
+    (signal.SIGINT, 130, ("train", "--identifier", "mlp-lbfgs", "--recipe", "random",
+                          "--samples", "20000", "-o", "m.onnx"), "training mlp-lbfgs"),
+    (signal.SIGTERM, 143, ("train", "--identifier", "mlp-lbfgs", "--recipe", "random",
+                           "--samples", "20000", "-o", "m.onnx"), "simulating recipe"),
+])
+def test_an_interrupted_command_leaves_nothing_and_says_so_in_one_line(tmp_path, signum, code,
+                                                                       command, phase):
+    """Ctrl-C (SIGINT) or SIGTERM in any phase of `run` and `train` (plant FMU, pythonfmu
+    surrogate, torch training, recipe simulation): exit 128 + signal, one line saying so, no
+    traceback, no output and no temporary left behind."""
+    process = subprocess.Popen([str(VESSELFMU), *command], cwd=tmp_path,
+                               stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    seen = []
+    for line in process.stderr:
+        seen.append(line)
+        if phase in line:
+            break
+    time.sleep(1.0)  # well inside that phase
+    process.send_signal(signum)
+    rest = process.communicate(timeout=300)[1]
+    assert process.returncode == code, "".join(seen) + rest
+    assert "Traceback" not in rest
+    assert rest.strip().splitlines()[-1] == (f"vesselfmu: interrupted by {signal.Signals(signum).name}"
+                                             "; nothing half-written was left")
     assert list(tmp_path.iterdir()) == []

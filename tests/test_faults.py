@@ -353,11 +353,12 @@ def _resident_megabytes():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind, steps", [("plant", 1_000_000), ("native_surrogate", 1_000_000),
-                                         ("python_surrogate", 200_000)])
+@pytest.mark.parametrize("kind, steps", [("plant", 200_000), ("native_surrogate", 1_000_000),
+                                         ("python_surrogate", 50_000)])
 def test_a_long_run_does_not_grow_memory(kind, steps, request):
-    """1e6 steps of 0.1 s (the pythonfmu surrogate: 2e5, 30 s; benchmarks/bench_long_run.py runs
-    it for 1e6). Resident memory after a warm-up tenth and at the end may differ by < 2 MB."""
+    """2e5 steps of 0.1 s of the plant, 1e6 of the native and 5e4 of the pythonfmu surrogate
+    (benchmarks/bench_long_run.py runs each for 1e6). Resident memory after a warm-up tenth and
+    at the end may differ by < 1 MB: a leak of 25 bytes per step would fail."""
     path = request.getfixturevalue("tanker_fmu" if kind == "plant" else f"{kind}_fmu")
     with open_fmu(path, START) as (instance, refs):
         instance.setReal([refs["rudder_command"]], [5 * DEG])
@@ -371,4 +372,4 @@ def test_a_long_run_does_not_grow_memory(kind, steps, request):
         assert read(instance, refs, ("u",))["u"] > 1.0
     print(f"{kind}: {steps} steps, RSS {warm:.1f} -> {final:.1f} MB, peak "
           f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f} MB")
-    assert final - warm < 2.0
+    assert final - warm < 1.0

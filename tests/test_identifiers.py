@@ -78,12 +78,20 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(trained, name):
     np.testing.assert_allclose(one, next_state[:1], rtol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["mdrbfn", "mlp-lm", "mlp-lbfgs", "mlp-relu"])
+@pytest.mark.parametrize("name", ["mlp-lm", "mlp-lbfgs", "mlp-relu"])
 def test_same_random_state_gives_identical_results(data, trained, name):
     again = train_surrogate(name, data, hyper_parameters=QUICK[name])
     x = again.surrogate.features_of(data.segment(0, 50))
     np.testing.assert_array_equal(again.surrogate.predict(x), trained[name].surrogate.predict(x))
     assert again.onnx == trained[name].onnx
+
+
+def test_mdrbfn_trained_twice_on_the_same_data_is_identical():
+    """mdrbfn (numpy, growing and pruning): two trainings on the same data, the same bytes."""
+    data = make_dataset("prbs", samples=1200, seed=2)
+    first, second = (train_surrogate("mdrbfn", data) for _ in range(2))
+    assert first.surrogate.identifier.summary_["units"] >= 3
+    assert first.onnx == second.onnx
 
 
 def test_training_does_not_depend_on_the_callers_torch_thread_count(data, trained):
@@ -119,10 +127,14 @@ def test_mdrbfn_grows_and_prunes(trained):
     assert trained["mdrbfn"].surrogate.identifier.centers_.shape == (summary["units"], 6)
 
 
-def test_mdrbfn_on_seed000_reproduces_its_own_held_out_data():
-    result = train_surrogate("mdrbfn", make_dataset("seed000"))
-    assert result.metrics["test"]["free_run_nrmse"] < 0.05
-    assert result.surrogate.identifier.summary_["units"] < 60
+@pytest.fixture(scope="module")
+def seed000_mdrbfn():
+    return train_surrogate("mdrbfn", make_dataset("seed000"))
+
+
+def test_mdrbfn_on_seed000_reproduces_its_own_held_out_data(seed000_mdrbfn):
+    assert seed000_mdrbfn.metrics["test"]["free_run_nrmse"] < 0.05
+    assert seed000_mdrbfn.surrogate.identifier.summary_["units"] < 60
 
 
 def test_bad_names_hyper_parameters_and_data_are_refused():
@@ -174,18 +186,19 @@ def test_nguyen_widrow_start_tiles_the_training_inputs_with_the_units_active_reg
 
 
 @pytest.mark.slow
-def test_mdrbfn_linear_tail_keeps_the_seed000_network_bounded_on_a_zigzag(tanker_fmu):
+def test_mdrbfn_linear_tail_keeps_the_seed000_network_bounded_on_a_zigzag(tanker_fmu,
+                                                                        seed000_mdrbfn):
     """A 20/20 zig-zag leaves seed000's envelope (v, r about 2.5 times larger): a pure RBF
     network falls back to its bias there and the free run diverges; the linear tail keeps it
     bounded (same data, same thresholds)."""
     from plants import get_plant
     from validation.accuracy import ahead_errors, channel_errors, reference_runs
 
-    data = make_dataset("seed000")
     runs = reference_runs(tanker_fmu, get_plant("tanker").default_parameters,
                           depth_ratios=(None,), manoeuvres=("zigzag20_20",), step=1.0)
-    tail = train_surrogate("mdrbfn", data).surrogate
-    pure = train_surrogate("mdrbfn", data, hyper_parameters={"linear_tail": False}).surrogate
+    tail = seed000_mdrbfn.surrogate
+    pure = train_surrogate("mdrbfn", seed000_mdrbfn.dataset,
+                           hyper_parameters={"linear_tail": False}).surrogate
     assert np.allclose(pure.identifier.linear_, 0.0) and not np.allclose(tail.identifier.linear_, 0)
     for _, run in runs:
         assert math.isfinite(channel_errors(tail, run)["psi"]["max_relative_error"])

@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
+from shipmmg import mmg_3dof as shipmmg
 
 from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from plants import PlantDomainError, get_plant
@@ -27,7 +28,6 @@ from surrogates.training import save, train_surrogate
 from validation import campaign
 from validation.comparison import compare
 from validation.metrics import turning_circle_metrics
-from shipmmg import mmg_3dof as shipmmg
 
 PLANT = get_plant("kvlcc2")
 DEG = math.pi / 180
@@ -70,14 +70,22 @@ def _turning(states, p, dt=0.1):
     return turning_circle_metrics(series, p.length, 1.0)
 
 
-def test_approach_is_the_self_propulsion_point():
+def test_approach_is_the_self_propulsion_point_of_shipmmg_too():
+    """shipmmg, fed our approach shaft speed from 1.179 m/s straight ahead, keeps the speed
+    (100 s: |du| < 1e-9 m/s); half a percent more or fewer rpm accelerate or slow it by
+    millimetres per second, and a peer test's 17.95 rps would drive the model much faster."""
     p = PLANT.default_parameters
     shaft = PLANT.input_start("shaft_speed_command")
-    assert mmg_forces(APPROACH_SPEED, 0.0, 0.0, 0.0, shaft, p)[0] == pytest.approx(0.0, abs=1e-9)
-    assert 650.0 < shaft < 750.0  # 11.85 rps; a test's 17.95 rps would drive the model faster
     start = PLANT.initial_state(np.array([0.0, shaft, 1000.0]), p, {})
-    assert start[0] == pytest.approx(APPROACH_SPEED, rel=1e-10)
-    assert mmg_forces(APPROACH_SPEED, 0.0, 0.0, 0.0, 17.95 * 60, p)[0] > 0.0
+    assert start[0] == pytest.approx(APPROACH_SPEED, rel=1e-10) and APPROACH_SPEED == 1.179
+
+    def speed_change(rpm, steps=1000):
+        run = _shipmmg_run(p, np.zeros(steps), np.full(steps, rpm), APPROACH_SPEED, 0.1)
+        return run[-1, 0] - APPROACH_SPEED
+
+    assert abs(speed_change(shaft)) < 1e-9
+    assert speed_change(1.005 * shaft) > 3e-3 and speed_change(0.995 * shaft) < -3e-3
+    assert speed_change(17.95 * 60) > 0.3
 
 
 def test_agrees_with_shipmmg_where_the_formulations_coincide():
@@ -89,17 +97,21 @@ def test_agrees_with_shipmmg_where_the_formulations_coincide():
     assert np.max(np.abs(ours[:, :6] - theirs[:, :6]) / scale) < 5e-5
 
 
-@pytest.mark.parametrize("overrides, what", [
-    ({}, "both differences"),
-    ({"w_P0": 0.0, "wake_C2_plus": 1.0, "wake_C2_minus": 1.0}, "U and beta from v - r x_G"),
-    ({"centre_of_gravity": 0.0}, "wake model"),
+@pytest.mark.parametrize("overrides, what, bounds", [
+    ({}, "both differences", (0.015, 0.015, 0.035)),
+    ({"w_P0": 0.0, "wake_C2_plus": 1.0, "wake_C2_minus": 1.0}, "U and beta from v - r x_G",
+     (0.005, 0.005, 0.005)),
+    ({"centre_of_gravity": 0.0}, "wake model", (0.015, 0.015, 0.035)),
 ])
-def test_documented_differences_from_shipmmg_stay_small(overrides, what):
+def test_documented_differences_from_shipmmg_stay_small(overrides, what, bounds):
+    """Measured (35 deg turn to starboard): advance -1.2 %, tactical diameter +1.2 %, steady
+    diameter +3.1 % with both differences; -0.3, -0.4, -0.4 % from U and beta alone. Each
+    difference is there (> 0.1 %) and within the bound given here."""
     p, ours, theirs = _turn(overrides)
     mine, peer = _turning(ours, p), _turning(theirs, p)
-    for key in ("advance", "tactical_diameter", "steady_turning_diameter"):
+    for key, bound in zip(("advance", "tactical_diameter", "steady_turning_diameter"), bounds):
         difference = abs(mine[key] - peer[key]) / peer[key]
-        assert 1e-4 < difference < 0.04, (what, key, mine[key], peer[key])
+        assert 1e-3 < difference < bound, (what, key, mine[key], peer[key])
 
 
 def test_fmu_turning_circle_and_zigzags(tmp_path):

@@ -31,7 +31,7 @@ def fly(rudder_deg, depth, duration, step=1.0, shaft=80.0):
 
 def test_straight_line_equilibrium_speed_at_80_rpm_deep_water_is_8_2_m_s():
     speed = straight_line_speed(80.0, 1000.0, P)
-    assert speed == pytest.approx(8.2, rel=0.01)
+    assert speed == pytest.approx(8.23, abs=0.015)  # MSS tanker.m: U0 = 8.23 m/s (16 kn)
     # It is an equilibrium: surge acceleration vanishes there, and the shaft holds 80 rpm.
     state = TANKER.initial_state(np.array([0.0, 80.0, 1000.0]), P, {})
     rates = TANKER.derivatives(state, np.array([0.0, 80.0, 1000.0]), P)
@@ -64,7 +64,32 @@ def test_shallow_water_slows_the_ship_and_widens_the_turn():
     deep_turn = turning_circle_metrics(fly(35.0, deep, 900.0), P.length, 1.0)
     shallow_turn = turning_circle_metrics(fly(35.0, shallow, 900.0), P.length, 1.0)
     assert shallow_turn["tactical_diameter"] > 1.2 * deep_turn["tactical_diameter"]
-    assert 2.0 < deep_turn["tactical_diameter_per_length"] < 5.0
+    # In the steady part of the turn the ship goes round a circle of diameter 2 U / r.
+    for depth in (deep, shallow):
+        run = fly(35.0, depth, 2400.0)
+        steady = 2.0 * run["speed"][-1] / run["r"][-1]
+        assert turning_circle_metrics(run, P.length, 1.0)["steady_turning_diameter"] == \
+            pytest.approx(steady, rel=2e-3)
+
+
+@pytest.mark.parametrize("ratio, stable", [(None, False), (2.0, False), (1.2, True)])
+def test_course_unstable_in_deep_water_stable_in_very_shallow_water(ratio, stable):
+    """MSS calls this tanker a course-unstable ship; very shallow water makes it stable. The
+    sway-yaw motion linearised at the 80 rpm straight run (central differences of the plant's
+    v_dot, r_dot in v and r, rudder held amidships) has a positive eigenvalue unless stable."""
+    depth = 1000.0 if ratio is None else ratio * P.draft
+    state = TANKER.initial_state(np.array([0.0, 80.0, depth]), P, {})
+    inputs = np.array([0.0, 80.0, depth])
+    jacobian = np.empty((2, 2))
+    for column, index in enumerate((1, 2)):
+        step = 1e-6 * (1.0 if index == 1 else 1.0 / P.length)
+        plus, minus = state.copy(), state.copy()
+        plus[index] += step
+        minus[index] -= step
+        jacobian[:, column] = (TANKER.derivatives(plus, inputs, P)[1:3]
+                               - TANKER.derivatives(minus, inputs, P)[1:3]) / (2 * step)
+    largest = max(np.linalg.eigvals(jacobian).real)
+    assert (largest < 0.0) == stable, largest
 
 
 def test_port_and_starboard_turns_differ_because_of_the_propeller_terms():
@@ -122,15 +147,41 @@ def test_impossible_parameters_are_refused(changes):
         replace_parameters(P, changes)
 
 
-def test_captive_forces_satisfy_the_rigid_body_equations_in_free_motion():
-    run = fly(20.0, 1.2 * P.draft, 120.0)
-    state = np.array([run[name][-1] for name in TANKER.state_names])
-    inputs = np.array([20 * DEG, 80.0, 1.2 * P.draft])
-    u_dot, v_dot, r_dot = TANKER.derivatives(state, inputs, P)[:3]
-    u, v, r = state[:3]
-    x, y, n = TANKER.hydrodynamic_forces((u, v, r, u_dot, v_dot, r_dot), state[6], state[7],
-                                         inputs[2], P)
-    iz = P.mass * (P.yaw_radius_of_gyration * P.length) ** 2
-    assert x == pytest.approx(P.mass * (u_dot - v * r), rel=1e-9)
-    assert y == pytest.approx(P.mass * (v_dot + u * r), rel=1e-9)
-    assert n == pytest.approx(iz * r_dot, rel=1e-9)
+def test_captive_forces_have_the_published_linear_derivatives():
+    """The forces a PMM would measure, differentiated at the 80 rpm straight run in water deep
+    enough (1e9 m) for every shallow-water term (in z = T / (h - T)) to vanish, against Van Berlekom & Goddard's coefficients as MSS tanker.m publishes them (Bis system:
+    forces per unit mass, u and v in m/s, r in rad/s): Y_v = Y_uv u / L, N_v = N_uv u,
+    Y_r = (1 + d22) u with d22 = Y_ur - 1, N_r = (d33 + x_G) u L, X_udot = 1 - m11,
+    Y_vdot = 1 - m22, N_rdot = (k_z^2 - m33) L^2 (k_z assumed). The rudder force acts at the
+    stern: a positive rudder (to starboard) pushes it to port, 0.47 L aft of midship."""
+    depth = 1e9
+    u = straight_line_speed(80.0, depth, P)
+    m, length = 225.5e6, 304.8
+    base = np.array([u, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+    def derivative(index, step, rudder=0.0):
+        def forces(offset):
+            kinematics = base.copy()
+            kinematics[index] += offset
+            return np.array(TANKER.hydrodynamic_forces(kinematics, rudder, 80.0, depth, P))
+        return (forces(step) - forces(-step)) / (2 * step)
+
+    _, y_v, n_v = derivative(1, 1e-6)
+    _, y_r, n_r = derivative(2, 1e-7)
+    x_udot = derivative(3, 1e-4)[0]
+    y_vdot = derivative(4, 1e-4)[1]
+    n_rdot = derivative(5, 1e-7)[2]
+    assert y_v == pytest.approx(m * -1.205 * u / length, rel=1e-6)
+    assert n_v == pytest.approx(m * -0.451 * u, rel=1e-6)
+    assert y_r == pytest.approx(m * (1.0 - 0.752) * u, rel=1e-6)
+    assert n_r == pytest.approx(m * -0.231 * u * length, rel=1e-6)
+    assert x_udot == pytest.approx(m * (1.0 - 1.050), rel=1e-7)
+    assert y_vdot == pytest.approx(m * (1.0 - 2.020), rel=1e-7)
+    assert n_rdot == pytest.approx(m * (0.25 ** 2 - 0.1232) * length ** 2, rel=1e-7)
+    step = 1e-4
+
+    def rudder_forces(angle):
+        return np.array(TANKER.hydrodynamic_forces(base, angle, 80.0, depth, P))
+    y_delta, n_delta = ((rudder_forces(step) - rudder_forces(-step)) / (2 * step))[1:]
+    assert y_delta < 0.0 < n_delta
+    assert n_delta / y_delta == pytest.approx(-0.47 * length, rel=0.01)

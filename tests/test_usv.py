@@ -23,12 +23,46 @@ def _run(port, starboard, seconds=60.0, current=(0.0, 0.0), start=None):
     return simulate(PLANT, P, start, commands, 0.1, 0.02)
 
 
-def test_full_thrust_gives_six_knots_and_the_bollard_pull():
-    thrust = 2 * 0.01108 * (P.thruster_speed_limit * 2 * math.pi / 60) ** 2
-    assert thrust == pytest.approx(24.4 * 9.81, rel=1e-9)  # the Otter's bollard pull
+KNOT = 1852 / 3600
+
+
+def _steady_speed(port, starboard, seconds=120.0):
+    """Surge speed after running straight from rest for ``seconds`` (no current)."""
+    return _run(port, starboard, seconds)[-1, 0]
+
+
+def test_full_thrust_gives_the_otters_six_knots_and_thrust_goes_with_n_squared():
+    """The Otter's published figures: 6 kn at full thrust (both propellers at their ahead limit,
+    24.4 kgf bollard pull together), 13.6 kgf astern. With linear surge damping through that
+    point and thrust k n|n|, the steady speed is in proportion to the thrust: a quarter of 6 kn
+    at half the propeller speed, 6 kn x 13.6 / 24.4 astern. Any command beyond the limits
+    saturates there."""
+    assert _steady_speed(5000.0, 5000.0) == pytest.approx(6.0 * KNOT, rel=1e-6)
+    half = 0.5 * P.thruster_speed_limit
+    assert _steady_speed(half, half) == pytest.approx(1.5 * KNOT, rel=1e-6)
+    assert _steady_speed(-5000.0, -5000.0) == pytest.approx(-6.0 * KNOT * 13.6 / 24.4,
+                                                            rel=1e-6)
     start = PLANT.initial_state(np.array([2000.0, 2000.0, 0.0, 0.0]), P, {})  # saturates
-    assert start[0] == pytest.approx(6 * 1852 / 3600, rel=1e-9)
+    assert start[0] == pytest.approx(6 * KNOT, rel=1e-9)
     assert np.allclose(_run(2000.0, 2000.0, 20.0, start=start)[-1][:3], start[:3], atol=1e-9)
+
+
+def test_the_surge_time_constant_is_the_surge_mass_over_the_damping():
+    """From rest at full thrust u(t) = U (1 - exp(-t / tau)), tau = (m + A_11) / |X_u|, with
+    |X_u| = 24.4 kgf / 6 kn and A_11 Soding's estimate for the 55 kg hull (Fossen 2021)."""
+    hull_volume = 55.0 / 1025.0
+    a11 = 2.7 * 1025.0 * hull_volume ** (5.0 / 3.0) / 2.0 ** 2
+    tau = (80.0 + a11) / (24.4 * 9.81 / (6 * KNOT))
+    run = _run(5000.0, 5000.0, 10.0)
+    time = np.arange(len(run)) * 0.1
+    # The propellers spin up with a lag of t_p = 0.1 s: the thrust fraction is
+    # g = (1 - exp(-t / t_p))^2, and the late response U (1 - C exp(-t / tau)) has
+    # C = 1 + (1 / tau) integral of exp(s / tau) (1 - g(s)) ds over s > 0.
+    t_p = 0.1
+    c = 1.0 + (2.0 / (1.0 / t_p - 1.0 / tau) - 1.0 / (2.0 / t_p - 1.0 / tau)) / tau
+    late = time > 1.5  # the propeller transient, exp(-t / t_p), has died away
+    expected = 6 * KNOT * (1.0 - c * np.exp(-time[late] / tau))
+    np.testing.assert_allclose(run[late, 0], expected, rtol=1e-5)
 
 
 def test_more_port_thrust_turns_to_starboard_and_the_craft_is_symmetric():

@@ -23,17 +23,20 @@ failed command leaves nothing half-written.
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import json
 import math
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 
 import plants
 from fmu_build import host_env
-from fmu_build.builder import FMU_OUTPUT, build_plant_fmu, build_surrogate_fmu, read_model_card
+from fmu_build.builder import (FMU_OUTPUT, build_plant_fmu, build_surrogate_fmu, read_model_card,
+                               runs_fmu_code)
 from plants.atomic import check_output
 from surrogates.datasets import MINIMUM_SAMPLES, recipe_for
 from surrogates.identifiers import IDENTIFIERS, make_identifier
@@ -61,10 +64,17 @@ class Interrupted(BaseException):
 _RECEIVED: list[int] = []
 
 
-def _on_signal(signum, _frame):
-    for name in (signal.SIGINT, signal.SIGTERM):  # a second signal must not cut the clean-up
-        signal.signal(name, signal.SIG_IGN)
+def _on_signal(signum, frame):
+    """Unwind on SIGINT and SIGTERM (clean-ups hold further signals back,
+    :func:`plants.atomic.signals_held`). Raised inside a pythonfmu FMU's Python code, the
+    exception would end in pythonfmu (fmi2Fatal, the signal lost): there the signal is
+    delivered again 10 ms later, until it arrives between FMU calls."""
     _RECEIVED.append(signum)
+    if runs_fmu_code(frame):
+        retry = threading.Timer(0.01, _thread.interrupt_main, (signum,))
+        retry.daemon = True
+        retry.start()
+        return
     raise Interrupted(signum)
 
 

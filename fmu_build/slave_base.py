@@ -7,9 +7,9 @@ match by construction. A slave holds inputs and parameters in ``values``, its st
 from the values; raises ValueError on impossible settings), ``_advance`` (the state after one
 communication step with held inputs) and ``_publish`` (outputs from the state).
 
-Errors never escape to the host: impossible settings are logged when initialisation ends, which
-then answers fmi2Fatal (pythonfmu knows no fmi2Error there), and every later doStep answers
-fmi2Discard until fmi2Reset; a failing step (NaN input, depth below the limit, a
+Every error reaches the host as a status with a logged reason, never as a crash: impossible
+settings are logged when initialisation ends, which then answers fmi2Fatal (pythonfmu knows no
+fmi2Error there), and every later doStep answers fmi2Discard until fmi2Reset; a failing step (NaN input, depth below the limit, a
 communication step that is not finite and > 0 or needs more than ``MAX_SUBSTEPS`` sub-steps) is
 logged and answered with fmi2Discard, leaving the state as it was. doStep outside the stepping
 phase (before exitInitializationMode, after terminate) is refused the same way. An unexpected
@@ -45,7 +45,7 @@ class InitialisationFailed(RuntimeError):
     """Raised out of exit_initialization_mode after a failed initialisation."""
 
 
-# The pythonfmu calls into a slave; an exception escaping one becomes fmi2Fatal.
+# The calls pythonfmu makes into a slave: an exception leaving one becomes fmi2Fatal.
 FMI_HOOKS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode",
              "do_step", "terminate", "get_real", "set_real", "_get_fmu_state", "_set_fmu_state")
 

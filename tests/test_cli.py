@@ -201,6 +201,9 @@ def test_train_writes_an_onnx_model_with_metadata(tmp_path):
 
 def test_train_on_a_trial_says_it_reads_the_trial(tmp_path):
     write_trial_csv(make_dataset("prbs", samples=600), tmp_path / "trial.csv")
+    refused = cli("train", "--identifier", "linear", "--trial", "trial.csv", "--water-depth",
+                  "50", "-o", "m.onnx", cwd=tmp_path)
+    assert refused.returncode == 2 and "trial.csv has one" in refused.stderr  # a depth column
     done = vesselfmu("train", "--identifier", "linear", "--trial", "trial.csv", "-o", "m.onnx",
                      cwd=tmp_path)
     assert done.returncode == 0, done.stderr

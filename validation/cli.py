@@ -231,6 +231,14 @@ def _refuse(message: str):
     raise plants.ConfigurationError(message)
 
 
+def _csv_header(path) -> list[str]:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as handle:
+            return [name.strip() for name in handle.readline().split(",")]
+    except OSError:
+        return []
+
+
 def _training_source(arguments, plant) -> str:
     """Check the data options of ``train`` against each other; what the data come from."""
     if arguments.trial is not None:
@@ -249,6 +257,9 @@ def _training_source(arguments, plant) -> str:
                         f"(the shallowest water of the {plant.name} model), got {depth:g}")
         if not Path(arguments.trial).is_file():
             _refuse(f"trial {arguments.trial} does not exist or is not a file")
+        if depth is not None and "water_depth" in _csv_header(arguments.trial):
+            _refuse(f"--water-depth is for a trial without a water_depth column; "
+                    f"{arguments.trial} has one")
         return f"reading trial {arguments.trial}"
     if arguments.water_depth is not None:
         _refuse("--water-depth applies to --trial (a trial CSV without a water_depth column); a "

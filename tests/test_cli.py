@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import stat
 import subprocess
 import time
@@ -12,7 +13,9 @@ import time
 import onnx
 import pytest
 
-from fmu_build.builder import build_plant_fmu
+from fmu_build.builder import FMU_OUTPUT, build_plant_fmu
+from plants import ConfigurationError
+from plants.atomic import check_output
 from surrogates.datasets import make_dataset, write_trial_csv
 
 from .command import VESSELFMU, cli, vesselfmu
@@ -143,15 +146,35 @@ def test_outputs_are_checked_before_any_work_starts(tmp_path):
     assert time.perf_counter() - started < 60  # the training itself takes minutes
 
 
-@pytest.mark.parametrize("target", ["/dev/full", "fifo.fmu"])
-def test_a_non_regular_target_is_never_written_even_with_force(tmp_path, target):
-    if target == "fifo.fmu":
-        os.mkfifo(tmp_path / target)
+def _special(kind, folder):
+    """A device, FIFO or socket named .fmu in ``folder``: never the machine's own /dev/full,
+    which a regression would replace by an FMU."""
+    path = folder / f"{kind}.fmu"
+    if kind == "device":
+        os.mknod(path, stat.S_IFCHR | 0o666, os.makedev(1, 7))  # what /dev/full is
+    elif kind == "fifo":
+        os.mkfifo(path)
+    else:
+        server = socket.socket(socket.AF_UNIX)
+        server.bind(str(path))
+        server.close()
+    return path
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "socket"])
+def test_a_non_regular_target_is_never_written_even_with_force(tmp_path, kind):
+    """-o /dev/full (or any device, FIFO, socket) is refused with exit 2, --force or not."""
+    try:
+        target = _special(kind, tmp_path)
+    except PermissionError:  # no CAP_MKNOD here: check the real /dev/full, which never writes
+        with pytest.raises(ConfigurationError, match="it is a character device"):
+            check_output("/dev/full", FMU_OUTPUT, force=True)
+        return
+    mode = os.stat(target).st_mode
     for force in ((), ("--force",)):
         done = cli("build-plant", "tanker", "-o", target, *force, cwd=tmp_path)
         _refused(done, "vesselfmu writes only regular files and folders")
-    mode = os.stat(target if target.startswith("/") else tmp_path / target).st_mode
-    assert stat.S_ISCHR(mode) or stat.S_ISFIFO(mode)
+    assert os.stat(target).st_mode == mode and sorted(tmp_path.iterdir()) == [target]
 
 
 def test_force_replaces_a_foreign_file_and_a_previous_fmu_is_replaced_without_it(tmp_path):

@@ -1,7 +1,7 @@
 """Step cost of the tanker plant and surrogate FMUs under fmpy, against an empty pythonfmu FMU,
 and the main job's wall time.
 
-    python benchmarks/bench_foundation.py [--output benchmarks/results/foundation.json]
+    python -m benchmarks.bench_foundation [--output benchmarks/results/foundation.json]
 
 Per FMU: 36,000 communication steps of 0.1 s (one hour), five repetitions, median microseconds
 per step, in two masters: a low-level fmpy loop (setReal rudder, doStep, getReal of the nine
@@ -27,18 +27,18 @@ import time
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
+from fmpy import simulate_fmu
 from pythonfmu import FmuBuilder
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from surrogates.datasets import make_dataset
-from surrogates.training import save, train_surrogate
-from validation.cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
-from validation.main_job import run_main_job
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.fmu_runner import FmuFile, read_description
+from vesselfmu.surrogates.training import save, train_surrogate
+from vesselfmu.pipelines.main_job import run_main_job
+from vesselfmu.validation.cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
 
-from bench_surrogates import onnx_microseconds  # benchmarks/ siblings
-from results_file import write_results
+from benchmarks.bench_surrogates import onnx_microseconds
+from benchmarks.results_file import record_output, write_results
 
 STEPS = 36_000
 STEP = 0.1
@@ -78,36 +78,28 @@ def build_empty_fmu(folder: Path) -> Path:
 
 def loop_microseconds(fmu_path: Path, folder: Path) -> list[float]:
     """Per-step cost of the harness-style loop, one fresh instance per repetition."""
-    description = read_model_description(str(fmu_path))
-    unzipdir = extract(str(fmu_path), folder / f"{fmu_path.stem}-unzipped")
-    refs = {v.name: v.valueReference for v in description.modelVariables}
-    outputs = [refs[n] for n in SURFACE_VESSEL_OUTPUTS]
-    rudder = [refs["rudder_command"]]
     commands = 0.3 * np.sin(np.arange(STEPS) * STEP * 2 * math.pi / 600.0)
     timings = []
-    for repeat in range(REPEATS):
-        fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipdir,
-                        modelIdentifier=description.coSimulation.modelIdentifier,
-                        instanceName=f"bench{repeat}")
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        if "initial_surge_speed" in refs:  # a fixed start, whatever the model's equilibrium
-            fmu.setReal([refs["initial_surge_speed"]], [7.0])
-        fmu.exitInitializationMode()
-        started = time.perf_counter()
-        for k in range(STEPS):
-            fmu.setReal(rudder, [float(commands[k])])
-            fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
-            fmu.getReal(outputs)
-        timings.append((time.perf_counter() - started) / STEPS * 1e6)
-        fmu.terminate()
-        fmu.freeInstance()
+    with FmuFile(fmu_path, folder / f"{fmu_path.stem}-unzipped") as fmu_file:
+        outputs, rudder = fmu_file.refs(SURFACE_VESSEL_OUTPUTS), fmu_file.refs(["rudder_command"])
+        # A fixed start, whatever the model's equilibrium.
+        start = {"initial_surge_speed": 7.0} if "initial_surge_speed" in fmu_file.references \
+            else {}
+        for repeat in range(REPEATS):
+            with fmu_file.instance(f"bench{repeat}", logging=False) as instance:
+                instance.initialise(start)
+                fmu = instance.fmu
+                started = time.perf_counter()
+                for k in range(STEPS):
+                    fmu.setReal(rudder, [float(commands[k])])
+                    fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
+                    fmu.getReal(outputs)
+                timings.append((time.perf_counter() - started) / STEPS * 1e6)
     return timings
 
 
 def simulate_microseconds(fmu_path: Path) -> list[float]:
-    names = {v.name for v in read_model_description(str(fmu_path)).modelVariables}
+    names = {v.name for v in read_description(fmu_path).modelVariables}
     start = {"initial_surge_speed": 7.0} if "initial_surge_speed" in names else {}
     timings = []
     for _ in range(REPEATS):
@@ -119,6 +111,7 @@ def simulate_microseconds(fmu_path: Path) -> list[float]:
 
 
 def main(argv=None) -> dict:
+    record_output()
     arguments = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     arguments.add_argument("--output", default="benchmarks/results/foundation.json")
     arguments.add_argument("--skip-main-job", action="store_true")

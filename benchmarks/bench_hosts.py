@@ -1,6 +1,6 @@
 """Cost of one communication step of our FMUs in each host: fmpy, libcosim, ecos, the C master.
 
-    python benchmarks/bench_hosts.py [--steps 20000] [--repeats 3]
+    python -m benchmarks.bench_hosts [--steps 20000] [--repeats 3]
         [--output benchmarks/results/hosts.json]
 
 For the tanker plant FMU (pythonfmu), an mlp-lm surrogate FMU (pythonfmu + onnxruntime) and the
@@ -22,16 +22,15 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests package
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu  # noqa: E402
-from surrogates.datasets import make_dataset  # noqa: E402
-from surrogates.training import save, train_surrogate  # noqa: E402
-from tests.host_drivers import (HOSTS, compile_master, python_host_environment,  # noqa: E402
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import save, train_surrogate
+from tests.host_drivers import (HOSTS, compile_master, python_host_environment,
                                 relative_difference, run_c_master, run_ecos, run_fmpy,
                                 run_libcosim)
 
-from results_file import write_results  # noqa: E402  (a benchmarks/ sibling)
+from benchmarks.results_file import record_output, write_results
 
 OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 START = {"water_depth": 200.0, "shaft_speed_command": 75.0, "initial_surge_speed": 7.0}
@@ -54,6 +53,7 @@ def build_fmus(folder: Path) -> dict:
 
 
 def main(argv=None) -> int:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--repeats", type=int, default=3)

@@ -1,6 +1,6 @@
 """A million communication steps per FMU: memory before and after (no growth expected).
 
-    python benchmarks/bench_long_run.py [--steps 1000000]
+    python -m benchmarks.bench_long_run [--steps 1000000]
         [--output benchmarks/results/long_run.json]
 
 For the tanker plant FMU, an mlp-lm surrogate FMU (pythonfmu + onnxruntime) and the same
@@ -18,14 +18,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.fmu_runner import FmuFile
+from vesselfmu.surrogates.training import save, train_surrogate
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from surrogates.datasets import make_dataset
-from surrogates.training import save, train_surrogate
-
-from results_file import write_results  # a benchmarks/ sibling
+from benchmarks.results_file import record_output, write_results
 
 STEP = 0.1
 
@@ -39,34 +37,26 @@ def resident_megabytes() -> float:
 
 
 def long_run(fmu_path: Path, folder: Path, steps: int) -> dict:
-    description = read_model_description(str(fmu_path))
-    refs = {v.name: v.valueReference for v in description.modelVariables}
-    unzipped = extract(str(fmu_path), folder / fmu_path.stem)
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
-                    modelIdentifier=description.coSimulation.modelIdentifier, instanceName="long")
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.setReal([refs["initial_surge_speed"]], [7.0])
-    fmu.exitInitializationMode()
-    outputs = [refs[n] for n in ("u", "v", "r", "psi")]
-    rudder = [refs["rudder_command"]]
-    warm = max(1, steps // 100)
-    started = time.perf_counter()
-    for k in range(steps):
-        fmu.setReal(rudder, [0.3 * math.sin(k * STEP * 2.0 * math.pi / 600.0)])
-        fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
-        fmu.getReal(outputs)
-        if k + 1 == warm:
-            after_warm_up = resident_megabytes()
-    result = {"steps": steps, "wall_s": time.perf_counter() - started,
-              "rss_after_1_percent_mb": after_warm_up, "rss_at_end_mb": resident_megabytes()}
-    fmu.terminate()
-    fmu.freeInstance()
-    return result
+    with FmuFile(fmu_path, folder / fmu_path.stem) as fmu_file, \
+            fmu_file.instance("long", logging=False) as instance:
+        instance.initialise({"initial_surge_speed": 7.0})
+        fmu = instance.fmu
+        outputs = fmu_file.refs(("u", "v", "r", "psi"))
+        rudder = fmu_file.refs(["rudder_command"])
+        warm = max(1, steps // 100)
+        started = time.perf_counter()
+        for k in range(steps):
+            fmu.setReal(rudder, [0.3 * math.sin(k * STEP * 2.0 * math.pi / 600.0)])
+            fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
+            fmu.getReal(outputs)
+            if k + 1 == warm:
+                after_warm_up = resident_megabytes()
+        return {"steps": steps, "wall_s": time.perf_counter() - started,
+                "rss_after_1_percent_mb": after_warm_up, "rss_at_end_mb": resident_megabytes()}
 
 
 def main(argv=None) -> dict:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=1_000_000)
     parser.add_argument("--output", default="benchmarks/results/long_run.json")

@@ -1,6 +1,6 @@
 """Wall time of the main job, full and quick, through the `vesselfmu` command a user runs.
 
-    python benchmarks/bench_main_job.py [--plant tanker] [--repeats 1]
+    python -m benchmarks.bench_main_job [--plant tanker] [--repeats 1]
                                         [--output benchmarks/results/main_job.json]
 
 The test suite runs only `vesselfmu run --quick` (tests/test_main_job.py); the full job is
@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from results_file import write_results
+from benchmarks.results_file import record_output, write_results
 
 VESSELFMU = Path(sys.executable).parent / "vesselfmu"
 # Progress lines that open a phase (the rest of a phase's lines are its per-run lines).
@@ -54,6 +54,7 @@ def timed_run(plant: str, quick: bool) -> dict:
 
 
 def main(argv=None) -> dict:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--plant", default="tanker")
     parser.add_argument("--repeats", type=int, default=1)

@@ -1,6 +1,6 @@
 """Surrogates of KVLCC2, the USV and the AUV: training, campaign fidelity, step cost.
 
-    python benchmarks/bench_plant_surrogates.py [--identifier mlp-lbfgs] [--plants usv ...]
+    python -m benchmarks.bench_plant_surrogates [--identifier mlp-lbfgs] [--plants usv ...]
                               [--output benchmarks/results/plant_surrogates.json]
 
 (The tanker's table is benchmarks/bench_surrogates.py.) Per plant: the identifier trained on the
@@ -22,19 +22,18 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests package
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu  # noqa: E402
-from plants import get_plant  # noqa: E402
-from surrogates.datasets import make_dataset  # noqa: E402
-from surrogates.training import save, train_surrogate  # noqa: E402
-from validation import campaign  # noqa: E402
-from validation.comparison import channels_of, compare  # noqa: E402
-from validation.main_job import DEFAULT_SURROGATES  # noqa: E402
-from validation.thrust_scenarios import thrust_campaign  # noqa: E402
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.plants import get_plant
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import save, train_surrogate
+from vesselfmu.validation import campaign
+from vesselfmu.validation.comparison import channels_of, compare
+from vesselfmu.pipelines.main_job import DEFAULT_SURROGATES
+from vesselfmu.validation.thrust_scenarios import thrust_campaign
 
-from bench_plants import step_microseconds  # noqa: E402  (benchmarks/ siblings)
-from results_file import write_results  # noqa: E402
+from benchmarks.bench_plants import step_microseconds
+from benchmarks.results_file import record_output, write_results
 
 PLANTS = ("kvlcc2", "usv", "auv")
 INDICES = ("tactical_diameter_per_length", "steady_turning_diameter_per_length",
@@ -82,6 +81,7 @@ def _percent(value) -> str:
 
 
 def main(argv=None) -> int:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--identifier", default="mlp-lbfgs")
     parser.add_argument("--steps", type=int, default=20000)

@@ -1,6 +1,6 @@
 """Every plant: the step cost of its FMU under fmpy and the wall time of its campaign.
 
-    python benchmarks/bench_plants.py [--steps 20000] [--output benchmarks/results/plants.json]
+    python -m benchmarks.bench_plants [--steps 20000] [--output benchmarks/results/plants.json]
 
 Per plant (tanker, kvlcc2, usv, auv): its plant FMU (pythonfmu) stepped ``--steps`` times by
 0.1 s in a low-level fmpy loop (doStep and getReal of every output, inputs at their start
@@ -22,14 +22,13 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the tests package
 
-from fmu_build.builder import build_plant_fmu  # noqa: E402
-from plants import PLANTS  # noqa: E402
-from tests.host_drivers import run_fmpy  # noqa: E402
-from validation.main_job import run_main_job  # noqa: E402
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import PLANTS
+from tests.host_drivers import run_fmpy
+from vesselfmu.pipelines.main_job import run_main_job
 
-from results_file import write_results  # noqa: E402  (a benchmarks/ sibling)
+from benchmarks.results_file import record_output, write_results
 
 STEP = 0.1
 
@@ -43,6 +42,7 @@ def step_microseconds(fmu_path: Path, steps: int, repeats: int = 3) -> list:
 
 
 def main(argv=None) -> int:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--output", default="benchmarks/results/plants.json")
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
             fmu = build_plant_fmu(name, folder / f"{name}.fmu")
             timings = step_microseconds(fmu, args.steps)
             started = time.perf_counter()
-            run_main_job(name, folder / f"{name}-job", surrogates=(), pmm=False,
+            run_main_job(name, folder / f"{name}-job", surrogates=(), pmm_job=False,
                          progress=lambda text: None)
             campaign_seconds = time.perf_counter() - started
             runs = json.loads((folder / f"{name}-job" / "report.json").read_text())["runs"]

@@ -1,54 +1,34 @@
 """Seed 001's experiment on the tanker in shallow water: PMM data -> MLPs by LM and by Rprop.
 
-    python benchmarks/bench_seed001.py [--output benchmarks/results/seed001.json]
+    python -m benchmarks.bench_seed001 [--output benchmarks/results/seed001.json]
 
 The captive tanker FMU flies seed 001's PMM matrix (h/T = 2.0 and 1.2; 6, 11, 16 kn; static
 drift, pure sway, pure yaw, combined yaw and drift; 126 runs), split by whole runs 8:1:1. For
 each trainer (mlp-lm, mlp-rprop) and network ((10) and (10, 8, 5) sigmoid units):
 
 * set 1: kinematics (u, v, r, their rates, rudder, shaft speed, depth) -> X, Y, N, through the
-  prime-system force surrogate (:class:`surrogates.captive.ForceSurrogate`);
+  prime-system force surrogate (:class:`vesselfmu.surrogates.captive.ForceSurrogate`), one
+  network for the three forces (the product's force surrogate);
 * set 2: forces X, Y, N, the sway position y, heading psi and course over ground relative to
   the carriage, the propeller speed, depth and carriage speed U -> u, v, r (seed 001's inverse
-  model). Seed 001 fed the carriage positions x, y and the course over ground; here the surge
-  position relative to the carriage is zero by construction, and the speed information x
-  carries enters as the carriage speed U (the test's set point, dx/dt) and the propeller speed
-  (at the self-propulsion point of U): without them, a run at zero drift has no force that
-  tells 6 kn from 16 kn. Course and heading together give the drift angle over ground (pure
-  sway: course = path slope, heading 0; static drift: heading = drift, course 0). As in set 1
-  the network works in the prime system (:class:`PrimeInverse`): inputs X/(U^2 L^2),
-  Y/(U^2 L^2), N/(U^2 L^3), y/L, psi, n L/U, z = T/(h - T), the Froude number and the course;
-  outputs u/U, v/U, r L/U (standard scaling of every column). In dimensional units the yaw
-  rate of a 6 kn run is 3/8 of a 16 kn one's and the forces 1/7, so one network had to learn
-  three different maps; in prime units the speeds share one map (LM (10, 8, 5) yaw-rate r:
-  0.971-0.994 -> >= 0.996). Measured on the (10) networks: without the course, yaw-rate r
-  0.86-0.98 and sway r 0.970-0.995; with the course in place of the heading (seed 001's exact
-  inputs) LM (10) reaches yaw-rate r 0.926-0.966 (seed 001: 0.962-0.973); with both
-  0.993-0.997, depending on the initialisation.
+  model), one network per output: shared hidden units fit the hardest map, the yaw rate,
+  worst. Seed 001 fed the carriage positions x, y and the course; here the surge position
+  relative to the carriage is zero by construction, and the speed information x carries enters
+  as the carriage speed U and the propeller speed (at the self-propulsion point of U): without
+  them a run at zero drift has no force that tells 6 kn from 16 kn. As in set 1 the network
+  works in the prime system (:class:`PrimeInverse`: inputs X/(U^2 L^2), Y/(U^2 L^2),
+  N/(U^2 L^3), y/L, psi, n L/U, z = T/(h - T), the Froude number and the course; outputs u/U,
+  v/U, r L/U), so that the three speeds share one map.
 
 Rprop (trainrp's step settings) gets 20,000 full-batch epochs and keeps the weights of the best
-validation epoch (patience = budget): with 3,000 epochs it was still improving at the last one
-(set 1, (10): best epoch 3,000, X validation r 0.991; with 20,000: 0.9985), and a patience of
-2,000 stopped set 2's (10, 8, 5) on a plateau at epoch 6,886 (yaw-rate validation r 0.9936;
-its best validation epoch over 20,000 is 19,924: 0.9952). LM keeps 200 epochs, patience 20.
+validation epoch; LM 200 epochs, patience 20. Each trainer and network is trained from
+RESTARTS = 3 initialisations (random_state 0, 1, 2), started as MATLAB's feed-forward networks
+(Nguyen-Widrow), and the one with the lowest validation MSE is kept (the test runs play no part
+in the choice).
 
-Each trainer and network is trained from RESTARTS = 3 initialisations (random_state 0, 1, 2)
-and the one with the lowest validation MSE is kept (the test runs play no part in the choice).
-The hidden layers start as MATLAB's feed-forward networks do (Nguyen-Widrow, initnw; the
-figures above that compare inputs were measured with torch's uniform start).
-
-Set 1 trains one network for X, Y and N (the product's force surrogate). Set 2 trains one
-network per output (u, v, r), where seed 001 trained one with three outputs: shared hidden units
-serve all three maps, and the yaw rate, the hardest, is fitted worst. Measured on Rprop (10),
-random_state 0: the three-output network's yaw-rate r (train, validation, test) 0.99605 /
-0.99316 / 0.99625 with its best validation epoch at 13,005 of 60,000 (not a matter of epochs), a
-yaw-rate network of its own 0.99909 / 0.99723 / 0.99911 in 20,000 epochs. With three-output
-networks (best of the restarts) set 2's yaw-rate r was LM (10) 0.9960-0.9969, LM (10, 8, 5)
-0.9982-0.9986, Rprop (10) 0.9932-0.9963 and Rprop (10, 8, 5) 0.9914-0.9969, below the goal.
-
-Prints Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
-and 6 (seed 001: r = 0.962-0.999). Goal: every r >= 0.995. Measured: every r >= 0.9993 in set 1
-and >= 0.9971 in set 2 (yaw rate: LM 0.9971-0.9990, Rprop 0.9972-0.9996; u and v >= 0.99998).
+Writes Pearson r on the training, validation and test runs per output, like seed 001's Tables 5
+and 6 (seed 001: r = 0.962-0.999; goal: every r >= 0.995), to benchmarks/results/seed001.json
+and its table to benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -62,15 +42,15 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_build.builder import build_plant_fmu
-from plants import get_plant
-from surrogates.captive import ForceSurrogate
-from surrogates.identifiers import make_identifier
-from validation.pmm import fly_captive, seed001_matrix, split_runs
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import get_plant
+from vesselfmu.surrogates.captive import ForceSurrogate
+from vesselfmu.surrogates.identifiers import make_identifier
+from vesselfmu.validation.pmm import fly_captive, seed001_matrix, split_runs
 
-from results_file import write_results  # benchmarks/ siblings
-from surrogates.dynamics import Scaler
-from surrogates.vehicles import GRAVITY
+from benchmarks.results_file import record_output, write_results
+from vesselfmu.surrogates.dynamics import Scaler
+from vesselfmu.surrogates.vehicles import GRAVITY
 
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20, "initialisation": "nguyen-widrow"},
             "mlp-rprop": {"max_epochs": 20000, "patience": 20000,
@@ -147,6 +127,7 @@ def best_of_restarts(wrap, trainer: str, hidden, hyper: dict, arrays):
 
 
 def main(argv=None) -> dict:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/seed001.json")
     options = parser.parse_args(argv)

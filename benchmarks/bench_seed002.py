@@ -1,48 +1,32 @@
 """Seed 002's experiment on the twin-thruster USV: modified BP against plain BP.
 
-    python benchmarks/bench_seed002.py [--output benchmarks/results/seed002.json]
+    python -m benchmarks.bench_seed002 [--output benchmarks/results/seed002.json]
 
 Training data: the USV plant (Otter parameters, no current) under the ``usv-random`` recipe's
-commands (:func:`surrogates.datasets.usv_random_commands` without current): random multi-level
-commands of both thrusters over their whole range, each direction to its own limit (holds of
-2-10 s; in a third (0.33) of the holds both thrusters share one level, otherwise the levels are
-independent; 3000 s at 10 Hz). Independent levels alone almost never put both propellers near
-full ahead or full astern together, so the straight runs at +-1000 rpm (2.96 and -1.72 m/s) lay
-outside the training speeds (-1.52..2.55 m/s) and were extrapolated. Each learner
-(``mlp-momentum``: seed 002's momentum back-propagation with a linearly decaying rate from
-eta_max 0.9 to 0.01; ``mlp-bp``: plain back-propagation at the same rate 0.9, held; sigmoid
-hidden layer of M = N + K + 5 = 13 units, the same 30000 full-batch epochs) learns the one-step
-dynamics (u, v, r at sample k, port and starboard propeller speeds averaged over the step,
-(n_k + n_k+1) / 2) -> (u_dot, v_dot, r_dot) (mean over the 0.1 s step), on the first 90 % of the
-record and its port-starboard mirror image (``TwinThrusterCraft.mirror_map``; the plant is
-symmetric about its centreline: (u, -v, -r, starboard, port) -> (u_dot, -v_dot, -r_dot);
-validation: the last 10 %, not mirrored). The propeller time constant equals the step, so after
-a command change the speed at sample k alone does not determine the step's thrust: with n_k
-only, even a quartic polynomial leaves 4 / 3 / 15 % of the u_dot / v_dot / r_dot variance
-unexplained (0.5 / 0.6 / 3 % with the step mean), and the network's fit was held at that floor.
-Both learners' models are port-starboard symmetric by construction, as the plant is: the
-prediction is the mean of the network's f(s) and its mirror image M f(M s) (M: (u, -v, -r,
-starboard, port) -> (u_dot, -v_dot, -r_dot)), so a straight run (both thrusters equal) stays
-exactly straight and the two one-thruster cases of a level have the same error. Measured on the
-network alone (no symmetry): the same data and nets gave both +1000 rpm a y error of 0.81 m
-(modified) from a spurious turn, and port/starboard errors of one level differed up to 4 times
-(starboard -500: plain BP better in x); with it, both +1000 has y 0 and x 0.64 m.
-The propeller speeds are measured inputs (seed 002's two rpms), not targets; the free run reads
-them from the recorded test run. The track (x, y, psi) is integrated from the predicted
-velocities. Test: seed 002's cases (Table 1: one thruster at +-a with the other at 0, and both
-at +-a), for a = 100, 500 and 1000 rpm scaled to this plant's range (x 0.9715: its astern limit
-is 971.5 rpm), each a 30 s free run from rest, never in the training data (the named scenarios
-of :func:`validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). Printed: the
-standard deviation of the track error in x and y per case for both learners, like seed 002's
-Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length. "Better" is a
-lower std in x and in y; in the straight runs, where y is zero for both, a lower x.
+commands (:func:`vesselfmu.surrogates.datasets.usv_random_commands` without current: both
+thrusters multi-level over their whole range, holds of 2-10 s, a third of the holds on one
+common level so that straight runs at full ahead and astern are in the data; 3000 s at 10 Hz).
+Each learner (``mlp-momentum``: seed 002's momentum back-propagation with a rate decaying
+linearly from eta_max 0.9 to 0.01; ``mlp-bp``: plain back-propagation at the same rate 0.9,
+held; a sigmoid hidden layer of M = N + K + 5 = 13 units, the same 30000 full-batch epochs)
+learns the one-step dynamics (u, v, r at sample k and both propeller speeds averaged over the
+step) -> (u_dot, v_dot, r_dot) (the mean over the 0.1 s step) on the first 90 % of the record
+and its port-starboard mirror image; validation: the last 10 %. The step mean of the propeller
+speeds, not the speed at sample k: the propeller time constant equals the step, so the speed
+at k alone does not determine the step's thrust. Both learners' maps are port-starboard
+symmetric by construction, as the plant is (the mean of f(s) and its mirror image M f(M s)), so
+a straight run stays exactly straight and the two one-thruster cases of a level have the same
+error.
 
-Read one case's verdict as one draw: with other excitation draws, initial weights and settings
-(18 units; a fifth of the shared levels at full ahead or astern; the map also made zero at rest;
-the mean of two networks), plain BP's std x on port -100 rpm ranged 0.0008-0.23 m, while the
-modified BP's validation MSE stayed 6-11 times lower (0.005-0.016 against 0.061-0.132) in
-every draw; none of those settings met both "better" and seed 002's error per length in all 18
-cases (with 30 units the modified BP diverges at eta_max 0.9).
+Test: seed 002's cases (Table 1: one thruster at +-a with the other at 0, and both at +-a), for
+a = 100, 500 and 1000 rpm scaled to this plant's range (x 0.9715: its astern limit is 971.5
+rpm), each a 30 s free run from rest, never in the training data (the named scenarios of
+:func:`vesselfmu.validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). Written:
+the standard deviation of the track error in x and y per case for both learners, like seed
+002's Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length. "Better" is
+a lower std in x and in y; in the straight runs, where y is zero for both, a lower x. One case's
+verdict is one draw of excitation and initial weights: the learners are compared on a single
+training each.
 """
 
 from __future__ import annotations
@@ -55,17 +39,17 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_build.builder import build_plant_fmu
-from plants import get_plant
-from plants.integrators import simulate
-from surrogates.datasets import usv_random_commands
-from surrogates.identifiers import make_identifier
-from surrogates.vehicles import NUMPY, vehicle_of
-from validation.cosim import FmuRunner
-from validation.thrust_scenarios import seed002_cases
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import get_plant
+from vesselfmu.plants.integrators import simulate
+from vesselfmu.surrogates.datasets import usv_random_commands
+from vesselfmu.surrogates.identifiers import make_identifier
+from vesselfmu.surrogates.vehicles import NUMPY, vehicle_of
+from vesselfmu.validation.cosim import ScenarioRunner
+from vesselfmu.validation.thrust_scenarios import seed002_cases
 
-from results_file import write_results  # benchmarks/ siblings
-from scaled_model import ScaledModel
+from benchmarks.results_file import record_output, write_results
+from benchmarks.scaled_model import ScaledModel
 
 STEP = 0.1
 SEED_LENGTH = 1.3  # m, seed 002's YL1300M
@@ -128,6 +112,7 @@ class OneStepModel(ScaledModel):
 
 
 def main(argv=None) -> dict:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/seed002.json")
     options = parser.parse_args(argv)
@@ -145,7 +130,7 @@ def main(argv=None) -> dict:
     train_x, train_y = np.concatenate([x[:cut], mirror_x]), np.concatenate([y[:cut], mirror_y])
     tests = {}
     with tempfile.TemporaryDirectory(prefix="vesselfmu-seed002-") as scratch, \
-            FmuRunner(build_plant_fmu("usv", Path(scratch) / "usv.fmu"), step=STEP) as runner:
+            ScenarioRunner(build_plant_fmu("usv", Path(scratch) / "usv.fmu"), step=STEP) as runner:
         for level, case in seed002_cases(scale):  # flown on the plant FMU from rest
             series = runner.run(case).series
             tests[case.name] = (level, np.column_stack([series[n] for n in plant.state_names]))

@@ -1,6 +1,6 @@
 """Seed 003's experiment on the vectored-thrust AUV: wide ReLU MLP against a linear model.
 
-    python benchmarks/bench_seed003.py [--output benchmarks/results/seed003.json] [--seconds 2000]
+    python -m benchmarks.bench_seed003 [--output benchmarks/results/seed003.json] [--seconds 2000]
                                        [--seed 0]
 
 Data: the AUV plant at 10 Hz under random thrust (5-40 N, holds of 5-30 s) and random yaw and
@@ -30,12 +30,12 @@ import time
 
 import numpy as np
 
-from plants import get_plant
-from plants.integrators import advance
-from surrogates.identifiers import make_identifier
+from vesselfmu.plants import get_plant
+from vesselfmu.plants.integrators import advance
+from vesselfmu.surrogates.identifiers import make_identifier
 
-from results_file import write_results  # benchmarks/ siblings
-from scaled_model import ScaledModel
+from benchmarks.results_file import record_output, write_results
+from benchmarks.scaled_model import ScaledModel
 
 STEP = 0.1
 CHANNELS = ("yaw", "pitch", "roll")
@@ -84,6 +84,7 @@ def normalised_rss(truth: np.ndarray, guess: np.ndarray) -> list[float]:
 
 
 def main(argv=None) -> dict:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/seed003.json")
     parser.add_argument("--seconds", type=float, default=2000.0)

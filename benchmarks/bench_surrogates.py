@@ -1,12 +1,12 @@
 """Free-run accuracy of every identifier on every recipe, training times, ONNX inference cost.
 
-    python benchmarks/bench_surrogates.py [--output benchmarks/results/surrogates.json]
+    python -m benchmarks.bench_surrogates [--output benchmarks/results/surrogates.json]
         [--identifiers mdrbfn mlp-lm ...] [--recipes seed000 random prbs] [--samples 3000]
 
 For each identifier x recipe: train on the recipe (3000 samples by default; 80/10/10 split),
 then replay the tanker's 10/10 and 20/20 zig-zags from 16 kn to both sides, in deep water and at
 h/T = 2.0 and 1.2 (flown on the plant FMU, never in any training set), and report per channel
-u, v, r, x, y, psi, U the max|e|/max|y| [percent] and NRMSE (by range) of the free run, and
+u, v, r, x, y, psi, speed the max|e|/max|y| [percent] and NRMSE (by range) of the free run, and
 for the deep 20/20 zig-zags also of the one-step-ahead prediction (from every recorded state,
 one sample time of the dataset ahead: 1 s for the tanker's recipes), the measure seed 000's
 figures appear to be. The "best" rows repeat the chosen identifiers on larger datasets. Also:
@@ -27,14 +27,14 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from fmu_build.builder import build_plant_fmu
-from plants import get_plant
-from surrogates.datasets import make_dataset
-from surrogates.identifiers import IDENTIFIERS
-from surrogates.training import train_surrogate
-from validation.accuracy import CHANNELS, ahead_errors, channel_errors, reference_runs
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import get_plant
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.identifiers import IDENTIFIERS
+from vesselfmu.surrogates.training import train_surrogate
+from vesselfmu.validation.accuracy import CHANNELS, ahead_errors, channel_errors, reference_runs
 
-from results_file import write_results  # a benchmarks/ sibling
+from benchmarks.results_file import record_output, write_results
 
 SCOPES = {"worst_deep_20_20": "deep 20/20", "worst_deep": "deep", "worst_all": "all",
           "worst_deep_20_20_one_step_ahead": "1-step"}
@@ -77,6 +77,7 @@ def worst(rows, key="max_relative_error_percent", deep_only=False, manoeuvre=Non
 
 
 def main(argv=None):
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/surrogates.json")
     parser.add_argument("--identifiers", nargs="+", default=list(IDENTIFIERS))

@@ -1,9 +1,8 @@
 """How sensitive the free-run zig-zag errors are to the tanker's own coefficients.
 
-    python benchmarks/bench_zigzag_sensitivity.py [--output FILE]
+    python -m benchmarks.bench_zigzag_sensitivity [--output FILE]
 
-The yardstick for the surrogates' headline table (issue 3: max|e|/max|y| < 1 % on every
-channel): the tanker's 10/10 and 20/20 zig-zags from 16 kn, both sides, in deep water and at
+The yardstick for the surrogates' free-run table (max|e|/max|y| per channel): the tanker's 10/10 and 20/20 zig-zags from 16 kn, both sides, in deep water and at
 h/T = 2.0 and 1.2, flown on the plant FMU, are replayed (same command history, same start, free
 run) on the Python plant with one hydrodynamic coefficient changed by 0.1 % and by 1 %. The
 errors this gives are what a surrogate that had learned the plant exactly except for that one
@@ -11,32 +10,28 @@ coefficient would score. Printed: per coefficient and change, the worst max|e|/m
 y and psi per manoeuvre and depth (both sides); written to FILE (default
 benchmarks/results/zigzag_sensitivity.json).
 
-Coefficients (:class:`plants.tanker.TankerParameters`): N_uv and d33 = N_ur - x_G (the yaw
-moment's linear sway and yaw-rate terms, which set the Esso tanker's course instability), Y_uv
-(linear sway force) and N_ccd (rudder yaw moment). Measured: a 1 % change gives y errors of
-2.7-4.2 % in the deep 10/10 zig-zag, 0.1 % gives 0.3-0.4 %; at h/T = 1.2 (course-stable) 1 %
-gives 0.1-1.3 %.
+Coefficients (:class:`vesselfmu.plants.tanker.TankerParameters`): N_uv and d33 = N_ur - x_G
+(the yaw moment's linear sway and yaw-rate terms, which set the tanker's course instability),
+Y_uv (linear sway force) and N_ccd (rudder yaw moment).
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
-import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fmu_build.builder import build_plant_fmu  # noqa: E402
-from plants import get_plant  # noqa: E402
-from plants.base import replace_parameters  # noqa: E402
-from plants.integrators import simulate  # noqa: E402
-from surrogates.datasets import STATE_NAMES  # noqa: E402
-from validation.accuracy import reference_runs, start_and_commands  # noqa: E402
-from validation.metrics import error_metrics  # noqa: E402
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import get_plant
+from vesselfmu.plants.base import replace_parameters
+from vesselfmu.plants.integrators import simulate
+from vesselfmu.surrogates.datasets import STATE_NAMES
+from vesselfmu.validation.accuracy import reference_runs, start_and_commands
+from vesselfmu.validation.metrics import error_metrics
 
-from results_file import write_results  # noqa: E402  (a benchmarks/ sibling)
+from benchmarks.results_file import record_output, write_results
 
 COEFFICIENTS = ("Nuv", "d33", "Yuv", "Nccd")
 CHANGES = (0.001, 0.01)
@@ -52,6 +47,7 @@ def replay_errors(plant, params, run) -> dict:
 
 
 def main(argv=None) -> dict:
+    record_output()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", default="benchmarks/results/zigzag_sensitivity.json")
     options = parser.parse_args(argv)

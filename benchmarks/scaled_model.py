@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from surrogates.dynamics import Scaler
+from vesselfmu.surrogates.dynamics import Scaler
 
 
 class ScaledModel:

@@ -1,48 +1,43 @@
-"""Build FMI 2.0 co-simulation FMUs on the pythonfmu runtime: plants (dynamic and captive) and
-trained surrogates (dynamic and force models, from their ONNX files).
+"""Build FMI 2.0 co-simulation FMUs: plants (dynamic and captive) and trained surrogates
+(dynamic and force models, from their ONNX files), on the pythonfmu runtime or, for dynamic
+surrogates, as native C (:mod:`vesselfmu.fmu_build.native`).
 
-An FMU is self-contained: resources/ carries a copy of the code it runs (for plants the
-:mod:`plants` package minus its scipy reference; the variable table; the generic slave of its
-kind) under a package name unique to that code, plus pythonfmu's runtime modules and, for
-surrogates, the ONNX model. The host needs only Python with numpy (and onnxruntime for
-surrogates). The model identifier (and so the entry module's name) is derived from a hash of everything
-the FMU runs, so two different FMUs never share a module name in one process, while rebuilding
-the same plant gives the same bytes.
+A pythonfmu FMU is self-contained: resources/ carries a copy of the code it runs under a package
+name unique to that code (the :mod:`vesselfmu.plants` package minus its scipy reference and its
+file output, for plants; the :mod:`vesselfmu.fmu_build.runtime` package), pythonfmu's runtime
+modules and, for surrogates, the ONNX model. The vendored package mirrors ours: ``<lib>/plants``
+and ``<lib>/fmu_build/runtime``. The host needs only Python with numpy (and onnxruntime for
+surrogates). The model identifier (and so the entry module's name) is derived from a hash of
+everything the FMU runs, so two different FMUs never share a module name in one process, while
+rebuilding the same plant gives the same bytes.
 """
 
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import uuid
-import zipfile
-from importlib import metadata as package_metadata
 from pathlib import Path
 
 import pythonfmu
-from google.protobuf.message import DecodeError
 
-import plants
-from plants import ConfigurationError
-from plants.atomic import OutputKind, check_output, write_bytes
-from plants.base import exposed_parameters, parameter_table, replace_parameters
-from surrogates.onnx_export import metadata
+from vesselfmu import plants, version
+from vesselfmu.plants import ConfigurationError, Plant
+from vesselfmu.plants.atomic import check_output
+from vesselfmu.plants.base import replace_parameters
+from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
 
-from . import (captive_slave, interface, onnx_session, plant_slave, slave_base,
-               surrogate_slave)
-from .model_description import model_description_xml
+from . import cards, runtime
+from .archive import FMU_OUTPUT, write_fmu
+from .native import build_native_surrogate_fmu
+from .model_description import DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, model_description_xml
+from .runtime import interface
 
 PLANTS_DIR = Path(plants.__file__).parent
+RUNTIME_DIR = Path(runtime.__file__).parent
 PYTHONFMU_DIR = Path(pythonfmu.__file__).parent
 # plants/ modules the FMU does not run (the scipy reference, file output).
 NOT_VENDORED = {"reference.py", "atomic.py"}
-# The fixed zip timestamp keeps builds byte-for-byte reproducible.
-ZIP_DATE = (2020, 1, 1, 0, 0, 0)
-DEFAULT_STOP_TIME = 1000.0
-DEFAULT_STEP_SIZE = 0.1
-
-
 # Our FMUs' Python modules are named vesselfmu_<stem>_<hash>[_lib]; pythonfmu's own run them.
 FMU_MODULE_PREFIXES = ("vesselfmu_", "pythonfmu")
 
@@ -58,37 +53,16 @@ def runs_fmu_code(frame) -> bool:
     return False
 
 
-def read_model_card(fmu_path) -> dict | None:
-    """The model card of a vesselfmu FMU (resources/model_card.json), or None if it has none."""
-    try:
-        with zipfile.ZipFile(fmu_path) as archive:
-            card = json.loads(archive.read("resources/model_card.json"))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
-    return card if isinstance(card, dict) and "vesselfmu_version" in card else None
-
-
-FMU_OUTPUT = OutputKind("FMU", ".fmu", lambda path: read_model_card(path) is not None)
-
-
-def package_version() -> str:
-    """The installed vesselfmu version, or a marker when running from a source tree."""
-    try:
-        return package_metadata.version("vesselfmu")
-    except package_metadata.PackageNotFoundError:
-        return "0+source"
-
-
-def _runtime_files(modules, with_plants: bool) -> dict[str, bytes]:
+def _vendored_files(with_plants: bool) -> dict[str, bytes]:
     """Our code the FMU runs, keyed by its path inside the vendored package."""
-    files = {"__init__.py": b'"""vesselfmu code vendored into this FMU."""\n'}
+    files = {"__init__.py": b'"""vesselfmu code vendored into this FMU."""\n',
+             "fmu_build/__init__.py": b""}
+    for source in sorted(RUNTIME_DIR.glob("*.py")):
+        files[f"fmu_build/runtime/{source.name}"] = source.read_bytes()
     if with_plants:
         for source in sorted(PLANTS_DIR.glob("*.py")):
             if source.name not in NOT_VENDORED:
                 files[f"plants/{source.name}"] = source.read_bytes()
-    for module in (interface, slave_base, *modules):
-        path = Path(module.__file__)
-        files[path.name] = path.read_bytes()
     return files
 
 
@@ -114,11 +88,11 @@ def _entry_script(model_identifier: str, library: str, title: str, slave: str,
                   with_plants: bool) -> bytes:
     module, cls = slave.split(".")
     lines = [f'"""{title}: FMU entry module generated by vesselfmu."""', "",
-             f"from {library} import {module} as _slave"]
+             f"from {library}.fmu_build.runtime import {module} as _slave"]
     if with_plants:
         lines.append(f"from {library} import plants as _plants")
     lines += ["", "# Offsets pythonfmu 0.7.0's unbalanced release of this namespace per instantiation",
-              "# (vesselfmu fmu_build.builder.NAMESPACE_REFERENCES).",
+              "# (vesselfmu.fmu_build.builder.NAMESPACE_REFERENCES).",
               "if '_NAMESPACE_REFERENCES' not in globals():",
               f"    _NAMESPACE_REFERENCES = [globals()] * {NAMESPACE_REFERENCES}", "", "",
               f"class {model_identifier}(_slave.{cls}):", f'    """{title}."""']
@@ -127,79 +101,29 @@ def _entry_script(model_identifier: str, library: str, title: str, slave: str,
     return ("\n".join(lines) + "\n").encode()
 
 
-CONVENTIONS = ("body axes x forward, y starboard; earth x north, y east; psi clockwise from "
-               "north, continuous; positive rudder turns to starboard; midship positions; SI "
-               "units, shaft speeds in rpm")
-SURROGATE_KEYS = ("vesselfmu.plant", "vesselfmu.identifier", "vesselfmu.envelope",
-                  "vesselfmu.draft", "vesselfmu.inputs")
-DYNAMIC_KEYS = ("vesselfmu.vehicle", "vesselfmu.actuators")
-
-
-def model_card(plant, params) -> dict:
-    """What is inside a plant FMU, for people: plant, parameters with units, sources."""
-    return {
-        "kind": "plant",
-        "plant": plant.name,
-        "title": plant.title,
-        "description": plant.description,
-        "sources": list(plant.sources),
-        "conventions": CONVENTIONS,
-        "states": [{"name": s.name, "unit": s.unit, "description": s.description}
-                   for s in plant.states],
-        "inputs": [{"name": s.name, "unit": s.unit, "description": s.description,
-                    "start": s.start} for s in plant.inputs],
-        "parameters": parameter_table(params),
-        "host_requirements": "Python 3 with numpy; pythonfmu's binary loads the host's libpython",
-    }
-
-
-def model_card_markdown(card: dict) -> str:
-    lines = [f"# {card['title']}", "", card["description"], "",
-             f"Model identifier `{card['model_identifier']}`, vesselfmu {card['vesselfmu_version']}"
-             f", runtime {card['runtime']}.", "", f"Conventions: {card['conventions']}.",
-             "", "## Sources", ""]
-    lines += [f"- {source}" for source in card["sources"]]
-    lines += ["", "## Parameters", "", "| name | value | unit | description |", "|---|---|---|---|"]
-    lines += [f"| {p['name']} | {p['value']:.6g} | {p['unit']} | {p['description']} |"
-              for p in card["parameters"]]
-    if card["kind"] == "surrogate":
-        identifier = card["identifier"]
-        lines += ["", "## Identifier", "", f"`{identifier['name']}` with hyper-parameters "
-                  f"`{json.dumps(identifier['hyper_parameters'])}`; training summary "
-                  f"`{json.dumps(identifier['summary'])}`.", "",
-                  f"Recipe `{json.dumps(card['recipe'])}`, dataset sha256 "
-                  f"`{card['dataset_sha256']}`.", "", "## Validation metrics", "",
-                  f"`{json.dumps(card['metrics'])}`", "", "## Training envelope", "",
-                  "| feature | min | max |", "|---|---|---|"]
-        lines += [f"| {name} | {low:.6g} | {high:.6g} |"
-                  for name, (low, high) in card["envelope"].items()]
-    lines += ["", f"Host: {card['host_requirements']}.", ""]
-    return "\n".join(lines)
-
-
-def _package(*, stem: str, title: str, model_name: str, slave: str, modules, with_plants: bool,
+def _package(*, stem: str, title: str, model_name: str, slave: str, with_plants: bool,
              config: dict, variables, card: dict, resources: dict[str, bytes], output,
              force: bool = False, direct_feedthrough: bool = False) -> Path:
-    """Assemble and atomically write an FMU; the identifier hashes everything it runs."""
-    version = package_version()
-    runtime = _runtime_files(modules, with_plants)
+    """Assemble and atomically write a pythonfmu FMU; the identifier hashes everything it runs."""
+    release = version()
+    vendored = _vendored_files(with_plants)
     config = {**config, "variables": [v.as_dict() for v in variables]}
     digest = hashlib.sha256()
-    for name, data in sorted({**runtime, **resources}.items()):
+    for name, data in sorted({**vendored, **resources}.items()):
         digest.update(name.encode() + b"\0" + data + b"\0")
     digest.update(json.dumps(config, sort_keys=True).encode())
-    digest.update(version.encode())
+    digest.update(release.encode())
     model_identifier = f"{FMU_MODULE_PREFIXES[0]}{stem}_{digest.hexdigest()[:12]}"
     library = f"{model_identifier}_lib"
-    card = {**card, "model_identifier": model_identifier, "vesselfmu_version": version,
+    card = {**card, "model_identifier": model_identifier, "vesselfmu_version": release,
             "runtime": f"pythonfmu {pythonfmu.__version__}"}
     xml = model_description_xml(
         model_identifier=model_identifier, model_name=model_name, description=title,
-        guid=str(uuid.UUID(digest.hexdigest()[:32])), version=version, variables=variables,
+        guid=str(uuid.UUID(digest.hexdigest()[:32])), version=release, variables=variables,
         step_size=DEFAULT_STEP_SIZE, stop_time=DEFAULT_STOP_TIME,
         direct_feedthrough=direct_feedthrough)
     members = {"modelDescription.xml": xml, **_pythonfmu_members(model_identifier)}
-    for name, data in runtime.items():
+    for name, data in vendored.items():
         members[f"resources/{library}/{name}"] = data
     for name, data in resources.items():
         members[f"resources/{name}"] = data
@@ -207,29 +131,14 @@ def _package(*, stem: str, title: str, model_name: str, slave: str, modules, wit
                                                                 slave, with_plants)
     members["resources/slavemodule.txt"] = model_identifier.encode()
     members["resources/config.json"] = json.dumps(config, indent=2, sort_keys=True).encode()
-    members["resources/model_card.json"] = json.dumps(card, indent=2).encode()
-    members["resources/model_card.md"] = model_card_markdown(card).encode()
-    members["documentation/index.md"] = members["resources/model_card.md"]
+    members.update(cards.card_members(card))
     return write_fmu(members, output, force)
 
 
-def write_fmu(members: dict[str, bytes], output, force: bool = False) -> Path:
-    """Zip ``members`` (archive path -> bytes) reproducibly and write the FMU atomically
-    (:func:`plants.atomic.write_bytes`: an existing file that is not a vesselfmu FMU only with
-    ``force``)."""
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for name in sorted(members):
-            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            archive.writestr(info, members[name])
-    return write_bytes(output, buffer.getvalue(), FMU_OUTPUT, force)
-
-
-def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None = None,
+def build_plant_fmu(plant: Plant | str, output: str | Path, parameters: dict | None = None,
                     captive: bool = False, force: bool = False) -> Path:
-    """Build the co-simulation FMU of plant ``plant_name`` at ``output`` (written atomically).
+    """Build the co-simulation FMU of ``plant`` (a plant or its name) at ``output`` (written
+    atomically).
 
     ``parameters`` overrides plant parameter defaults (e.g. ``{"rudder_limit": 0.6}``); exposed
     ones remain settable in the FMU before initialisation ends. ``captive`` builds the captive
@@ -237,7 +146,7 @@ def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None
     ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
     """
     check_output(output, FMU_OUTPUT, force)
-    plant = plants.get_plant(plant_name)
+    plant = plants.as_plant(plant)
     params = replace_parameters(plant.default_parameters, parameters or {})
     config = {"plant": plant.name, "parameters": dict(parameters or {})}
     if captive:
@@ -245,106 +154,63 @@ def build_plant_fmu(plant_name: str, output: str | Path, parameters: dict | None
             raise ConfigurationError(f"plant '{plant.name}' has no captive model")
         return _package(stem=f"{plant.name}_captive", title=f"{plant.title}, captive (PMM)",
                         model_name=f"vesselfmu {plant.name} captive model",
-                        slave="captive_slave.CaptivePlantSlave",
-                        modules=(captive_slave, onnx_session),
-                        with_plants=True, config=config, variables=interface.captive_variables(),
-                        card={**model_card(plant, params), "kind": "captive plant"},
-                        resources={}, output=output, force=force, direct_feedthrough=True)
+                        slave="captive_slave.CaptivePlantSlave", with_plants=True,
+                        config=config, variables=interface.captive_variables(),
+                        card=cards.plant_card(plant, params, "captive plant"), resources={},
+                        output=output, force=force, direct_feedthrough=True)
     return _package(stem=plant.name, title=plant.title, model_name=f"vesselfmu {plant.name} plant",
-                    slave="plant_slave.PlantSlave", modules=(plant_slave,), with_plants=True,
-                    config=config, variables=interface.plant_variables(plant, params),
-                    card=model_card(plant, params), resources={}, output=output, force=force)
+                    slave="plant_slave.PlantSlave", with_plants=True, config=config,
+                    variables=interface.plant_variables(plant, params),
+                    card=cards.plant_card(plant, params), resources={}, output=output,
+                    force=force)
 
 
-def read_surrogate(model_path: str | Path) -> tuple[bytes, dict]:
-    """The ONNX bytes and vesselfmu metadata of a surrogate file (ConfigurationError if not)."""
-    model_path = Path(model_path)
+def read_surrogate(model: str | Path | bytes) -> tuple[bytes, SurrogateMetadata]:
+    """The ONNX bytes and vesselfmu metadata of a surrogate (its file, or the serialised model
+    itself); ConfigurationError if it is not one."""
+    if isinstance(model, bytes):
+        return model, SurrogateMetadata.read(model)
+    path = Path(model)
     try:
-        model = model_path.read_bytes()
-        meta = metadata(model)
-    except (OSError, ValueError, DecodeError) as error:
-        raise ConfigurationError(f"cannot read ONNX model {model_path}: {error}") from None
-    missing = [k for k in SURROGATE_KEYS if k not in meta]
-    if missing:
-        raise ConfigurationError(f"{model_path} is not a vesselfmu surrogate: metadata lacks "
-                                 f"{', '.join(missing)}")
-    return model, meta
+        data = path.read_bytes()
+    except OSError as error:
+        raise ConfigurationError(f"cannot read ONNX model {path}: {error}") from None
+    return data, SurrogateMetadata.read(data, str(path))
 
 
-def surrogate_interface(meta: dict) -> tuple:
-    """(plant, params): the imitated plant and its parameters with the surrogate's actuators."""
-    plant = plants.get_plant(meta["vesselfmu.plant"])
-    actuators = meta["vesselfmu.actuators"]
-    exposed = {f.name for f in exposed_parameters(plant.default_parameters)}
-    return plant, replace_parameters(plant.default_parameters,
-                                     {k: v for k, v in actuators.items() if k in exposed})
-
-
-def surrogate_card(meta: dict, plant, params, host_requirements: str) -> dict:
-    """The model card of a dynamic surrogate FMU."""
-    identifier = meta["vesselfmu.identifier"]
-    title = f"{identifier['name']} surrogate of the {plant.title}"
-    return {"kind": "surrogate", "plant": plant.name, "title": title,
-            "description": f"Data-driven surrogate ({identifier['name']}) imitating the "
-                           f"{plant.name} plant FMU interface",
-            "sources": list(plant.sources), "identifier": identifier,
-            "recipe": meta["vesselfmu.recipe"], "dataset_sha256": meta["vesselfmu.dataset_sha256"],
-            "metrics": meta["vesselfmu.metrics"], "envelope": meta["vesselfmu.envelope"],
-            "conventions": CONVENTIONS, "parameters": parameter_table(params),
-            "host_requirements": host_requirements}
-
-
-def build_surrogate_fmu(model_path: str | Path, output: str | Path, native: bool = False,
+def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: bool = False,
                         force: bool = False) -> Path:
-    """Build the co-simulation FMU of a trained surrogate from its ONNX file and metadata.
+    """Build the co-simulation FMU of a trained surrogate from its ONNX file (or the serialised
+    model, as a pipeline that has just trained it passes it) and its metadata.
 
     The FMU has the interface of the plant it imitates (same inputs, parameters, outputs and
     units) plus the output ``in_envelope``. ``native`` builds it as compiled C instead of on
-    pythonfmu and onnxruntime (:mod:`fmu_build.native`; dynamic surrogates only). An existing
-    ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
+    pythonfmu and onnxruntime (:mod:`vesselfmu.fmu_build.native`; dynamic surrogates only). An
+    existing ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
     """
     check_output(output, FMU_OUTPUT, force)
-    model, meta = read_surrogate(model_path)
+    model, meta = read_surrogate(model)
     if native:
-        from .native import build_native_surrogate_fmu
         return build_native_surrogate_fmu(model, meta, output, force)
-    plant = plants.get_plant(meta["vesselfmu.plant"])
-    identifier = meta["vesselfmu.identifier"]
-    if meta.get("vesselfmu.kind") == "captive":
-        title = f"{identifier['name']} force surrogate of the {plant.title}, captive (PMM)"
-        card = {"kind": "captive surrogate", "plant": plant.name, "title": title,
-                "description": f"Force surrogate ({identifier['name']}, seed 001 set 1) with the "
-                               f"interface of the {plant.name} captive FMU",
-                "sources": list(plant.sources), "identifier": identifier,
-                "recipe": meta["vesselfmu.recipe"],
-                "dataset_sha256": meta["vesselfmu.dataset_sha256"],
-                "metrics": meta["vesselfmu.metrics"], "envelope": meta["vesselfmu.envelope"],
-                "conventions": CONVENTIONS, "parameters": [],
-                "host_requirements": "Python 3 with numpy and onnxruntime"}
-        return _package(stem=f"{plant.name}_captive_{identifier['name'].replace('-', '_')}",
-                        title=title, model_name=f"vesselfmu {identifier['name']} force surrogate",
-                        slave="captive_slave.CaptiveSurrogateSlave",
-                        modules=(captive_slave, onnx_session),
-                        with_plants=False, config={"model": "model.onnx",
-                                                   "draft": meta["vesselfmu.draft"]},
+    plant = meta.imitated_plant()
+    name = meta.identifier["name"]
+    if meta.kind == CAPTIVE:
+        card = cards.captive_surrogate_card(meta, plant)
+        return _package(stem=f"{plant.name}_captive_{name.replace('-', '_')}",
+                        title=card["title"], model_name=f"vesselfmu {name} force surrogate",
+                        slave="captive_slave.CaptiveSurrogateSlave", with_plants=False,
+                        config={"model": "model.onnx", "draft": meta.draft},
                         variables=interface.captive_variables(), card=card,
                         resources={"model.onnx": model}, output=output, force=force,
                         direct_feedthrough=True)
-    missing = [k for k in DYNAMIC_KEYS if k not in meta]
-    if missing:
-        raise ConfigurationError(f"{model_path} is not a dynamic vesselfmu surrogate of this "
-                                 f"version: metadata lacks {', '.join(missing)}; retrain it")
-    plant, params = surrogate_interface(meta)
-    card = surrogate_card(meta, plant, params, "Python 3 with numpy and onnxruntime; pythonfmu's "
-                                               "binary loads the host's libpython")
-    title = card["title"]
-    config = {"model": "model.onnx", "actuators": meta["vesselfmu.actuators"],
-              "actuator_names": list(meta["vesselfmu.inputs"]["actuator"]),
-              "vehicle": meta["vesselfmu.vehicle"], "envelope": meta["vesselfmu.envelope"]}
-    return _package(stem=f"{plant.name}_{identifier['name'].replace('-', '_')}", title=title,
-                    model_name=f"vesselfmu {identifier['name']} surrogate of {plant.name}",
-                    slave="surrogate_slave.SurrogateSlave",
-                    modules=(surrogate_slave, onnx_session),
-                    with_plants=False, config=config,
+    params = meta.plant_parameters(plant)
+    card = cards.surrogate_card(meta, plant, params, "Python 3 with numpy and onnxruntime; "
+                                                     f"{cards.PYTHON_HOST}")
+    config = {"model": "model.onnx", "actuators": meta.actuators,
+              "actuator_names": list(meta.inputs["actuator"]), "vehicle": meta.vehicle,
+              "envelope": meta.envelope}
+    return _package(stem=f"{plant.name}_{name.replace('-', '_')}", title=card["title"],
+                    model_name=f"vesselfmu {name} surrogate of {plant.name}",
+                    slave="surrogate_slave.SurrogateSlave", with_plants=False, config=config,
                     variables=interface.surrogate_variables(plant, params), card=card,
                     resources={"model.onnx": model}, output=output, force=force)

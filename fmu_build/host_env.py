@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 
 @dataclass

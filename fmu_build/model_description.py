@@ -29,6 +29,9 @@ UNITS: dict[str, tuple[dict[str, int], float, dict[str, float]]] = {
     "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0, {"kN.m": 1e-3}),
 }
 PREFERRED_DISPLAY = {"rad": "deg", "rad/s": "deg/s", "rad/s2": "deg/s2"}
+# The DefaultExperiment every vesselfmu FMU declares [s].
+DEFAULT_STEP_SIZE = 0.1
+DEFAULT_STOP_TIME = 1000.0
 
 
 def _number(value: float) -> str:

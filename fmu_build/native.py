@@ -2,7 +2,7 @@
 
 A native FMU needs neither Python nor onnxruntime on the host (no libpython to preload) and
 costs microseconds per step. It is built from the same ONNX file as the Python FMU and behaves
-the same way (:file:`native_surrogate.c` mirrors :mod:`fmu_build.surrogate_slave`): same
+the same way (:file:`runtime/native_surrogate.c` mirrors :mod:`vesselfmu.fmu_build.runtime.surrogate_slave`): same
 modelDescription variables, sub-stepping, equilibrium start, envelope output, errors and FMU
 state. Inside: ``binaries/linux64/<id>.so`` compiled here with the system C compiler
 (``$CC``, else ``cc``), the C sources in ``sources/`` (to recompile on another platform), the
@@ -24,14 +24,18 @@ from pathlib import Path
 
 import onnx
 
-from plants import ConfigurationError
+from vesselfmu import version
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
 
-from . import builder, interface
-from .model_description import model_description_xml
+from . import cards
+from .archive import write_fmu
+from .model_description import DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, model_description_xml
 from .onnx_to_c import translate
-from .surrogate_slave import ENVELOPE_ROUNDING, ENVELOPE_SLACK, MINIMUM_SPEED, parse_bound
+from .runtime import interface
+from .runtime.surrogate_slave import ENVELOPE_ROUNDING, ENVELOPE_SLACK, MINIMUM_SPEED, parse_bound
 
-SLAVE_SOURCE = Path(__file__).with_name("native_surrogate.c")
+SLAVE_SOURCE = Path(interface.__file__).with_name("native_surrogate.c")
 ROLES = {"input": 0, "parameter": 1, "initial": 2, "setting": 3}
 ROLE_OUTPUT = 4
 COMPILER_FLAGS = ("-O2", "-std=c99", "-shared", "-fPIC", "-fvisibility=hidden")
@@ -52,16 +56,16 @@ def _bound(bound, actuator_names) -> tuple[str, str]:
     return str(-1 if name is None else actuator_names.index(name)), repr(value)
 
 
-def model_header(model: bytes, meta: dict, variables, guid: str) -> str:
+def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) -> str:
     """model.h: the variable table, the vehicle layout, surrogate constants and the translated
     step graph."""
     index = {v.name: i for i, v in enumerate(variables)}
     inputs = [v.name for v in variables if v.role == "input"]
-    vehicle = meta["vesselfmu.vehicle"]
+    vehicle = meta.vehicle
     states, features = vehicle["states"], vehicle["features"]
-    actuator_names = list(meta["vesselfmu.inputs"]["actuator"])
-    actuators = meta["vesselfmu.actuators"]
-    envelope = meta["vesselfmu.envelope"]
+    actuator_names = list(meta.inputs["actuator"])
+    actuators = meta.actuators
+    envelope = meta.envelope
     parameters = {v.name for v in variables if v.role == "parameter"}
     roles = [ROLES.get(v.role, ROLE_OUTPUT) for v in variables]
     initial = vehicle["initial_conditions"]
@@ -145,40 +149,37 @@ def compile_library(sources: dict[str, bytes], library_name: str) -> bytes:
         return target.read_bytes()
 
 
-def build_native_surrogate_fmu(model: bytes, meta: dict, output, force: bool = False) -> Path:
+def build_native_surrogate_fmu(model: bytes, meta: SurrogateMetadata, output,
+                               force: bool = False) -> Path:
     """Build the native FMU of a dynamic surrogate (ONNX bytes and metadata) at ``output``."""
-    if meta.get("vesselfmu.kind") == "captive":
+    if meta.kind == CAPTIVE:
         raise ConfigurationError("native FMUs are built for dynamic surrogates only; build "
                                  "force (captive) surrogates without --native")
     folder = platform_folder()
-    plant, params = builder.surrogate_interface(meta)
+    plant = meta.imitated_plant()
+    params = meta.plant_parameters(plant)
     variables = interface.surrogate_variables(plant, params)
-    identifier = meta["vesselfmu.identifier"]
-    version = builder.package_version()
+    name = meta.identifier["name"]
+    release = version()
     slave = SLAVE_SOURCE.read_bytes()
-    digest = hashlib.sha256(model + slave + version.encode()).hexdigest()
+    digest = hashlib.sha256(model + slave + release.encode()).hexdigest()
     guid = str(uuid.UUID(digest[:32]))
-    model_identifier = f"vesselfmu_{plant.name}_{identifier['name'].replace('-', '_')}_native_" \
-                       f"{digest[:12]}"
+    model_identifier = f"vesselfmu_{plant.name}_{name.replace('-', '_')}_native_{digest[:12]}"
     header = model_header(model, meta, variables, guid).encode()
     sources = {SLAVE_SOURCE.name: slave, "model.h": header}
-    card = builder.surrogate_card(meta, plant, params,
-                                  "none: compiled C (FMI 2.0 API and the translated step graph), "
-                                  "libc and libm only")
-    card = {**card, "model_identifier": model_identifier, "vesselfmu_version": version,
+    card = cards.surrogate_card(meta, plant, params,
+                                "none: compiled C (FMI 2.0 API and the translated step graph), "
+                                "libc and libm only")
+    card = {**card, "model_identifier": model_identifier, "vesselfmu_version": release,
             "runtime": f"native C ({folder}, sources in sources/)"}
     xml = model_description_xml(
-        model_identifier=model_identifier, model_name=f"vesselfmu {identifier['name']} surrogate "
-        f"of {plant.name} (native)", description=f"{card['title']} (native)", guid=guid,
-        version=version, variables=variables, step_size=builder.DEFAULT_STEP_SIZE,
-        stop_time=builder.DEFAULT_STOP_TIME, needs_execution_tool=False,
-        source_files=tuple(sources))
+        model_identifier=model_identifier, model_name=f"vesselfmu {name} surrogate of "
+        f"{plant.name} (native)", description=f"{card['title']} (native)", guid=guid,
+        version=release, variables=variables, step_size=DEFAULT_STEP_SIZE,
+        stop_time=DEFAULT_STOP_TIME, needs_execution_tool=False, source_files=tuple(sources))
     members = {"modelDescription.xml": xml,
                f"binaries/{folder}/{model_identifier}.so": compile_library(
                    sources, f"{model_identifier}.so"),
-               "resources/model.onnx": model,
-               "resources/model_card.json": json.dumps(card, indent=2).encode(),
-               "resources/model_card.md": builder.model_card_markdown(card).encode()}
+               "resources/model.onnx": model, **cards.card_members(card)}
     members.update({f"sources/{name}": data for name, data in sources.items()})
-    members["documentation/index.md"] = members["resources/model_card.md"]
-    return builder.write_fmu(members, output, force)
+    return write_fmu(members, output, force)

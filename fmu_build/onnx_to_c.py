@@ -19,7 +19,7 @@ import numpy as np
 import onnx
 from onnx import numpy_helper, shape_inference
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 UNARY = {"Neg": "-({x})", "Sqrt": "sqrt({x})", "Exp": "exp({x})", "Sin": "sin({x})",
          "Cos": "cos({x})", "Sigmoid": "1.0 / (1.0 + exp(-({x})))", "Tanh": "tanh({x})",

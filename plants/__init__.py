@@ -1,6 +1,7 @@
 """Reference vessel plants: physics as pure functions, interfaces as data.
 
 ``get_plant(name)`` returns a :class:`plants.base.Plant`; ``PLANTS`` lists what is available.
+Entry points resolve a plant once (:func:`as_plant`) and pass the object down.
 This package depends on numpy only (see :mod:`plants.base`), because every plant FMU carries a
 copy of it in its resources; the two modules FMUs leave out are :mod:`plants.reference` (a scipy
 check of the integrator) and :mod:`plants.atomic` (atomic file output, used by every package
@@ -8,7 +9,8 @@ downstream).
 """
 
 from . import base, integrators
-from .base import ConfigurationError, Plant, PlantDomainError, Signal
+from .base import (KINDS, SHIP, TWIN_THRUSTER, VECTORED_THRUST, ConfigurationError, Plant,
+                   PlantDomainError, Signal)
 from .auv import AUV
 from .kvlcc2 import KVLCC2
 from .tanker import TANKER
@@ -26,4 +28,10 @@ def get_plant(name: str) -> Plant:
             from None
 
 
-__all__ = ["PLANTS", "base", "integrators", "ConfigurationError", "Plant", "PlantDomainError", "Signal", "get_plant"]
+def as_plant(plant: Plant | str) -> Plant:
+    """``plant`` itself, or the plant of that name (for library functions that take either)."""
+    return plant if isinstance(plant, Plant) else get_plant(plant)
+
+
+__all__ = ["PLANTS", "KINDS", "SHIP", "TWIN_THRUSTER", "VECTORED_THRUST", "base", "integrators",
+           "ConfigurationError", "Plant", "PlantDomainError", "Signal", "as_plant", "get_plant"]

@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter, require_positive
+from .base import (VECTORED_THRUST, ConfigurationError, Plant, PlantDomainError, Signal,
+                   parameter, require_positive)
 from .hydro import crossflow_drag
 from .surface import bisect_root
 
@@ -255,6 +256,7 @@ def derived_outputs(state: np.ndarray, p: AUVParameters) -> dict:
 
 AUV = Plant(
     name="auv",
+    kind=VECTORED_THRUST,
     title="Torpedo AUV with a vectored thruster (REMUS 100-class hull)",
     description=__doc__.strip().split("\n")[0],
     sources=(

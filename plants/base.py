@@ -97,19 +97,28 @@ def replace_parameters(params, changes: Mapping[str, float]):
     return updated
 
 
+# The kinds of vehicle: how a craft is steered decides its surrogate layout, its recipes, its
+# campaign and its report (each module downstream maps the kind to its own piece).
+SHIP = "ship"                      # rudder and shaft speed, in water of finite depth
+TWIN_THRUSTER = "twin-thruster"    # two fixed thrusters, differential thrust, current
+VECTORED_THRUST = "vectored-thrust"  # one thrust vector at the stern, 6 DOF
+KINDS = (SHIP, TWIN_THRUSTER, VECTORED_THRUST)
+
+
 @dataclass(frozen=True)
 class Plant:
     """A reference vessel model: its interface as data and its physics as pure functions.
 
-    ``derivatives(state, inputs, params) -> state_rate`` (numpy arrays in the order of
-    ``states`` and ``inputs``); ``initial_state(inputs, params, initial_conditions) -> state``;
-    ``derived_outputs(state, params) -> dict`` for outputs that are functions of the state;
-    ``hydrodynamic_forces(kinematics, rudder_angle, shaft_speed, water_depth, params)`` ->
-    (X, Y, N) in N, N, N m; ``check_inputs(inputs, params)`` raises
+    ``kind`` is one of :data:`KINDS`. ``derivatives(state, inputs, params) -> state_rate``
+    (numpy arrays in the order of ``states`` and ``inputs``); ``initial_state(inputs, params,
+    initial_conditions) -> state``; ``derived_outputs(state, params) -> dict`` for outputs that
+    are functions of the state; ``hydrodynamic_forces(kinematics, rudder_angle, shaft_speed,
+    water_depth, params)`` -> (X, Y, N) in N, N, N m; ``check_inputs(inputs, params)`` raises
     :class:`PlantDomainError` for inputs the model cannot take.
     """
 
     name: str
+    kind: str
     title: str
     description: str
     sources: tuple[str, ...]
@@ -123,6 +132,11 @@ class Plant:
     derived_outputs: Callable[[np.ndarray, object], dict]
     check_inputs: Callable[[np.ndarray, object], None]
     hydrodynamic_forces: Callable[..., tuple[float, float, float]] | None = None
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ConfigurationError(f"unknown kind of vehicle '{self.kind}' for plant "
+                                     f"'{self.name}'; allowed: {', '.join(KINDS)}")
 
     @property
     def state_names(self) -> tuple[str, ...]:

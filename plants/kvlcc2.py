@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuators import rudder_rate, shaft_acceleration
-from .base import ConfigurationError, Plant, PlantDomainError, parameter, require_positive
+from .base import SHIP, ConfigurationError, Plant, PlantDomainError, parameter, require_positive
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES, bisect_root,
                       speed_output, straight_running, surface_inputs)
 
@@ -270,6 +270,7 @@ DEFAULT_PARAMETERS = KVLCC2Parameters()
 
 KVLCC2 = Plant(
     name="kvlcc2",
+    kind=SHIP,
     title="KVLCC2 7 m model, MMG standard method (Yasukawa & Yoshimura 2015)",
     description=__doc__.strip().split("\n")[0],
     sources=(

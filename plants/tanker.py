@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuators import rudder_rate, shaft_acceleration
-from .base import ConfigurationError, Plant, PlantDomainError, parameter, require_positive
+from .base import SHIP, ConfigurationError, Plant, PlantDomainError, parameter, require_positive
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES,
                       bisect_root, speed_output, straight_running, surface_inputs)
 
@@ -232,6 +232,7 @@ check_inputs, initial_state = straight_running(_check_depth, straight_line_speed
 
 TANKER = Plant(
     name="tanker",
+    kind=SHIP,
     title="Esso 190k dwt tanker (Van Berlekom & Goddard 1972)",
     description=__doc__.strip().split("\n")[0],
     sources=(

@@ -34,7 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ConfigurationError, Plant, PlantDomainError, Signal, parameter, require_positive
+from .base import (TWIN_THRUSTER, ConfigurationError, Plant, PlantDomainError, Signal,
+                   parameter, require_positive)
 from .hydro import crossflow_drag
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES, bisect_root,
                       speed_output)
@@ -205,6 +206,7 @@ DEFAULT_PARAMETERS = USVParameters()
 
 USV = Plant(
     name="usv",
+    kind=TWIN_THRUSTER,
     title="Twin-thruster USV, differential thrust (Otter parameters)",
     description=__doc__.strip().split("\n")[0],
     sources=(

@@ -10,18 +10,17 @@ Y/(U^2 L^2), N/(U^2 L^3). Exported to ONNX as one float64 graph ``kinematics`` (
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
 import onnx
 from onnx import TensorProto, helper
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 from .dynamics import Scaler
 from .vehicles import GRAVITY, MINIMUM_SPEED
-from .onnx_export import OPSET, Graph, jsonable
+from .onnx_export import OPSET, Graph
 
 INPUT_NAMES = ("u", "v", "r", "u_dot", "v_dot", "r_dot", "rudder_angle", "shaft_speed",
                "water_depth")
@@ -81,8 +80,9 @@ class ForceSurrogate:
         scaled = self.input_scaler_.transform(self.network_inputs(x))
         return self.output_scaler_.inverse(self.identifier.predict(scaled)) * self.force_scale(x)
 
-    def to_onnx(self, metadata: dict) -> bytes:
-        """The force graph with ``metadata`` (JSON values) as metadata_props, checked."""
+    def to_onnx(self, metadata) -> bytes:
+        """The force graph with ``metadata`` (a captive
+        :class:`surrogates.model_metadata.SurrogateMetadata`) as metadata_props, checked."""
         graph, L = Graph(), self.length
         x = "kinematics"
 
@@ -122,7 +122,6 @@ class ForceSurrogate:
                               graph.initializers),
             producer_name="vesselfmu", opset_imports=[helper.make_opsetid("", OPSET)])
         model.ir_version = 9
-        helper.set_model_props(model, {k: json.dumps(v, default=jsonable)
-                                       for k, v in metadata.items()})
+        metadata.attach(model)
         onnx.checker.check_model(model, full_check=True)
         return model.SerializeToString()

@@ -11,7 +11,10 @@ actuator states, which is all it needs (the actuator dynamics are modelled expli
 Recipes (all start where the plant starts for their first commands: the straight-line
 equilibrium):
 
-* ``seed000`` (ships): seed 000's experiment: rudder command A sin(omega t), A = 35 deg,
+Each recipe is made for kinds of vehicle (:data:`vesselfmu.plants.KINDS`), ``seed000`` for the
+tanker alone; "random" names each kind's own random excitation.
+
+* ``seed000`` (the tanker): seed 000's experiment: rudder command A sin(omega t), A = 35 deg,
   omega = 9 deg/s, through the plant's servo (rate limit 2.33 deg/s, limit 35 deg), constant
   80 rpm, deep water (1000 m), 3000 samples at 1 s.
 * ``random`` (ships): episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five,
@@ -21,8 +24,8 @@ equilibrium):
   alternately to port and starboard (0-35 deg, holds 15-150 s).
 * ``prbs`` (ships): a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
   127 clocks), constant shaft speed and depth.
-* ``usv-random`` and ``auv-random`` (``random`` for those plants): :func:`usv_random_commands`,
-  :func:`auv_random_levels` (at 0.1 s).
+* ``usv-random`` and ``auv-random`` (``random`` for twin-thruster and vectored-thrust craft):
+  :func:`usv_random_commands`, :func:`auv_random_levels` (at 0.1 s).
 """
 
 from __future__ import annotations
@@ -31,19 +34,20 @@ import csv
 import hashlib
 import io
 import math
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
-import plants
-from plants import ConfigurationError
-from plants.atomic import OutputKind, write_bytes
-from plants.integrators import advance, simulate
+from vesselfmu import plants
+from vesselfmu.plants import SHIP, TWIN_THRUSTER, VECTORED_THRUST, ConfigurationError, Plant
+from vesselfmu.plants.atomic import OutputKind, write_bytes
+from vesselfmu.plants.auv import AUV
+from vesselfmu.plants.integrators import advance, simulate
+from vesselfmu.plants.tanker import TANKER
+from vesselfmu.plants.usv import USV
+
+from .fmu_runner import FmuFile
 
 STATE_NAMES = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed")
 STATE_UNITS = ("m/s", "m/s", "rad/s", "m", "m", "rad", "rad", "rpm")
@@ -196,8 +200,7 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
     shallow-water parameter the hydrodynamics depend on, is uniform; changed over a 120 s ramp
     linear in z: a ramp linear in h would pass the shallow end of a 1000 m change within a few
     seconds, where the mean acceleration between samples is no longer the acceleration at their
-    mean state (measured, 1 s samples: 99 % of the targets' error in u_dot and v_dot),
-    runs straight for 150-400 s so the ship settles near its approach speed, then steers with
+    mean state), runs straight for 150-400 s so the ship settles near its approach speed, then steers with
     rudder levels alternately to port and starboard (0-``rudder_max_deg``, held 15-150 s).
     The first episode is at full shaft speed in deep water. Every duration is multiplied by
     ``time_scale`` (Froude scaling of the tanker's seconds to another ship, see
@@ -273,7 +276,7 @@ def usv_random_commands(samples: int = 30000, sample_time: float = 0.1, seed: in
     ``common_fraction`` of the holds (so straight runs at full ahead and astern are in the data);
     episodes of 300 s with a constant current in a fraction ``current_fraction`` of them (speed
     uniform up to ``current_max`` m/s, any direction), still water otherwise."""
-    params = plants.get_plant("usv").default_parameters
+    params = USV.default_parameters
     ahead = params.thruster_speed_limit if ahead is None else ahead
     astern = params.thruster_astern_limit if astern is None else astern
     rng = np.random.default_rng(seed)
@@ -299,7 +302,7 @@ def auv_random_levels(samples: int = 20000, sample_time: float = 0.1, seed: int 
     (the plant's limit by default), holds of 2-10 s, a fifth of the yaw levels hard over. The
     pitch level is trimmed by the pitch angle when applied (:func:`auv_pitch_trim`), so the
     vehicle does not loop."""
-    params = plants.get_plant("auv").default_parameters
+    params = AUV.default_parameters
     rng = np.random.default_rng(seed)
     limit = params.deflection_limit if deflection_deg is None else deflection_deg * DEG
     high = params.thrust_limit if thrust_range[1] is None else thrust_range[1]
@@ -313,19 +316,18 @@ def auv_pitch_trim(levels: np.ndarray, state: dict) -> np.ndarray:
     return np.array([levels[0], levels[1], levels[2] - state["theta"]])
 
 
-def ship_time_scale(plant_name: str) -> float:
+def ship_time_scale(plant: Plant) -> float:
     """sqrt(L / L_tanker): the factor on the tanker recipes' durations that gives another ship
     the same manoeuvres in Froude-scaled time (t sqrt(g / L) kept)."""
-    tanker = plants.get_plant("tanker").default_parameters.length
-    return math.sqrt(plants.get_plant(plant_name).default_parameters.length / tanker)
+    return math.sqrt(plant.default_parameters.length / TANKER.default_parameters.length)
 
 
-def _random_ship_defaults(plant_name: str) -> dict:
+def _random_ship_defaults(plant: Plant) -> dict:
     """The ship's draft, its shaft speeds (3/8 of the approach speed up to it, 30-80 rpm on the
     tanker), Froude-scaled time, and deep water only when the plant has no shallow range."""
-    params = plants.get_plant(plant_name).default_parameters
-    scale = ship_time_scale(plant_name)
-    approach = plants.get_plant(plant_name).input_start("shaft_speed_command")
+    params = plant.default_parameters
+    scale = ship_time_scale(plant)
+    approach = plant.input_start("shaft_speed_command")
     defaults = {"sample_time": scale, "time_scale": scale, "draft": params.draft,
                 "shaft_speed_range": (0.375 * approach, approach)}
     if params.minimum_water_depth / params.draft >= DEPTH_RATIO_RANGE[1]:
@@ -333,46 +335,60 @@ def _random_ship_defaults(plant_name: str) -> dict:
     return defaults
 
 
-def _prbs_ship_defaults(plant_name: str) -> dict:
-    scale = ship_time_scale(plant_name)
+def _prbs_ship_defaults(plant: Plant) -> dict:
+    scale = ship_time_scale(plant)
     return {"sample_time": scale, "clock_period": 20.0 * scale,
-            "shaft_speed": plants.get_plant(plant_name).input_start("shaft_speed_command")}
+            "shaft_speed": plant.input_start("shaft_speed_command")}
 
 
 @dataclass(frozen=True)
 class Recipe:
-    """A command generator, the plants it is made for, its settings for a plant
-    (``defaults(plant) -> dict``, at least the sample time [s]) and an optional feedback
-    (levels row, state by name) -> inputs applied at each sample."""
+    """A command generator, the kinds of vehicle it is made for (and, when it is one plant's
+    experiment, that plant), its settings for a plant (``defaults(plant) -> dict``, at least the
+    sample time [s]) and an optional feedback (levels row, state by name) -> inputs applied at
+    each sample."""
 
     generator: object
-    plants: tuple[str, ...]
+    kinds: tuple[str, ...]
     defaults: object
     feedback: object = None
+    plant: str | None = None
+
+    def serves(self, plant: Plant) -> bool:
+        return plant.kind in self.kinds and self.plant in (None, plant.name)
 
 
-SHIPS = ("tanker", "kvlcc2")
-RECIPES = {"seed000": Recipe(seed000_commands, ("tanker",), lambda _: {"sample_time": 1.0}),
-           "random": Recipe(random_commands, SHIPS, _random_ship_defaults),
-           "prbs": Recipe(prbs_commands, SHIPS, _prbs_ship_defaults),
-           "usv-random": Recipe(usv_random_commands, ("usv",), lambda _: {"sample_time": 0.1}),
-           "auv-random": Recipe(auv_random_levels, ("auv",), lambda _: {"sample_time": 0.1},
-                                auv_pitch_trim)}
-# "random" names each plant's random excitation.
-RANDOM = {"usv": "usv-random", "auv": "auv-random"}
+RECIPES = {"seed000": Recipe(seed000_commands, (SHIP,), lambda _: {"sample_time": 1.0},
+                             plant=TANKER.name),
+           "random": Recipe(random_commands, (SHIP,), _random_ship_defaults),
+           "prbs": Recipe(prbs_commands, (SHIP,), _prbs_ship_defaults),
+           "usv-random": Recipe(usv_random_commands, (TWIN_THRUSTER,),
+                                lambda _: {"sample_time": 0.1}),
+           "auv-random": Recipe(auv_random_levels, (VECTORED_THRUST,),
+                                lambda _: {"sample_time": 0.1}, auv_pitch_trim)}
+# "random" names each kind's random excitation.
+RANDOM = {SHIP: "random", TWIN_THRUSTER: "usv-random", VECTORED_THRUST: "auv-random"}
 
 
-def recipe_for(name: str, plant: str = "tanker") -> tuple[str, Recipe]:
-    """(full name, recipe) of recipe ``name`` for ``plant`` ("random" is the plant's own)."""
-    name = RANDOM.get(plant, name) if name == "random" else name
+def default_recipe(plant: Plant) -> str:
+    """The recipe ``train`` uses when none is given: an experiment made for this very plant
+    (seed 000's, on the tanker), else its kind's random excitation."""
+    return next((name for name, recipe in RECIPES.items() if recipe.plant == plant.name),
+                "random")
+
+
+def recipe_for(name: str, plant: Plant) -> tuple[str, Recipe]:
+    """(full name, recipe) of recipe ``name`` for ``plant`` ("random" is its kind's own)."""
+    name = RANDOM[plant.kind] if name == "random" else name
     recipe = RECIPES.get(name)
     if recipe is None:
         raise ConfigurationError(f"unknown recipe '{name}'; allowed: {', '.join(RECIPES)}")
-    if plant not in recipe.plants:
-        allowed = [n for n, r in RECIPES.items() if plant in r.plants]
-        raise ConfigurationError(f"recipe '{name}' is for {', '.join(recipe.plants)}, not "
-                                 f"'{plant}'; allowed for {plant}: {', '.join(allowed)}"
-                                 + (" (or random)" if plant in RANDOM else ""))
+    if not recipe.serves(plant):
+        allowed = [n for n, r in RECIPES.items() if r.serves(plant)]
+        made_for = recipe.plant or " and ".join(f"{k} plants" for k in recipe.kinds)
+        raise ConfigurationError(f"recipe '{name}' is for {made_for}, not '{plant.name}'; "
+                                 f"allowed for {plant.name}: {', '.join(allowed)}"
+                                 + ("" if "random" in allowed else " (or random)"))
     return name, recipe
 
 
@@ -383,19 +399,19 @@ def _generate(name: str, recipe: Recipe, settings: dict) -> np.ndarray:
         raise ConfigurationError(f"bad settings for recipe '{name}': {error}") from None
 
 
-def recipe_commands(name: str, plant: str = "tanker", **settings) -> np.ndarray:
+def recipe_commands(name: str, plant: Plant | str = "tanker", **settings) -> np.ndarray:
     """The command (or level) history (samples, n_inputs) of recipe ``name`` on ``plant``: its
     defaults for the plant, updated by ``settings``."""
+    plant = plants.as_plant(plant)
     name, recipe = recipe_for(name, plant)
     return _generate(name, recipe, {**recipe.defaults(plant), **settings})
 
 
 # --------------------------------------------------------------------------- executors
-def run_on_plant(plant_name: str, levels: np.ndarray, sample_time: float, feedback=None,
+def run_on_plant(plant: Plant, levels: np.ndarray, sample_time: float, feedback=None,
                  max_step: float = 0.1, parameters: dict | None = None):
     """(states (samples, n_states), applied inputs (samples, n_inputs)) of the Python plant;
     row 0 is the start. ``feedback`` turns each row of levels into the inputs applied."""
-    plant = plants.get_plant(plant_name)
     params = plants.base.replace_parameters(plant.default_parameters, parameters or {})
     names = plant.state_names
     applied = np.array(levels, dtype=float)
@@ -411,50 +427,37 @@ def run_on_plant(plant_name: str, levels: np.ndarray, sample_time: float, feedba
     return states, applied
 
 
-def run_on_fmu(fmu_path, levels: np.ndarray, sample_time: float, plant_name: str = "tanker",
-               feedback=None):
-    """(states, applied inputs) of a plant FMU with ``plant_name``'s interface under the
-    recipe, through fmpy."""
-    plant = plants.get_plant(plant_name)
-    description = read_model_description(str(fmu_path))
-    refs = {v.name: v.valueReference for v in description.modelVariables}
-    missing = [n for n in plant.state_names + plant.input_names if n not in refs]
-    if missing:
-        raise ConfigurationError(f"FMU {fmu_path} lacks the {plant_name} variables "
-                                 f"{', '.join(missing)}")
-    unzipdir = extract(str(fmu_path), tempfile.mkdtemp(prefix="vesselfmu-data-"))
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipdir,
-                    modelIdentifier=description.coSimulation.modelIdentifier,
-                    instanceName="dataset")
-    outputs = [refs[n] for n in plant.state_names]
-    inputs = [refs[n] for n in plant.input_names]
-    states = np.empty((len(levels), len(outputs)))
-    applied = np.array(levels, dtype=float)
-    try:
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.setReal(inputs, list(applied[0]))
-        fmu.exitInitializationMode()
-        for k in range(len(levels)):
-            states[k] = fmu.getReal(outputs)
-            if feedback is not None:
-                applied[k] = feedback(levels[k], dict(zip(plant.state_names, states[k])))
-            if k + 1 < len(levels):
-                fmu.setReal(inputs, list(applied[k]))
-                fmu.doStep(currentCommunicationPoint=k * sample_time,
-                           communicationStepSize=sample_time)
-        fmu.terminate()
-        fmu.freeInstance()
-    finally:
-        shutil.rmtree(unzipdir, ignore_errors=True)
+def run_on_fmu(fmu_path, levels: np.ndarray, sample_time: float, plant: Plant, feedback=None):
+    """(states, applied inputs) of a plant FMU with ``plant``'s interface under the recipe,
+    through fmpy."""
+    with FmuFile(fmu_path) as fmu_file:
+        missing = [n for n in plant.state_names + plant.input_names
+                   if n not in fmu_file.references]
+        if missing:
+            raise ConfigurationError(f"FMU {fmu_path} lacks the {plant.name} variables "
+                                     f"{', '.join(missing)}")
+        outputs, inputs = fmu_file.refs(plant.state_names), fmu_file.refs(plant.input_names)
+        states = np.empty((len(levels), len(outputs)))
+        applied = np.array(levels, dtype=float)
+        with fmu_file.instance("dataset", logging=False) as instance:
+            fmu = instance.fmu
+            instance.initialise(dict(zip(plant.input_names, applied[0])))
+            for k in range(len(levels)):
+                states[k] = fmu.getReal(outputs)
+                if feedback is not None:
+                    applied[k] = feedback(levels[k], dict(zip(plant.state_names, states[k])))
+                if k + 1 < len(levels):
+                    fmu.setReal(inputs, list(applied[k]))
+                    fmu.doStep(currentCommunicationPoint=k * sample_time,
+                               communicationStepSize=sample_time)
     return states, applied
 
 
-def make_dataset(recipe: str, plant: str = "tanker", fmu=None, sample_time: float | None = None,
-                 **settings) -> Dataset:
+def make_dataset(recipe: str, plant: Plant | str = "tanker", fmu=None,
+                 sample_time: float | None = None, **settings) -> Dataset:
     """Run recipe ``recipe`` on the Python plant ``plant``, or on the plant FMU ``fmu`` (with
     ``plant``'s interface); ``sample_time`` defaults to the recipe's."""
+    plant = plants.as_plant(plant)
     name, spec = recipe_for(recipe, plant)
     settings = {**spec.defaults(plant), **settings}
     if sample_time is not None:
@@ -466,13 +469,13 @@ def make_dataset(recipe: str, plant: str = "tanker", fmu=None, sample_time: floa
         source = {"fmu": Path(fmu).name}
     else:
         states, applied = run_on_plant(plant, levels, sample_time, spec.feedback)
-        source = {"plant": plant}
-    names = plants.get_plant(plant).input_names
+        source = {"plant": plant.name}
+    names = plant.input_names
     return Dataset(time=np.arange(len(levels)) * sample_time, states=states,
                    water_depth=applied[:, names.index("water_depth")].copy()
                    if "water_depth" in names else None, sample_time=sample_time,
                    recipe={"name": name, **settings, **source},
-                   commands=applied, state_names=plants.get_plant(plant).state_names)
+                   commands=applied, state_names=plant.state_names)
 
 
 # --------------------------------------------------------------------------- recorded trials

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from plants import ConfigurationError, Plant
-from plants.integrators import advance, rk4_step
+from vesselfmu.plants import ConfigurationError, Plant
+from vesselfmu.plants.integrators import advance, rk4_step
 
 from .datasets import Dataset
 from .vehicles import NUMPY, Vehicle
@@ -32,8 +32,7 @@ def midpoint_pairs(segment: Dataset, vehicle: Vehicle) -> tuple[np.ndarray, np.n
     environment), target: the learned velocities' change over the sample time, less the known
     (kinematic) acceleration at the midpoint. The midpoint rule is second-order accurate and,
     unlike a spline slope, does not ring where the rudder servo's rate limit puts kinks into the
-    response (measured on the tanker: 0.06-0.6 percent RMS error against the true accelerations at
-    1 s samples, four times less than a cubic spline).
+    response.
     """
     if len(segment) < 2:
         raise ConfigurationError(f"a segment needs at least 2 samples, got {len(segment)}")
@@ -181,7 +180,8 @@ class DynamicSurrogate:
                     raise ConfigurationError(f"{bound['name']} = {value:g}: {bound['why']}")
 
         return Plant(
-            name="surrogate", title=f"{type(self.identifier).__name__} surrogate",
+            name="surrogate", kind=reference.kind,
+            title=f"{type(self.identifier).__name__} surrogate",
             description="data-driven surrogate", sources=(), states=reference.states,
             inputs=reference.inputs, derived=reference.derived,
             initial_conditions=reference.initial_conditions, default_parameters=self.actuators,

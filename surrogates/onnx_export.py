@@ -16,16 +16,17 @@ Graph outputs:
 Inside: the vehicle's formulas (:mod:`surrogates.vehicles`, written once for numpy and for this
 graph), input scaling, the identifier's network, output scaling, kinematics and actuator
 dynamics, exactly as :class:`surrogates.dynamics.DynamicSurrogate`. Metadata (metadata_props,
-JSON values) describe names, units, envelope, recipe and metrics.
+JSON values) describe names, units, envelope, recipe and metrics
+(:mod:`surrogates.model_metadata`).
 """
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
+
+from .model_metadata import SurrogateMetadata
 
 OPSET = 20
 
@@ -191,57 +192,31 @@ def step_graph(surrogate) -> onnx.GraphProto:
 
 def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha256: str,
                  sample_time: float, metrics: dict, plant: str) -> bytes:
-    """Serialized ONNX model (checked with full_check) with vesselfmu metadata."""
+    """Serialized ONNX model (checked with full_check) with vesselfmu metadata
+    (:class:`surrogates.model_metadata.SurrogateMetadata`)."""
     model = helper.make_model(step_graph(surrogate), producer_name="vesselfmu",
                               opset_imports=[helper.make_opsetid("", OPSET)])
     model.ir_version = 9
     vehicle = surrogate.vehicle
-    metadata = {
-        "vesselfmu.inputs": {"state": vehicle.state_names, "command": vehicle.command_names,
-                             "dt": ["dt"], "actuator": vehicle.actuator_names},
-        "vesselfmu.outputs": {"next_state": vehicle.state_names,
-                              "state_derivative": [f"{n}_dot" for n in vehicle.state_names],
-                              "next_features": vehicle.feature_names},
-        "vesselfmu.units": {**dict(zip(vehicle.state_names, vehicle.state_units)),
-                            **dict(zip(vehicle.command_names, vehicle.command_units)), "dt": "s",
-                            **dict(zip(vehicle.feature_names, vehicle.feature_units)),
-                            **dict(zip(vehicle.target_names, vehicle.target_units))},
-        "vesselfmu.sample_time": sample_time,
-        "vesselfmu.envelope": surrogate.envelope_,
-        "vesselfmu.identifier": {"name": identifier_name,
-                                 "hyper_parameters": surrogate.identifier.get_params(),
-                                 "features": vehicle.feature_names,
-                                 "targets": vehicle.target_names,
-                                 "network_inputs": vehicle.network_input_names,
-                                 "network_outputs": vehicle.network_output_names,
-                                 "scaling": surrogate.scaling,
-                                 "summary": surrogate.identifier.summary_},
-        "vesselfmu.recipe": recipe,
-        "vesselfmu.dataset_sha256": dataset_sha256,
-        "vesselfmu.metrics": metrics,
-        "vesselfmu.plant": plant,
-        "vesselfmu.vehicle": vehicle.as_dict(),
-        "vesselfmu.actuators": surrogate.actuators,
-        "vesselfmu.draft": vehicle.draft,
-        "vesselfmu.length": vehicle.length,
-    }
-    helper.set_model_props(model, {k: json.dumps(v, default=jsonable) for k, v in
-                                   metadata.items()})
+    SurrogateMetadata(
+        inputs={"state": vehicle.state_names, "command": vehicle.command_names, "dt": ["dt"],
+                "actuator": vehicle.actuator_names},
+        outputs={"next_state": vehicle.state_names,
+                 "state_derivative": [f"{n}_dot" for n in vehicle.state_names],
+                 "next_features": vehicle.feature_names},
+        units={**dict(zip(vehicle.state_names, vehicle.state_units)),
+               **dict(zip(vehicle.command_names, vehicle.command_units)), "dt": "s",
+               **dict(zip(vehicle.feature_names, vehicle.feature_units)),
+               **dict(zip(vehicle.target_names, vehicle.target_units))},
+        sample_time=sample_time, envelope=surrogate.envelope_,
+        identifier={"name": identifier_name,
+                    "hyper_parameters": surrogate.identifier.get_params(),
+                    "features": vehicle.feature_names, "targets": vehicle.target_names,
+                    "network_inputs": vehicle.network_input_names,
+                    "network_outputs": vehicle.network_output_names,
+                    "scaling": surrogate.scaling, "summary": surrogate.identifier.summary_},
+        recipe=recipe, dataset_sha256=dataset_sha256, metrics=metrics, plant=plant,
+        vehicle=vehicle.as_dict(), actuators=surrogate.actuators, draft=vehicle.draft,
+        length=vehicle.length).attach(model)
     onnx.checker.check_model(model, full_check=True)
     return model.SerializeToString()
-
-
-def jsonable(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, tuple):
-        return list(value)
-    raise TypeError(f"cannot write {type(value).__name__} to JSON")
-
-
-def metadata(model_bytes: bytes) -> dict:
-    """The vesselfmu metadata of a serialized model, JSON-decoded."""
-    model = onnx.load_from_string(model_bytes)
-    return {p.key: json.loads(p.value) for p in model.metadata_props}

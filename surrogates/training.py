@@ -12,24 +12,25 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from google.protobuf.message import DecodeError
 
-from plants import get_plant
-from plants.atomic import OutputKind, write_bytes
+from vesselfmu.plants import Plant, as_plant
+from vesselfmu.plants.atomic import OutputKind, write_bytes
 
 from . import datasets
 from .dynamics import DynamicSurrogate, free_run_error, training_arrays
 from .identifiers import make_identifier
-from .onnx_export import export_model, metadata
+from .model_metadata import SurrogateMetadata
+from .onnx_export import export_model
 from .vehicles import vehicle_of
 
 
 def is_surrogate_model(path) -> bool:
     """True for an ONNX file written by vesselfmu (a surrogate with vesselfmu metadata)."""
     try:
-        return "vesselfmu.identifier" in metadata(Path(path).read_bytes())
-    except (OSError, ValueError, DecodeError):
+        SurrogateMetadata.read(Path(path).read_bytes())
+    except (OSError, ValueError):  # ConfigurationError is a ValueError
         return False
+    return True
 
 
 ONNX_OUTPUT = OutputKind("ONNX model", ".onnx", is_surrogate_model)
@@ -58,24 +59,25 @@ def split_metrics(surrogate: DynamicSurrogate, segments) -> dict:
             "samples": int(len(x))}
 
 
-def load_data(recipe: str, plant: str = "tanker", fmu=None, trial=None, water_depth=None,
-              **settings) -> datasets.Dataset:
+def load_data(recipe: str, plant: Plant | str = "tanker", fmu=None, trial=None,
+              water_depth=None, **settings) -> datasets.Dataset:
     """The identification dataset: a recipe run on the Python plant or an FMU, or a CSV trial."""
     if trial is not None:
         return datasets.load_trial_csv(trial, water_depth=water_depth)
     return datasets.make_dataset(recipe, plant=plant, fmu=fmu, **settings)
 
 
-def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: str = "tanker",
+def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: Plant | str = "tanker",
                     hyper_parameters: dict | None = None, draft: float | None = None,
                     length: float | None = None, actuators: dict | None = None,
                     progress=None) -> TrainingResult:
     """Fit identifier ``identifier`` on ``dataset`` as a surrogate of ``plant``; actuator
     settings, draft and length default to the plant's (give them for a trial of another vessel)."""
+    plant = as_plant(plant)
     vehicle = vehicle_of(plant, length=length, draft=draft)
     estimator = make_identifier(identifier, **(hyper_parameters or {}))
     surrogate = DynamicSurrogate(estimator, vehicle, actuators or vehicle.actuator_settings(
-        get_plant(plant).default_parameters))
+        plant.default_parameters))
     parts = datasets.split(dataset)
     started = time.perf_counter()
     surrogate.fit(parts["train"], parts["validation"], progress=progress)
@@ -84,7 +86,7 @@ def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: str = "ta
                "test": split_metrics(surrogate, parts["test"])}
     model = export_model(surrogate, identifier_name=identifier, recipe=dataset.recipe,
                          dataset_sha256=dataset.sha256(), sample_time=dataset.sample_time,
-                         metrics=metrics, plant=plant)
+                         metrics=metrics, plant=plant.name)
     return TrainingResult(name=identifier, surrogate=surrogate, dataset=dataset, parts=parts,
                           metrics=metrics, seconds=seconds, onnx=model)
 

@@ -36,7 +36,7 @@ from functools import cached_property
 
 import numpy as np
 
-from plants import ConfigurationError, get_plant
+from vesselfmu.plants import SHIP, TWIN_THRUSTER, VECTORED_THRUST, ConfigurationError, Plant
 
 GRAVITY = 9.81
 MINIMUM_SPEED = 0.1  # m/s; keeps the prime system finite at (near) standstill
@@ -69,9 +69,9 @@ def _clip(ops, value, lower, upper):
 
 
 class Vehicle(ABC):
-    """A layout (see the module docstring); subclasses give the formulas."""
+    """A layout (see the module docstring) of the imitated ``plant``; subclasses give the
+    formulas."""
 
-    plant_name: str
     learned: tuple[str, ...]          # states whose rates the network learns (the first ones)
     actuator_states: tuple[str, ...]  # states driven by the actuator dynamics (the last ones)
     feature_names: tuple[str, ...]
@@ -90,19 +90,25 @@ class Vehicle(ABC):
     # image, signs (T,) of the learned accelerations in the mirror image); None otherwise.
     mirror_map = None
 
-    def __init__(self, length: float, draft: float | None = None):
+    def __init__(self, plant: Plant, length: float, draft: float | None = None):
         """``draft`` [m] only for a vehicle whose water depth matters (None otherwise)."""
         checked = {"length": length} if draft is None else {"length": length, "draft": draft}
         for name, value in checked.items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigurationError(f"{name} must be a finite number > 0 m, got {value!r}")
+        self.plant = plant
         self.length = float(length)
         self.draft = None if draft is None else float(draft)
 
+    @classmethod
+    def of(cls, plant: Plant, length: float, draft: float | None = None) -> "Vehicle":
+        """The layout of ``plant`` (a draft only where the water depth matters)."""
+        return cls(plant, length)
+
     # ------------------------------------------------------------ interface of the plant
     @property
-    def plant(self):
-        return get_plant(self.plant_name)
+    def plant_name(self) -> str:
+        return self.plant.name
 
     @cached_property
     def state_names(self) -> tuple[str, ...]:
@@ -250,11 +256,14 @@ class SurfaceShip(Vehicle):
         return [{"name": "water_depth", "lower": self.draft, "strict": True,
                  "why": f"the water depth must exceed the draft ({self.draft:g} m)"}]
 
-    def __init__(self, plant_name: str, length: float, draft: float):
+    def __init__(self, plant: Plant, length: float, draft: float):
         if draft is None:
             raise ConfigurationError("a surface ship needs its draft")
-        super().__init__(length, draft)
-        self.plant_name = plant_name
+        super().__init__(plant, length, draft)
+
+    @classmethod
+    def of(cls, plant: Plant, length: float, draft: float | None = None) -> "SurfaceShip":
+        return cls(plant, length, plant.default_parameters.draft if draft is None else draft)
 
     def environment(self, ops, command):
         return ops.columns(command, 2, 3)  # water depth
@@ -308,7 +317,6 @@ class SurfaceShip(Vehicle):
 class TwinThrusterCraft(Vehicle):
     """Two fixed thrusters, differential thrust, optional constant current (USV)."""
 
-    plant_name = "usv"
     learned = ("u", "v", "r")
     actuator_states = ("port_thruster_speed", "starboard_thruster_speed")
     feature_names = ("u_r", "v_r", "r", "port_thruster_speed", "starboard_thruster_speed")
@@ -363,7 +371,6 @@ class TwinThrusterCraft(Vehicle):
 class VectoredThrustAUV(Vehicle):
     """6-DOF AUV with one thrust vector (AUV)."""
 
-    plant_name = "auv"
     learned = ("u", "v", "w", "p", "q", "r")
     actuator_states = ("thrust", "thrust_yaw_angle", "thrust_pitch_angle")
     feature_names = ("u", "v", "w", "p", "q", "r", "phi", "theta", "thrust", "thrust_yaw_angle",
@@ -408,12 +415,13 @@ class VectoredThrustAUV(Vehicle):
         return ops.concat(thrust, deflection)
 
 
-def vehicle_of(plant_name: str, length: float | None = None, draft: float | None = None) -> Vehicle:
-    """The layout for plant ``plant_name``; length and draft default to the plant's."""
-    params = get_plant(plant_name).default_parameters
-    length = params.length if length is None else length
-    if plant_name == "usv":
-        return TwinThrusterCraft(length)
-    if plant_name == "auv":
-        return VectoredThrustAUV(length)
-    return SurfaceShip(plant_name, length, params.draft if draft is None else draft)
+# The layout of each kind of vehicle (:data:`vesselfmu.plants.KINDS`).
+LAYOUTS: dict[str, type[Vehicle]] = {SHIP: SurfaceShip, TWIN_THRUSTER: TwinThrusterCraft,
+                                     VECTORED_THRUST: VectoredThrustAUV}
+
+
+def vehicle_of(plant: Plant, length: float | None = None, draft: float | None = None) -> Vehicle:
+    """The layout of ``plant``'s kind; length and draft default to the plant's (a draft only
+    for a ship, whose water depth matters)."""
+    length = plant.default_parameters.length if length is None else length
+    return LAYOUTS[plant.kind].of(plant, length, draft)

@@ -1,5 +1,5 @@
 """The ``vesselfmu`` command as users run it: the installed executable in a subprocess
-(:func:`vesselfmu`), or the same entry (:func:`validation.cli.main`) in this process
+(:func:`vesselfmu`), or the same entry (:func:`vesselfmu.cli.main`) in this process
 (:func:`cli`), which saves starting Python and importing torch for each of many bad inputs."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from validation.cli import main
+from vesselfmu.cli import main
 
 VESSELFMU = Path(sys.executable).parent / "vesselfmu"
 
@@ -23,7 +23,7 @@ def vesselfmu(*arguments, cwd, timeout: float = 600, **options) -> subprocess.Co
 
 
 def cli(*arguments, cwd) -> subprocess.CompletedProcess:
-    """``vesselfmu ARGUMENTS`` through :func:`validation.cli.main` in ``cwd``, in this process;
+    """``vesselfmu ARGUMENTS`` through :func:`vesselfmu.cli.main` in ``cwd``, in this process;
     argparse's usage errors (SystemExit) become their exit code, as in the executable."""
     out, err = io.StringIO(), io.StringIO()
     previous = os.getcwd()

@@ -20,7 +20,7 @@ ECOS_SKIP = "ecos host unavailable"
 
 
 def pytest_configure(config):
-    import fmu_build
+    from vesselfmu import fmu_build
 
     installed = Path(sysconfig.get_paths()["purelib"]).resolve()
     location = Path(fmu_build.__file__).resolve()
@@ -44,9 +44,9 @@ def pytest_runtest_makereport(item, call):
     report.outcome = "failed"
     report.longrepr = f"skipped in CI, where nothing may be skipped: {reason}"
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from surrogates.datasets import make_dataset
-from surrogates.training import save, train_surrogate
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import save, train_surrogate
 
 
 @pytest.fixture(scope="session")

@@ -1,49 +1,27 @@
-"""A minimal fmpy-level master used by the tests (instantiate, initialise, step, read), and
-damaged copies of FMUs for the fault tests."""
+"""Test shorthands over the one fmpy runner (:mod:`vesselfmu.surrogates.fmu_runner`): an
+instantiated FMU2Slave with its value references, initialisation with start values, reading
+outputs by name; damaged copies of FMUs for the fault tests."""
 
 from __future__ import annotations
 
 import contextlib
 import zipfile
 
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       free)
+from vesselfmu.surrogates.fmu_runner import FmuFile
 
 
 def instantiate(path, instance_name="test", tmp_dir=None, messages=None):
     """An instantiated FMU2Slave and its value references; log messages are appended to
     ``messages`` as (status, text) when a list is given."""
-    description = read_model_description(str(path))
-    unzipdir = extract(str(path), tmp_dir)
-    references = {v.name: v.valueReference for v in description.modelVariables}
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipdir,
-                    modelIdentifier=description.coSimulation.modelIdentifier,
-                    instanceName=instance_name)
-    if messages is None:
-        fmu.instantiate()
-        return fmu, references
-
-    def logger(_environment, _name, status, _category, message):
-        messages.append((status, message.decode()))
-
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    fmu.instantiate(callbacks=callbacks, loggingOn=True)
-    fmu.callbacks_kept_alive = callbacks
-    return fmu, references
+    fmu_file = FmuFile(path, tmp_dir)
+    instance = fmu_file.instance(instance_name, logging=messages is not None, log=messages)
+    instance.fmu.vesselfmu_instance = instance  # keeps the file (its extraction) referenced
+    return instance.fmu, fmu_file.references
 
 
 def initialise(fmu, references, start_values=None):
     """setupExperiment at t = 0 and initialisation with ``start_values`` set in init mode."""
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    if start_values:
-        fmu.setReal([references[n] for n in start_values], list(start_values.values()))
-    fmu.exitInitializationMode()
+    fmu.vesselfmu_instance.initialise(start_values)
 
 
 @contextlib.contextmanager

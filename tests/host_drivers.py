@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description
 
-from fmu_build import host_env
+from vesselfmu.fmu_build import host_env
 
 from .fmu_driver import open_fmu
 

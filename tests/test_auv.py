@@ -9,10 +9,10 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmu_build.builder import build_plant_fmu
-from plants import PlantDomainError, get_plant
-from plants.auv import hull_model
-from plants.integrators import simulate
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import PlantDomainError, get_plant
+from vesselfmu.plants.auv import hull_model
+from vesselfmu.plants.integrators import simulate
 
 PLANT = get_plant("auv")
 P = PLANT.default_parameters

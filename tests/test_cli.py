@@ -13,10 +13,11 @@ import time
 import onnx
 import pytest
 
-from fmu_build.builder import FMU_OUTPUT, build_plant_fmu
-from plants import ConfigurationError
-from plants.atomic import check_output
-from surrogates.datasets import make_dataset, write_trial_csv
+from vesselfmu.fmu_build.archive import FMU_OUTPUT
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.plants.atomic import check_output
+from vesselfmu.surrogates.datasets import make_dataset, write_trial_csv
 
 from .command import VESSELFMU, cli, vesselfmu
 

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from plants import ConfigurationError, get_plant
-from plants import tanker
-from plants.integrators import advance
-from surrogates import datasets
-from surrogates.datasets import load_trial_csv, make_dataset, split_segments, write_trial_csv
-from surrogates.dynamics import midpoint_pairs
-from surrogates.vehicles import vehicle_of
+from vesselfmu.plants import ConfigurationError, get_plant
+from vesselfmu.plants import tanker
+from vesselfmu.plants.integrators import advance
+from vesselfmu.surrogates import datasets
+from vesselfmu.surrogates.datasets import load_trial_csv, make_dataset, split_segments, write_trial_csv
+from vesselfmu.surrogates.dynamics import midpoint_pairs
+from vesselfmu.surrogates.vehicles import vehicle_of
 
 DEG = math.pi / 180
 TANKER = get_plant("tanker")
@@ -66,7 +66,7 @@ def test_random_recipe_midpoint_targets_are_the_plants_accelerations():
     largest acceleration, through depth changes and rudder steps (a depth ramp linear in h put
     errors of 10-22 % there)."""
     data = make_dataset("random", samples=8000, seed=3)
-    vehicle = vehicle_of("tanker")
+    vehicle = vehicle_of(get_plant("tanker"))
     _, targets = midpoint_pairs(data, vehicle)
     params = TANKER.default_parameters
     middle = 0.5 * (data.states[1:] + data.states[:-1])

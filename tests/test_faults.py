@@ -21,9 +21,9 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 
-from fmu_build.builder import build_plant_fmu
-from fmu_build.slave_base import MAX_SUBSTEPS
-from plants import get_plant
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.fmu_build.runtime.slave_base import MAX_SUBSTEPS
+from vesselfmu.plants import get_plant
 
 from .fmu_driver import damaged_onnx, initialise, instantiate, open_fmu, read, rebuilt
 from .host_drivers import (c_master_process, compile_master, python_host_environment,

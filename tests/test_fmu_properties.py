@@ -17,14 +17,12 @@ import math
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from fmu_build.interface import plant_variables
-from plants import get_plant
+from vesselfmu.fmu_build.runtime.interface import plant_variables
+from vesselfmu.plants import get_plant
+from vesselfmu.surrogates.fmu_runner import FMICallException, FmuFile
 
 GOOD_START = {"water_depth": 200.0, "shaft_speed_command": 70.0, "initial_surge_speed": 7.0}
 VALUES = st.one_of(
@@ -42,14 +40,10 @@ STEPS = st.one_of(st.sampled_from([0.0, -1.0, 1e-300, 1e6, math.nan, math.inf]),
 class Probe:
     """One FMU instance under a random call sequence; every call records its outcome."""
 
-    def __init__(self, description, unzipped, name):
-        self.references = {v.name: v.valueReference for v in description.modelVariables}
-        self.outputs = [self.references[v.name] for v in description.modelVariables
-                        if v.causality == "output"]
-        self.fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipped,
-                             modelIdentifier=description.coSimulation.modelIdentifier,
-                             instanceName=name)
-        self.fmu.instantiate()
+    def __init__(self, fmu_file: FmuFile, name):
+        self.references = fmu_file.references
+        self.outputs = fmu_file.refs(fmu_file.outputs)
+        self.fmu = fmu_file.instance(name, logging=False).fmu
         self.saved = []
 
     def read(self) -> np.ndarray:
@@ -95,11 +89,11 @@ STARTS = st.dictionaries(st.sampled_from(sorted(GOOD_START)), VALUES, max_size=3
 
 
 @pytest.fixture(scope="module", params=["plant", "python_surrogate", "native_surrogate"])
-def unpacked(request, tmp_path_factory):
+def unpacked(request):
     path = request.getfixturevalue("tanker_fmu" if request.param == "plant"
                                    else f"{request.param}_fmu")
-    return read_model_description(str(path)), extract(str(path), str(tmp_path_factory.mktemp(
-        request.param)))
+    with FmuFile(path) as fmu_file:
+        yield fmu_file
 
 
 @settings(max_examples=40, deadline=None, derandomize=True,
@@ -111,8 +105,7 @@ def unpacked(request, tmp_path_factory):
 @example(start={}, actions=[("set", "rudder_limit", math.nan), ("serialise",)])
 @example(start={}, actions=[("save",), ("set", "rudder_rate_limit", -1.0), ("restore",)])
 def test_random_call_sequences_keep_the_fmi_invariants(unpacked, start, actions):
-    description, unzipped = unpacked
-    probe = Probe(description, unzipped, "probe")
+    probe = Probe(unpacked, "probe")
     try:
         ok = probe.initialise({**GOOD_START, **start})
         if ok:
@@ -170,12 +163,11 @@ def test_random_call_sequences_keep_the_fmi_invariants(unpacked, start, actions)
 def test_after_reset_the_fmu_runs_as_a_fresh_instance(unpacked):
     """A reset after a failed initialisation and a refused step gives the fresh run, bit for
     bit."""
-    description, unzipped = unpacked
-    fresh = Probe(description, unzipped, "fresh")
+    fresh = Probe(unpacked, "fresh")
     fresh.initialise(GOOD_START)
     expected = fresh.steps(20)
     fresh.close()
-    probe = Probe(description, unzipped, "abused")
+    probe = Probe(unpacked, "abused")
     try:
         assert not probe.initialise({**GOOD_START, "water_depth": -5.0})
         assert not probe.call(probe.fmu.doStep, 0.0, 0.5)

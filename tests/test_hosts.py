@@ -24,10 +24,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_build.builder import build_surrogate_fmu
-from surrogates.datasets import make_dataset
-from surrogates.training import save, train_surrogate
+from vesselfmu.fmu_build.builder import build_surrogate_fmu
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import save, train_surrogate
 
+from .command import vesselfmu
 from .fmu_driver import damaged_onnx
 from .host_drivers import (c_master_process, compile_master, python_host_environment,
                            relative_difference, run_c_master, run_ecos, run_fmpy, run_libcosim)
@@ -197,8 +198,7 @@ def test_variable_steps_in_the_c_master_equal_fmpy(master, tanker_fmu, native_su
 
 def test_host_env_names_what_a_c_host_needs(tanker_fmu, native_surrogate_fmu, tmp_path):
     def host_env(path):
-        return subprocess.run([sys.executable, "-m", "validation.cli", "host-env", str(path)],
-                              capture_output=True, text=True)
+        return vesselfmu("host-env", path, cwd=tmp_path)
 
     plant = host_env(tanker_fmu)
     assert plant.returncode == 0, plant.stdout + plant.stderr

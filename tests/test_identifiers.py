@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -11,14 +12,13 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from plants import ConfigurationError
-from plants.integrators import rk4_step
-from surrogates.datasets import make_dataset
-from surrogates.dynamics import free_run, predict_ahead, training_arrays
-from surrogates.identifiers import IDENTIFIERS, make_identifier
-from surrogates.identifiers.mlp import build_network
-from surrogates.onnx_export import metadata
-from surrogates.training import train_surrogate
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.plants.integrators import rk4_step
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.dynamics import free_run, predict_ahead, training_arrays
+from vesselfmu.surrogates.identifiers import IDENTIFIERS, make_identifier
+from vesselfmu.surrogates.identifiers.mlp import build_network
+from vesselfmu.surrogates.training import train_surrogate
 
 QUICK = {"mdrbfn": {}, "mlp-lm": {"max_epochs": 40}, "mlp-rprop": {"max_epochs": 60},
          "mlp-momentum": {"max_epochs": 60}, "mlp-bp": {"max_epochs": 60},
@@ -49,7 +49,7 @@ def test_onnx_step_graph_equals_predict_and_the_python_rk4_step(trained, name):
     model = onnx.load_from_string(result.onnx)
     onnx.checker.check_model(model, full_check=True)
     assert model.opset_import[0].version >= 17
-    meta = metadata(result.onnx)
+    meta = {p.key: json.loads(p.value) for p in model.metadata_props}  # the file format
     assert METADATA_KEYS <= set(meta)
     assert meta["vesselfmu.identifier"]["name"] == name
     assert meta["vesselfmu.dataset_sha256"] == result.dataset.sha256()
@@ -191,8 +191,8 @@ def test_mdrbfn_linear_tail_keeps_the_seed000_network_bounded_on_a_zigzag(tanker
     """A 20/20 zig-zag leaves seed000's envelope (v, r about 2.5 times larger): a pure RBF
     network falls back to its bias there and the free run diverges; the linear tail keeps it
     bounded (same data, same thresholds)."""
-    from plants import get_plant
-    from validation.accuracy import ahead_errors, channel_errors, reference_runs
+    from vesselfmu.plants import get_plant
+    from vesselfmu.validation.accuracy import ahead_errors, channel_errors, reference_runs
 
     runs = reference_runs(tanker_fmu, get_plant("tanker").default_parameters,
                           depth_ratios=(None,), manoeuvres=("zigzag20_20",), step=1.0)
@@ -204,7 +204,7 @@ def test_mdrbfn_linear_tail_keeps_the_seed000_network_bounded_on_a_zigzag(tanker
         assert math.isfinite(channel_errors(tail, run)["psi"]["max_relative_error"])
         # one sample time ahead of every recorded state (seed 000's kind of figure) it is close
         ahead = ahead_errors(tail, run, horizon=1.0)
-        assert max(ahead[c]["max_relative_error"] for c in ("x", "y", "psi", "U")) < 1.0
+        assert max(ahead[c]["max_relative_error"] for c in ("x", "y", "psi", "speed")) < 1.0
         assert ahead["u"]["max_relative_error"] < 6.0 and ahead["v"]["max_relative_error"] < 8.0
     with pytest.raises(ConfigurationError, match="whole number"):
         ahead_errors(tail, runs[0][1], horizon=1.5)

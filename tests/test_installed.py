@@ -13,12 +13,17 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-import fmu_build
+import vesselfmu as package
+from vesselfmu import fmu_build
 
 from .command import VESSELFMU, vesselfmu
 
 CHECKOUT = Path(__file__).resolve().parents[1]
-PACKAGES = ("plants", "surrogates", "fmu_build", "validation")
+INSTALLED = Path(package.__file__).resolve().parent
+# The checkout's folders and where the wheel puts them (pyproject.toml, package-dir).
+PACKAGES = {"vesselfmu": INSTALLED, "plants": INSTALLED / "plants",
+            "surrogates": INSTALLED / "surrogates", "fmu_build": INSTALLED / "fmu_build",
+            "validation": INSTALLED / "validation"}
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -32,13 +37,16 @@ def test_the_suite_imports_the_installed_package():
     assert CHECKOUT not in [Path(p or ".").resolve() for p in sys.path]
 
 
-@pytest.mark.parametrize("package", PACKAGES)
-def test_every_file_of_the_package_is_installed(package):
-    """Package data included: e.g. fmu_build/native_surrogate.c, which --native compiles."""
-    installed = Path(sysconfig.get_paths()["purelib"]) / package
-    source, copy = _files(CHECKOUT / package), _files(installed)
+@pytest.mark.parametrize("folder", PACKAGES)
+def test_every_file_of_the_package_is_installed(folder):
+    """Package data included: e.g. fmu_build/runtime/native_surrogate.c, which --native
+    compiles; and ``vesselfmu`` is the only top-level name the wheel installs."""
+    source, copy = _files(CHECKOUT / folder), _files(PACKAGES[folder])
     assert sorted(set(source) - set(copy)) == []
     assert [name for name in source if source[name] != copy[name]] == []
+    assert INSTALLED.parent == Path(sysconfig.get_paths()["purelib"]).resolve()
+    for name in ("plants", "surrogates", "fmu_build", "validation"):
+        assert not (INSTALLED.parent / name).exists()
 
 
 def _vesselfmu(*arguments, cwd):

@@ -18,16 +18,16 @@ import pytest
 from fmpy.validation import validate_fmu
 from shipmmg import mmg_3dof as shipmmg
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from plants import PlantDomainError, get_plant
-from plants.base import replace_parameters
-from plants.integrators import simulate
-from plants.kvlcc2 import APPROACH_SPEED, mmg_forces
-from surrogates.datasets import make_dataset
-from surrogates.training import save, train_surrogate
-from validation import campaign
-from validation.comparison import compare
-from validation.metrics import turning_circle_metrics
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.plants import PlantDomainError, get_plant
+from vesselfmu.plants.base import replace_parameters
+from vesselfmu.plants.integrators import simulate
+from vesselfmu.plants.kvlcc2 import APPROACH_SPEED, mmg_forces
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import save, train_surrogate
+from vesselfmu.validation import campaign
+from vesselfmu.validation.comparison import compare
+from vesselfmu.validation.metrics import turning_circle_metrics
 
 PLANT = get_plant("kvlcc2")
 DEG = math.pi / 180

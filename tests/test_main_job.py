@@ -24,8 +24,8 @@ from fmpy import simulate_fmu
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from plants import get_plant
-from plants.integrators import simulate
+from vesselfmu.plants import get_plant
+from vesselfmu.plants.integrators import simulate
 
 from .command import vesselfmu
 
@@ -172,8 +172,8 @@ def test_fmus_run_on_a_python_without_vesselfmu(main_job, tmp_path):
     script = textwrap.dedent("""
         import importlib.util, json, os, sys
         import fmpy, numpy as np
-        assert importlib.util.find_spec("plants") is None, "vesselfmu must not be importable"
-        assert importlib.util.find_spec("surrogates") is None
+        assert importlib.util.find_spec("vesselfmu") is None, "vesselfmu must not be importable"
+        assert importlib.util.find_spec("plants") is None
         inputs = np.array([(0.0, 0.3, 80.0, 50.0)], dtype=[("time", float),
             ("rudder_command", float), ("shaft_speed_command", float), ("water_depth", float)])
         result = fmpy.simulate_fmu(sys.argv[1], stop_time=100.0, output_interval=1.0,

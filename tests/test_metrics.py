@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from validation import criteria
-from validation.metrics import (crossing, depth_metrics, extremum, fit_circle, spiral_metrics,
+from vesselfmu.validation import criteria
+from vesselfmu.validation.metrics import (crossing, depth_metrics, extremum, fit_circle, spiral_metrics,
                                 turning_circle_metrics, zigzag_metrics)
 
 

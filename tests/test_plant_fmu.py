@@ -12,10 +12,10 @@ import pytest
 from fmpy.validation import validate_fmu
 from fmpy.fmi1 import FMICallException
 
-from fmu_build.builder import build_plant_fmu
-from plants import get_plant
-from plants.integrators import advance
-from plants.tanker import straight_line_speed
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import get_plant
+from vesselfmu.plants.integrators import advance
+from vesselfmu.plants.tanker import straight_line_speed
 
 from .fmu_driver import initialise, instantiate, open_fmu, read
 

@@ -11,12 +11,13 @@ import onnxruntime as ort
 import pytest
 from fmpy.validation import validate_fmu
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from plants import get_plant
-from plants.tanker import straight_line_speed
-from surrogates.captive import ForceSurrogate
-from surrogates.identifiers import make_identifier
-from validation.pmm import (KNOT, PMMRun, fly_captive, linear_derivatives, run_inputs,
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.plants import get_plant
+from vesselfmu.plants.tanker import straight_line_speed
+from vesselfmu.surrogates.captive import ForceSurrogate
+from vesselfmu.surrogates.identifiers import make_identifier
+from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
+from vesselfmu.validation.pmm import (KNOT, PMMRun, fly_captive, linear_derivatives, run_inputs,
                             seed001_matrix, self_propulsion_speed, split_runs, stack)
 
 TANKER = get_plant("tanker")
@@ -78,7 +79,7 @@ def test_captive_fmu_validates_with_direct_feedthrough_and_equals_the_plant(capt
     assert all(u.get("dependencies") for u in root.find("ModelStructure").find("Outputs"))
     runs = [PMMRun("pure_yaw", 11 * KNOT, 1.2, amplitude=10, frequency=0.8),
             PMMRun("yaw_drift", 6 * KNOT, 2.0, drift=-5, amplitude=10, frequency=0.4)]
-    for result in fly_captive(captive_fmu, runs):
+    for result in fly_captive(captive_fmu, runs, TANKER):
         expected = [TANKER.hydrodynamic_forces(row[:6], row[6], row[7], row[8], P)
                     for row in result["inputs"]]
         np.testing.assert_allclose(result["forces"], expected, rtol=1e-12)
@@ -87,7 +88,7 @@ def test_captive_fmu_validates_with_direct_feedthrough_and_equals_the_plant(capt
 def test_fourier_derivatives_recover_the_added_mass_of_the_model(captive_fmu):
     runs = [PMMRun("pure_sway", 16 * KNOT, ratio, amplitude=5, frequency=0.4)
             for ratio in (2.0, 1.2)]
-    derivatives = linear_derivatives(fly_captive(captive_fmu, runs), P.length)
+    derivatives = linear_derivatives(fly_captive(captive_fmu, runs, TANKER), P.length)
     for ratio in (2.0, 1.2):
         z = 1.0 / (ratio - 1.0)
         added = (1.0 - (P.m22 - P.Yvdotz * z)) * P.mass / P.length ** 3
@@ -97,24 +98,23 @@ def test_fourier_derivatives_recover_the_added_mass_of_the_model(captive_fmu):
 
 def test_force_surrogate_onnx_and_fmu_equal_predict(captive_fmu, tmp_path):
     runs = [r for r in seed001_matrix(speeds_kn=(11.0,), depth_ratios=(2.0,))]
-    flown = fly_captive(captive_fmu, runs)
+    flown = fly_captive(captive_fmu, runs, TANKER)
     roles = split_runs(flown)
     surrogate = ForceSurrogate(make_identifier("linear"), P.length, P.draft)
     surrogate.fit(*stack(roles["train"]))
     x, _ = stack(roles["test"])
-    model = surrogate.to_onnx({"vesselfmu.kind": "captive", "vesselfmu.plant": "tanker",
-                               "vesselfmu.identifier": {"name": "linear"},
-                               "vesselfmu.inputs": {}, "vesselfmu.envelope": surrogate.envelope_,
-                               "vesselfmu.recipe": {}, "vesselfmu.dataset_sha256": "",
-                               "vesselfmu.metrics": {}, "vesselfmu.draft": P.draft})
+    model = surrogate.to_onnx(SurrogateMetadata(
+        kind=CAPTIVE, plant="tanker", identifier={"name": "linear"}, inputs={}, outputs={},
+        units={}, envelope=surrogate.envelope_, recipe={}, dataset_sha256="", metrics={},
+        draft=P.draft))
     session = ort.InferenceSession(model, providers=["CPUExecutionProvider"])
     np.testing.assert_allclose(session.run(None, {"kinematics": x})[0], surrogate.predict(x),
                                rtol=1e-10)
     (tmp_path / "force.onnx").write_bytes(model)
     fmu = build_surrogate_fmu(tmp_path / "force.onnx", tmp_path / "force.fmu")
     assert validate_fmu(str(fmu)) == []
-    predicted = fly_captive(fmu, [r["run"] for r in roles["test"]])
+    predicted = fly_captive(fmu, [r["run"] for r in roles["test"]], TANKER)
     np.testing.assert_allclose(np.concatenate([p["forces"] for p in predicted]),
                                surrogate.predict(x), rtol=1e-10)
-    t, rows = run_inputs(roles["test"][0]["run"])
+    t, rows = run_inputs(roles["test"][0]["run"], TANKER)
     assert rows.shape == (len(t), 9)

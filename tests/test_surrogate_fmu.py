@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 import zipfile
 from xml.etree import ElementTree
 
@@ -15,11 +13,13 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmu_build.builder import build_surrogate_fmu
-from plants import ConfigurationError
-from surrogates.datasets import STATE_NAMES
-from surrogates.dynamics import free_run
+from vesselfmu.fmu_build.builder import build_surrogate_fmu
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.surrogates.datasets import STATE_NAMES
+from vesselfmu.surrogates.dynamics import free_run
+from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
 
+from .command import vesselfmu
 from .fmu_driver import initialise, instantiate, open_fmu, read
 
 DEG = math.pi / 180
@@ -128,9 +128,8 @@ def test_bad_inputs_are_answered_with_discard(surrogate_fmu):
 
 def test_build_surrogate_refuses_a_file_that_is_not_a_surrogate(tmp_path):
     (tmp_path / "bad.onnx").write_bytes(b"not onnx")
-    done = subprocess.run([sys.executable, "-m", "validation.cli", "build-surrogate",
-                           str(tmp_path / "bad.onnx"), "-o", str(tmp_path / "x.fmu")],
-                          capture_output=True, text=True, cwd=tmp_path)
+    done = vesselfmu("build-surrogate", tmp_path / "bad.onnx", "-o", tmp_path / "x.fmu",
+                     cwd=tmp_path)
     assert done.returncode == 2 and "cannot read ONNX model" in done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.onnx"]
 
@@ -166,19 +165,21 @@ def test_native_fmu_is_compiled_c_and_equals_the_python_fmu(model_file):
 
 
 def test_native_build_refuses_captive_models_and_missing_compilers(model_file, monkeypatch):
-    from fmu_build import native
+    from vesselfmu.fmu_build import native
     monkeypatch.setenv("CC", "no-such-compiler")
     with pytest.raises(ConfigurationError, match="needs a C compiler: 'no-such-compiler'"):
         build_surrogate_fmu(model_file, model_file.with_name("x.fmu"), native=True)
     assert not model_file.with_name("x.fmu").exists()
     with pytest.raises(ConfigurationError, match="dynamic surrogates only"):
-        native.build_native_surrogate_fmu(b"", {"vesselfmu.kind": "captive"}, "x.fmu")
+        native.build_native_surrogate_fmu(b"", SurrogateMetadata(
+            kind=CAPTIVE, plant="tanker", identifier={}, recipe={}, dataset_sha256="",
+            metrics={}, envelope={}, inputs={}, outputs={}, units={}, draft=18.46), "x.fmu")
 
 
 def test_translator_refuses_operators_it_does_not_know():
     from onnx import TensorProto, helper
 
-    from fmu_build.onnx_to_c import translate
+    from vesselfmu.fmu_build.onnx_to_c import translate
 
     graph = helper.make_graph([helper.make_node("Tan", ["x"], ["y"])], "g",
                               [helper.make_tensor_value_info("x", TensorProto.DOUBLE, [1, 2])],

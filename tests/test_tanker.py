@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from plants import ConfigurationError, PlantDomainError, get_plant
-from plants.base import replace_parameters
-from plants.integrators import simulate
-from plants.reference import simulate_reference
-from plants.tanker import straight_line_speed
-from validation.metrics import turning_circle_metrics
+from vesselfmu.plants import ConfigurationError, PlantDomainError, get_plant
+from vesselfmu.plants.base import replace_parameters
+from vesselfmu.plants.integrators import simulate
+from vesselfmu.plants.reference import simulate_reference
+from vesselfmu.plants.tanker import straight_line_speed
+from vesselfmu.validation.metrics import turning_circle_metrics
 
 TANKER = get_plant("tanker")
 P = TANKER.default_parameters

@@ -9,11 +9,11 @@ import math
 
 import pytest
 
-from fmu_build.builder import build_plant_fmu
-from plants import ConfigurationError, get_plant
-from validation.campaign import fly
-from validation.cosim import FmuRunner
-from validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach, VectoredTurn,
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import ConfigurationError, get_plant
+from vesselfmu.validation.campaign import fly
+from vesselfmu.validation.cosim import ScenarioRunner
+from vesselfmu.validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach, VectoredTurn,
                                          VerticalZigZag, seed002_cases, thrust_campaign)
 
 from .command import vesselfmu
@@ -83,11 +83,11 @@ def test_auv_vectored_turns_and_vertical_zigzags(auv_fmu):
 
 
 def test_a_scenario_needs_its_variables(usv_fmu):
-    with FmuRunner(usv_fmu) as runner:
+    with ScenarioRunner(usv_fmu) as runner:
         with pytest.raises(ConfigurationError, match="lacks the variables thrust_command"):
             runner.run(VectoredTurn(approach=ThrustApproach()))
-    with pytest.raises(ConfigurationError, match="allowed: usv, auv"):
-        thrust_campaign("tanker")
+    with pytest.raises(ConfigurationError, match="allowed: auv, usv"):
+        thrust_campaign(get_plant("tanker"))
     with pytest.raises(ConfigurationError, match="differential must be in"):
         DifferentialTurn(differential=250.0)
     with pytest.raises(ConfigurationError, match="allowed: dive, rise"):
@@ -106,7 +106,7 @@ def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
     assert all(table in report for table in tables)
     document = json.loads((output / "report.json").read_text())
     assert [run["scenario"] for run in document["runs"]] == [
-        s.name for _, s in thrust_campaign(plant)]
+        s.name for _, s in thrust_campaign(get_plant(plant))]
     assert all((output / name).stat().st_size > 10_000 for name in document["plots"])
     assert (output / f"{plant}.fmu").exists()
     # Its surrogate, trained on the craft's random recipe and flown on the same campaign.
@@ -115,7 +115,7 @@ def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
     assert {f"{name}.onnx", f"{name}.fmu", f"{name}_tracks.png",
             f"{name}_error_boxplot.png"} <= {p.name for p in output.iterdir()}
     comparisons = document["surrogates"][name]["comparisons"]
-    assert [c["scenario"] for c in comparisons] == [s.name for _, s in thrust_campaign(plant)]
+    assert [c["scenario"] for c in comparisons] == [s.name for _, s in thrust_campaign(get_plant(plant))]
     for c in comparisons:
         assert c["failures"] == {"closed_loop": None, "replay": None}
         tactical = c["index_errors"].get("tactical_diameter_per_length")
@@ -127,7 +127,7 @@ def test_seed002_cases_start_from_rest_and_turn_the_right_way(usv_fmu):
     """Seed 002's named cases: 18 held-thruster runs of 30 s from rest (its Table 1)."""
     cases = dict((case.name, case) for _, case in seed002_cases(0.9715))
     assert len(cases) == 18 and cases["starboard -500"].starboard == pytest.approx(-485.75)
-    with FmuRunner(usv_fmu) as runner:
+    with ScenarioRunner(usv_fmu) as runner:
         runs = {name: runner.run(cases[name]).series
                 for name in ("port +1000", "starboard +1000", "both +1000", "both -1000")}
     for series in runs.values():

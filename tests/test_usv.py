@@ -9,9 +9,9 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmu_build.builder import build_plant_fmu
-from plants import PlantDomainError, get_plant
-from plants.integrators import simulate
+from vesselfmu.fmu_build.builder import build_plant_fmu
+from vesselfmu.plants import PlantDomainError, get_plant
+from vesselfmu.plants.integrators import simulate
 
 PLANT = get_plant("usv")
 P = PLANT.default_parameters

@@ -7,9 +7,9 @@ import json
 
 import pytest
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from surrogates.datasets import make_dataset
-from surrogates.training import save, train_surrogate
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import save, train_surrogate
 
 from .command import cli, vesselfmu
 from .fmu_driver import rebuilt

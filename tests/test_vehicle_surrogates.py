@@ -10,14 +10,14 @@ import numpy as np
 import onnxruntime as ort
 import pytest
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from plants import ConfigurationError, get_plant
-from plants.integrators import rk4_step
-from surrogates.datasets import make_dataset
-from surrogates.dynamics import free_run, training_arrays
-from surrogates.training import save, train_surrogate
-from validation.comparison import CHANNELS, channels_of, compare
-from validation.thrust_scenarios import thrust_campaign
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.plants import ConfigurationError, get_plant
+from vesselfmu.plants.integrators import rk4_step
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.dynamics import free_run, training_arrays
+from vesselfmu.surrogates.training import save, train_surrogate
+from vesselfmu.validation.comparison import CHANNELS, channels_of, compare
+from vesselfmu.validation.thrust_scenarios import thrust_campaign
 
 from .command import cli
 from .fmu_driver import open_fmu, read
@@ -190,7 +190,7 @@ def test_surrogate_fmus_fly_the_campaign_like_the_plant(vehicles, plant, channel
     pitch overshoots within a few percent of the plant's; no divergence; inside the envelope."""
     length = get_plant(plant).default_parameters.length
     comparisons = compare(vehicles[plant]["plant"], vehicles[plant]["python"],
-                          thrust_campaign(plant), length, channels=channels_of(plant),
+                          thrust_campaign(get_plant(plant)), length, channels=channels_of(get_plant(plant)),
                           progress=lambda _text: None)
     for c in comparisons:
         assert c["failures"] == {"closed_loop": None, "replay": None}, c["scenario"]
@@ -218,8 +218,8 @@ def test_validate_gates_the_craft_steered_by_thrust_on_its_campaign(vehicles, tm
     document = json.loads((tmp_path / "report" / "report.json").read_text())
     assert document["plant"] == plant
     assert [c["scenario"] for c in document["comparisons"]] == [
-        s.name for _, s in thrust_campaign(plant)]
-    assert all(set(c["series_errors"]) == set(channels_of(plant))
+        s.name for _, s in thrust_campaign(get_plant(plant))]
+    assert all(set(c["series_errors"]) == set(channels_of(get_plant(plant)))
                for c in document["comparisons"])
     gates = {g["channel"]: g["passed"] for g in document["gates"]}
     assert gates == {gate: True, "speed": False}

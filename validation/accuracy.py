@@ -2,8 +2,9 @@
 
 Each manoeuvre is flown on the plant FMU (through fmpy, heading-triggered controller); the
 surrogate is then fed exactly the plant's command history from the same initial state and runs
-free (its own state fed back for the whole run). Errors per channel u, v, r, x, y, psi and U
-(speed) with :func:`validation.metrics.error_metrics`. For comparison with figures that are
+free (its own state fed back for the whole run). Errors per channel u, v, r, x, y, psi and speed
+(the channels of :data:`vesselfmu.validation.comparison.CHANNELS`) with
+:func:`vesselfmu.validation.metrics.error_metrics`. For comparison with figures that are
 one-step-ahead predictions, :func:`ahead_errors` scores the surrogate started from every
 recorded state for one horizon (the model's sample time) instead.
 """
@@ -14,15 +15,15 @@ import math
 
 import numpy as np
 
-from plants import ConfigurationError
-from surrogates.datasets import COMMAND_NAMES, STATE_NAMES
-from surrogates.dynamics import free_run, predict_ahead
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.surrogates.datasets import COMMAND_NAMES, STATE_NAMES
+from vesselfmu.surrogates.dynamics import free_run, predict_ahead
 
 from .campaign import standard_scenarios
-from .cosim import FmuRunner
+from .comparison import CHANNELS
+from .cosim import ScenarioRunner
 from .metrics import error_metrics
 
-CHANNELS = ("u", "v", "r", "x", "y", "psi", "U")
 ZIGZAGS = ("zigzag10_10", "zigzag20_20")
 
 
@@ -30,7 +31,7 @@ def reference_runs(plant_fmu, params, depth_ratios=(None, 2.0, 1.2), manoeuvres=
                    step: float = 0.1):
     """[(depth ratio, run)] of the manoeuvres flown on the plant FMU, both sides each."""
     pairs = standard_scenarios(params, depth_ratios=depth_ratios, manoeuvres=manoeuvres)
-    with FmuRunner(plant_fmu, step=step) as runner:
+    with ScenarioRunner(plant_fmu, step=step) as runner:
         return [(ratio, runner.run(scenario)) for ratio, scenario in pairs]
 
 
@@ -59,9 +60,9 @@ def replay(surrogate, run) -> np.ndarray:
 def _errors(reference_states: np.ndarray, reference_speed: np.ndarray,
             predicted_states: np.ndarray) -> dict:
     predicted = {n: predicted_states[:, i] for i, n in enumerate(STATE_NAMES)}
-    predicted["U"] = np.hypot(predicted_states[:, 0], predicted_states[:, 1])
+    predicted["speed"] = np.hypot(predicted_states[:, 0], predicted_states[:, 1])
     reference = {n: reference_states[:, i] for i, n in enumerate(STATE_NAMES)}
-    reference["U"] = reference_speed
+    reference["speed"] = reference_speed
     return {c: error_metrics(reference[c], predicted[c]) for c in CHANNELS}
 
 

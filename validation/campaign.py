@@ -14,10 +14,10 @@ import sys
 import time
 from dataclasses import dataclass
 
-from plants import ConfigurationError
+from vesselfmu.plants import SHIP, ConfigurationError
 
 from . import criteria, metrics
-from .cosim import SURFACE_VESSEL_INPUTS, FmuRunner, Run
+from .cosim import Run, ScenarioRunner
 from .scenarios import DEEP_WATER, SIDES, Approach, TurningCircle, ZigZag
 from .thrust_scenarios import thrust_campaign
 
@@ -124,7 +124,7 @@ def standard_scenarios(params, shaft_speed: float = 80.0, depth_ratios=None,
 
 def steered_by_thrust(plant) -> bool:
     """True for a craft steered by its thrusters (USV, AUV): it flies its own campaign."""
-    return plant.input_names != SURFACE_VESSEL_INPUTS
+    return plant.kind != SHIP
 
 
 def plant_campaign(plant, params, manoeuvres=None, depth_ratios=None) -> list:
@@ -136,9 +136,9 @@ def plant_campaign(plant, params, manoeuvres=None, depth_ratios=None) -> list:
         if manoeuvres or depth_ratios:
             raise ConfigurationError(
                 f"plant '{plant.name}' is steered by thrust and flies its own campaign "
-                f"({', '.join(s.name for _, s in thrust_campaign(plant.name))}); manoeuvres and "
+                f"({', '.join(s.name for _, s in thrust_campaign(plant))}); manoeuvres and "
                 "depth ratios apply to rudder-steered ships")
-        return thrust_campaign(plant.name)
+        return thrust_campaign(plant)
     return standard_scenarios(params, plant.input_start("shaft_speed_command"),
                               depth_ratios=depth_ratios,
                               manoeuvres=manoeuvres or STANDARD_MANOEUVRES)
@@ -177,7 +177,7 @@ def fly(fmu_path, pairs, length: float, step: float = 0.1, progress=None) -> lis
     """Fly (depth ratio, scenario) pairs on the FMU, printing one progress line per run."""
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     results = []
-    with FmuRunner(fmu_path, step=step) as runner:
+    with ScenarioRunner(fmu_path, step=step) as runner:
         for index, (ratio, scenario) in enumerate(pairs, start=1):
             started = time.perf_counter()
             run = runner.run(scenario)

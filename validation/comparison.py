@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from surrogates.vehicles import vehicle_of
+from vesselfmu.surrogates.vehicles import vehicle_of
 
 from .campaign import measure
-from .cosim import FmuRunner
+from .cosim import ScenarioRunner
 from .metrics import error_metrics
 from .scenarios import Replay
 
@@ -32,10 +32,10 @@ INDICES = ("advance_per_length", "transfer_per_length", "tactical_diameter_per_l
            "depth_change", "largest_depth_change")
 
 
-def channels_of(plant_name: str) -> tuple[str, ...]:
+def channels_of(plant) -> tuple[str, ...]:
     """The channels a plant's replays are compared on: its motion states (all but the actuator
     states) and the speed."""
-    vehicle = vehicle_of(plant_name)
+    vehicle = vehicle_of(plant)
     return vehicle.state_names[:vehicle.actuator_slice.start] + ("speed",)
 
 
@@ -63,7 +63,7 @@ def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
     ``channels``."""
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     comparisons = []
-    with FmuRunner(plant_fmu, step=step) as plant, FmuRunner(surrogate_fmu, step=step) as other:
+    with ScenarioRunner(plant_fmu, step=step) as plant, ScenarioRunner(surrogate_fmu, step=step) as other:
         for index, (ratio, scenario) in enumerate(pairs, start=1):
             started = time.perf_counter()
             reference = plant.run(scenario)

@@ -1,7 +1,8 @@
-"""Fly scenarios on FMUs through fmpy's FMI 2.0 co-simulation binding.
+"""Fly scenarios on FMUs through fmpy's FMI 2.0 co-simulation binding (the one runner,
+:mod:`vesselfmu.surrogates.fmu_runner`).
 
-:class:`FmuRunner` extracts and parses an FMU once and runs each scenario on a fresh instance:
-set the approach (``scenario.approach.start_values()``: parameters and inputs) during
+:class:`ScenarioRunner` reads and extracts an FMU once and flies each scenario on a fresh
+instance: set the approach (``scenario.approach.start_values()``: parameters and inputs) during
 initialisation, then step with a fixed communication step, the scenario's controller choosing the
 inputs between steps from the FMU's outputs (``controller.inputs(time, outputs)``). A scenario
 names the variables it needs in ``scenario.interface`` (inputs, outputs). Results are numpy
@@ -12,22 +13,15 @@ and every input of the FMU; row k holds the outputs at t_k and the inputs held o
 from __future__ import annotations
 
 import math
-import shutil
-import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       free)
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.surrogates.fmu_runner import FMICallException, FmuFile
 
 SURFACE_VESSEL_OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 SURFACE_VESSEL_INPUTS = ("rudder_command", "shaft_speed_command", "water_depth")
-ERROR_STATUS = 3  # fmi2Error: the log messages that say why a call was refused
 
 
 class SimulationError(RuntimeError):
@@ -50,27 +44,8 @@ class Run:
         return float(self.series["speed"][0])
 
 
-class _Log:
-    """An FMU instance's log callbacks, keeping its error messages (the reasons of refusals)."""
-
-    def __init__(self):
-        self.errors: list[str] = []
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-
-    def _log(self, _environment, _name, status, _category, message):
-        if status >= ERROR_STATUS:
-            self.errors.append(message.decode(errors="replace"))
-
-    def why(self, error: Exception) -> str:
-        """The refusal ``error`` with the FMU's last logged reason."""
-        return f"{error} ({self.errors[-1]})" if self.errors else str(error)
-
-
-class FmuRunner:
-    """An FMU loaded once, flying scenarios on new instances."""
+class ScenarioRunner:
+    """An FMU read and extracted once, flying scenarios on new instances."""
 
     def __init__(self, fmu_path, step: float = 0.1, parameters: dict | None = None):
         if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
@@ -78,23 +53,15 @@ class FmuRunner:
         self.fmu_path = str(fmu_path)
         self.step = float(step)
         self.parameters = dict(parameters or {})
-        try:
-            self.model_description = read_model_description(self.fmu_path)
-        except Exception as error:  # fmpy raises bare exceptions for unreadable archives
-            raise ConfigurationError(f"cannot read FMU {self.fmu_path}: {error}") from error
-        variables = self.model_description.modelVariables
-        self.references = {v.name: v.valueReference for v in variables}
-        self.starts = {v.name: float(v.start) for v in variables if v.start is not None}
-        self.inputs = tuple(v.name for v in variables if v.causality == "input")
-        self.outputs = tuple(v.name for v in variables if v.causality == "output")
-        unknown = sorted(set(self.parameters) - set(self.references))
+        self.file = FmuFile(fmu_path)
+        unknown = sorted(set(self.parameters) - set(self.file.references))
         if unknown:
+            self.file.close()
             raise ConfigurationError(f"FMU {self.fmu_path} has no variable(s) {', '.join(unknown)}")
-        self._unzipdir = extract(self.fmu_path, tempfile.mkdtemp(prefix="vesselfmu-fmu-"))
-        self._instances = 0
+        self.inputs, self.outputs = self.file.inputs, self.file.outputs
 
     def close(self) -> None:
-        shutil.rmtree(self._unzipdir, ignore_errors=True)
+        self.file.close()
 
     def __enter__(self):
         return self
@@ -120,29 +87,23 @@ class FmuRunner:
         """
         self.check(scenario)
         controller = scenario.controller()
-        self._instances += 1
-        fmu = FMU2Slave(guid=self.model_description.guid, unzipDirectory=self._unzipdir,
-                        modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-                        instanceName=f"{scenario.name}_{self._instances}")
-        outputs = [self.references[n] for n in self.outputs]
+        references = self.file.references
+        outputs = self.file.refs(self.outputs)
         settings = {**self.parameters, **scenario.approach.start_values()}
-        held = {n: settings.get(n, self.starts.get(n, 0.0)) for n in self.inputs}
+        held = {n: settings.get(n, self.file.starts.get(n, 0.0)) for n in self.inputs}
         steps = int(math.ceil(scenario.max_duration / self.step - 1e-9))
         rows = np.zeros((steps + 1, 1 + len(self.outputs) + len(self.inputs)))
         failure = None
-        log = _Log()
+        instance = self.file.instance(scenario.name)
+        fmu = instance.fmu
         try:
-            fmu.instantiate(callbacks=log.callbacks, loggingOn=True)
             try:
-                fmu.setupExperiment(startTime=0.0)
-                fmu.enterInitializationMode()
-                fmu.setReal([self.references[n] for n in settings], list(settings.values()))
                 try:
-                    fmu.exitInitializationMode()
+                    instance.initialise(settings)
                 except FMICallException as error:
                     if not tolerate_failure:
                         raise
-                    failure = f"initialisation refused: {log.why(error)}"
+                    failure = f"initialisation refused: {instance.why(error)}"
                 values = fmu.getReal(outputs)
                 rows[0] = (0.0, *values, *held.values())
                 k = 0
@@ -153,13 +114,13 @@ class FmuRunner:
                     rows[k] = (time, *values, *held.values())
                     if controller.finished or k == steps:
                         break
-                    fmu.setReal([self.references[n] for n in changes], list(changes.values()))
+                    fmu.setReal([references[n] for n in changes], list(changes.values()))
                     try:
                         fmu.doStep(currentCommunicationPoint=time, communicationStepSize=self.step)
                     except FMICallException as error:
                         if not tolerate_failure:
                             raise
-                        failure = f"step at t = {time:g} s refused: {log.why(error)}"
+                        failure = f"step at t = {time:g} s refused: {instance.why(error)}"
                         break
                     values = fmu.getReal(outputs)
                     k += 1
@@ -168,7 +129,7 @@ class FmuRunner:
                 fmu.freeInstance()
         except Exception as error:  # fmpy raises FMICallException (an Exception) on bad status
             raise SimulationError(f"{scenario.name} on {self.fmu_path} failed: "
-                                  f"{log.why(error)}") from error
+                                  f"{instance.why(error)}") from error
         names = ("time",) + self.outputs + self.inputs
         series = np.rec.fromarrays(rows[:k + 1].T, names=",".join(names))
         return Run(scenario=scenario, series=np.asarray(series), executes=controller.executes,

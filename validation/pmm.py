@@ -21,25 +21,15 @@ moment / (U^2 L^3), with v' = v / U, r' = r L / U and accelerations per U^2 / L.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import shutil
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
-from fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from plants import get_plant
-from plants.atomic import write_bytes
-from plants.surface import bisect_root
-from plants.tanker import straight_line_speed
-from surrogates.captive import INPUT_NAMES, INPUT_UNITS, OUTPUT_NAMES, OUTPUT_UNITS, ForceSurrogate
-from surrogates.identifiers import make_identifier
-from surrogates.training import ONNX_OUTPUT
+from vesselfmu.plants import Plant
+from vesselfmu.plants.surface import bisect_root
+from vesselfmu.plants.tanker import straight_line_speed
+from vesselfmu.surrogates.fmu_runner import FmuFile
 
 from .metrics import error_metrics
 
@@ -139,9 +129,9 @@ def self_propulsion_speed(U: float, depth: float, params) -> float:
                        f"no shaft speed reaches {U} m/s")
 
 
-def run_inputs(run: PMMRun, plant_name: str = "tanker"):
+def run_inputs(run: PMMRun, plant: Plant):
     """(time, input matrix (N, 9) in :data:`INPUTS` order) of a run for the plant's particulars."""
-    params = get_plant(plant_name).default_parameters
+    params = plant.default_parameters
     depth = run.depth_ratio * params.draft
     t, motion = run.kinematics(params.length)
     shaft = self_propulsion_speed(run.speed, depth, params)
@@ -150,32 +140,20 @@ def run_inputs(run: PMMRun, plant_name: str = "tanker"):
     return t, np.column_stack(columns)
 
 
-def fly_captive(fmu_path, runs, plant_name: str = "tanker") -> list[dict]:
+def fly_captive(fmu_path, runs, plant: Plant) -> list[dict]:
     """Forces (N, 3) of each run on a captive FMU, with the inputs and times."""
-    description = read_model_description(str(fmu_path))
-    refs = {v.name: v.valueReference for v in description.modelVariables}
-    unzipdir = extract(str(fmu_path), tempfile.mkdtemp(prefix="vesselfmu-pmm-"))
-    fmu = FMU2Slave(guid=description.guid, unzipDirectory=unzipdir,
-                    modelIdentifier=description.coSimulation.modelIdentifier,
-                    instanceName="pmm")
-    inputs, outputs = [refs[n] for n in INPUTS], [refs[n] for n in FORCES]
     results = []
-    try:
-        fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        for run in runs:
-            t, rows = run_inputs(run, plant_name)
-            forces = np.empty((len(t), 3))
-            for k, row in enumerate(rows):
-                fmu.setReal(inputs, list(row))
-                forces[k] = fmu.getReal(outputs)
-            results.append({"run": run, "time": t, "inputs": rows, "forces": forces})
-        fmu.terminate()
-        fmu.freeInstance()
-    finally:
-        shutil.rmtree(unzipdir, ignore_errors=True)
+    with FmuFile(fmu_path) as fmu_file:
+        inputs, outputs = fmu_file.refs(INPUTS), fmu_file.refs(FORCES)
+        with fmu_file.instance("pmm", logging=False) as instance:
+            instance.initialise()
+            for run in runs:
+                t, rows = run_inputs(run, plant)
+                forces = np.empty((len(t), 3))
+                for k, row in enumerate(rows):
+                    instance.fmu.setReal(inputs, list(row))
+                    forces[k] = instance.fmu.getReal(outputs)
+                results.append({"run": run, "time": t, "inputs": rows, "forces": forces})
     return results
 
 
@@ -250,53 +228,3 @@ def compare_forces(reference: list[dict], candidate: list[dict], roles: dict) ->
         per_run[result["run"].name] = {f: error_metrics(result["forces"][:, i], guess[:, i])
                                        for i, f in enumerate(FORCES)}
     return {"pooled": pooled, "test_runs": per_run}
-
-
-
-DEFAULT_FORCE_IDENTIFIER = ("mlp-lm", {"hidden": (10, 8, 5), "max_epochs": 60})
-
-
-def run_pmm(folder: Path, plant_name: str = "tanker", identifier=DEFAULT_FORCE_IDENTIFIER,
-            runs=None, progress=print) -> dict:
-    """Captive plant FMU -> seed 001 matrix -> force surrogate -> its FMU -> the same matrix.
-
-    Writes ``{plant}_captive.fmu``, ``{plant}_captive_{identifier}.onnx`` and ``.fmu`` into
-    ``folder``; returns the comparison (pooled r and NRMSE per split, per test run, linear
-    derivatives of plant and surrogate). ``runs`` default to :func:`seed001_matrix`.
-    """
-    plant = get_plant(plant_name)
-    params = plant.default_parameters
-    name, hyper = identifier
-    captive = build_plant_fmu(plant.name, folder / f"{plant.name}_captive.fmu", captive=True)
-    runs = seed001_matrix() if runs is None else runs
-    progress(f"PMM: flying {len(runs)} captive runs on {captive.name}")
-    flown = fly_captive(captive, runs, plant.name)
-    roles = split_runs(flown)
-    x, y = stack(roles["train"])
-    surrogate = ForceSurrogate(make_identifier(name, **hyper), params.length, params.draft)
-    progress(f"PMM: training {name} force surrogate on {len(x)} samples")
-    surrogate.fit(x, y, validation=stack(roles["validation"]))
-    stem = f"{plant.name}_captive_{name.replace('-', '_')}"
-    digest = hashlib.sha256(np.ascontiguousarray(np.column_stack([x, y])).tobytes()).hexdigest()
-    model = surrogate.to_onnx({
-        "vesselfmu.kind": "captive", "vesselfmu.plant": plant.name,
-        "vesselfmu.identifier": {"name": name, "hyper_parameters":
-                                 surrogate.identifier.get_params(),
-                                 "summary": surrogate.identifier.summary_},
-        "vesselfmu.inputs": {"kinematics": INPUT_NAMES}, "vesselfmu.outputs": {"forces":
-                                                                              OUTPUT_NAMES},
-        "vesselfmu.units": dict(zip(INPUT_NAMES + OUTPUT_NAMES, INPUT_UNITS + OUTPUT_UNITS)),
-        "vesselfmu.sample_time": None, "vesselfmu.envelope": surrogate.envelope_,
-        "vesselfmu.recipe": {"name": "seed001 PMM matrix", "runs": len(runs)},
-        "vesselfmu.dataset_sha256": digest, "vesselfmu.draft": params.draft,
-        "vesselfmu.metrics": {}})
-    write_bytes(folder / f"{stem}.onnx", model, ONNX_OUTPUT)
-    surrogate_fmu = build_surrogate_fmu(folder / f"{stem}.onnx", folder / f"{stem}.fmu")
-    progress(f"PMM: flying the matrix on {surrogate_fmu.name}")
-    predicted = fly_captive(surrogate_fmu, runs, plant.name)
-    comparison = compare_forces(flown, predicted, roles)
-    comparison["derivatives"] = {"plant": linear_derivatives(flown, params.length),
-                                 "surrogate": linear_derivatives(predicted, params.length)}
-    comparison["identifier"] = {"name": name, "summary": surrogate.identifier.summary_}
-    comparison["flown"], comparison["predicted"] = flown, predicted
-    return comparison

@@ -14,7 +14,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 from .cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
 

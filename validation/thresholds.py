@@ -11,7 +11,7 @@ import math
 import tomllib
 from pathlib import Path
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 from .comparison import CHANNELS as COMPARED
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from plants import ConfigurationError
+from vesselfmu.plants import PLANTS, TWIN_THRUSTER, VECTORED_THRUST, ConfigurationError, Plant
 
 from .scenarios import (SIDES, Channel, ConstantRudder, Controller, ZigZagRudder, _positive,
                         _side_sign, check_executes, check_turn)
@@ -314,15 +314,29 @@ def seed002_cases(scale: float) -> list[tuple[int, HeldThrusters]]:
     return cases
 
 
-def thrust_campaign(plant_name: str) -> list:
-    """(None, scenario) pairs of the standard campaign of a thrust-steered plant ("usv", "auv")."""
-    if plant_name == "usv":
-        pairs = [DifferentialTurn(differential=d, side=s) for d in (50.0, 100.0) for s in SIDES]
-        pairs.append(Spiral())
-    elif plant_name == "auv":
-        pairs = [VectoredTurn(deflection=d, side=s) for d in (15.0, 30.0) for s in SIDES]
-        pairs += [VerticalZigZag(first=first) for first in DIRECTIONS]
-    else:
-        raise ConfigurationError(f"no thrust-steered campaign for plant '{plant_name}'; "
-                                 "allowed: usv, auv")
-    return [(None, scenario) for scenario in pairs]
+def usv_campaign() -> list:
+    """The twin-thruster craft's campaign: differential turns (50 and 100 percent) to both
+    sides and the spiral."""
+    scenarios = [DifferentialTurn(differential=d, side=s) for d in (50.0, 100.0) for s in SIDES]
+    return scenarios + [Spiral()]
+
+
+def auv_campaign() -> list:
+    """The vectored-thrust vehicle's campaign: turns at 15 and 30 deg of yaw deflection to both
+    sides and the vertical zig-zags, first to dive and first to rise."""
+    scenarios = [VectoredTurn(deflection=d, side=s) for d in (15.0, 30.0) for s in SIDES]
+    return scenarios + [VerticalZigZag(first=first) for first in DIRECTIONS]
+
+
+# The campaign of each kind of vehicle steered by thrust.
+THRUST_CAMPAIGNS = {TWIN_THRUSTER: usv_campaign, VECTORED_THRUST: auv_campaign}
+
+
+def thrust_campaign(plant: Plant) -> list:
+    """(None, scenario) pairs of the standard campaign of a plant steered by thrust."""
+    campaign = THRUST_CAMPAIGNS.get(plant.kind)
+    if campaign is None:
+        steered = sorted(p.name for p in PLANTS.values() if p.kind in THRUST_CAMPAIGNS)
+        raise ConfigurationError(f"'{plant.name}' ({plant.kind}) is not steered by thrust; "
+                                 f"allowed: {', '.join(steered)}")
+    return [(None, scenario) for scenario in campaign()]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import inspect
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 from .base import Identifier
 from .lbfgs import MLPLBFGS

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 
 class Identifier:

@@ -3,9 +3,7 @@
 Not a seed's method: the accurate one. Levenberg-Marquardt needs the full Jacobian (samples x
 outputs x weights) and a weights x weights solve per epoch, which limits it to small networks;
 L-BFGS keeps a ``history`` of curvature pairs instead, so a (64, 64) network (4,800 weights) on
-tens of thousands of samples trains in a minute or two on 2 cores. Measured on the tanker
-(12,000 samples of the random recipe, exact accelerations, held-out NMSE of u_dot, v_dot,
-r_dot): 1-layer sigmoid (24) by L-BFGS 4e-4 / 1e-3 / 2e-3, (64, 64) tanh 7e-6 / 3e-5 / 3e-5.
+tens of thousands of samples trains in minutes on 2 cores (benchmarks/bench_surrogates.py).
 
 One epoch is ``iterations_per_epoch`` L-BFGS iterations (torch.optim.LBFGS, line search
 "strong_wolfe"), followed by the usual validation / free-run bookkeeping and early stopping.

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 from .base import Identifier, check_fraction, check_positive
 

@@ -15,12 +15,10 @@ validation MSE); training stops when the validation MSE has not improved for ``p
 epochs.
 
 Training runs on one torch thread, whatever the machine: MKL and torch split sums between
-threads, so the weights depend on the thread count in their last digits, and training amplifies
-those digits (measured: the tanker's mlp-lbfgs on 30,000 samples ran 69 epochs on 2 threads and
-70 on one, to different weights; a CI run once got two different fits in one process). On one
-thread the same data and ``random_state`` give the same model bit for bit whatever thread count
-the caller or the machine has (tested); the price is speed (that mlp-lbfgs fit: 86 s against
-51 s on 2 threads).
+threads, so the weights would depend on the thread count in their last digits, and training
+amplifies those digits into different fits. On one thread the same data and ``random_state``
+give the same model bit for bit whatever thread count the caller or the machine has (tested);
+the price is speed.
 """
 
 from __future__ import annotations
@@ -34,7 +32,7 @@ import numpy as np
 import torch
 from scipy.special import expit
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 from .base import Identifier, check_positive
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import torch
 
-from plants import ConfigurationError
+from vesselfmu.plants import ConfigurationError
 
 from .base import check_positive
 from .mlp import TorchMLP

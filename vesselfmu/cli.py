@@ -33,19 +33,20 @@ import sys
 import threading
 from pathlib import Path
 
-import plants
-from fmu_build import host_env
-from fmu_build.builder import (FMU_OUTPUT, build_plant_fmu, build_surrogate_fmu, read_model_card,
-                               runs_fmu_code)
-from plants.atomic import check_output
-from surrogates.datasets import MINIMUM_SAMPLES, recipe_for
-from surrogates.identifiers import IDENTIFIERS, make_identifier
-from surrogates.training import ONNX_OUTPUT, load_data, save, train_surrogate
-
-from . import thresholds, validate_job
-from .campaign import STANDARD_MANOEUVRES, plant_campaign
-from .cosim import SimulationError
-from .main_job import DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUTPUT, job_campaign, run_main_job
+from vesselfmu import plants
+from vesselfmu.fmu_build import host_env
+from vesselfmu.fmu_build.archive import FMU_OUTPUT, read_model_card
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu, runs_fmu_code
+from vesselfmu.pipelines import validate_job
+from vesselfmu.pipelines.main_job import (DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUTPUT,
+                                          job_campaign, run_main_job)
+from vesselfmu.plants.atomic import check_output
+from vesselfmu.surrogates.datasets import MINIMUM_SAMPLES, default_recipe, recipe_for
+from vesselfmu.surrogates.identifiers import IDENTIFIERS, make_identifier
+from vesselfmu.surrogates.training import ONNX_OUTPUT, load_data, save, train_surrogate
+from vesselfmu.validation import thresholds
+from vesselfmu.validation.campaign import STANDARD_MANOEUVRES, plant_campaign
+from vesselfmu.validation.cosim import SimulationError
 
 USAGE_ERROR = 2
 # The most samples a recipe may be asked for (about 5 GB of float64 training arrays).
@@ -184,8 +185,8 @@ def parser() -> argparse.ArgumentParser:
                        help="plant simulated by the recipe (and whose actuators and draft the "
                             "surrogate takes)")
     train.add_argument("--identifier", required=True, help="one of: " + ", ".join(IDENTIFIERS))
-    train.add_argument("--recipe", help="the plant's recipes (see the README); 'random' is the "
-                       "plant's own random excitation (default: seed000 for the tanker, random "
+    train.add_argument("--recipe", help="the plant's recipes (docs/surrogates.md); 'random' is "
+                       "its kind's own random excitation (default: seed000 for the tanker, random "
                        "for the others)")
     _output_options(train, "ONNX file to write (.onnx)")
     train.add_argument("--samples", type=int, help=f"samples in the dataset, {MINIMUM_SAMPLES} "
@@ -264,8 +265,8 @@ def _training_source(arguments, plant) -> str:
     if arguments.water_depth is not None:
         _refuse("--water-depth applies to --trial (a trial CSV without a water_depth column); a "
                 "recipe sets its own depths")
-    arguments.recipe = arguments.recipe or ("seed000" if plant.name == DEFAULT_PLANT else "random")
-    recipe, _ = recipe_for(arguments.recipe, plant.name)
+    arguments.recipe = arguments.recipe or default_recipe(plant)
+    recipe, _ = recipe_for(arguments.recipe, plant)
     if arguments.samples is not None and not (MINIMUM_SAMPLES <= arguments.samples
                                               <= MAXIMUM_SAMPLES):
         _refuse(f"--samples must be between {MINIMUM_SAMPLES} (the fewest the training, "
@@ -293,11 +294,11 @@ def _train(arguments) -> None:
     settings = {k: v for k, v in (("samples", arguments.samples), ("seed", arguments.seed))
                 if v is not None}
     print(what, file=sys.stderr, flush=True)
-    dataset = load_data(arguments.recipe, plant=plant.name, fmu=arguments.fmu,
+    dataset = load_data(arguments.recipe, plant=plant, fmu=arguments.fmu,
                         trial=arguments.trial, water_depth=arguments.water_depth, **settings)
     bar = ProgressBar(f"training {arguments.identifier}")
     try:
-        result = train_surrogate(arguments.identifier, dataset, plant=plant.name,
+        result = train_surrogate(arguments.identifier, dataset, plant=plant,
                                  hyper_parameters=dict(arguments.hyper_parameters), progress=bar)
     finally:
         bar.close()
@@ -320,7 +321,7 @@ def _run(arguments) -> None:
     plant = plants.get_plant(arguments.plant)
     job_campaign(plant, arguments.manoeuvres, arguments.depth_ratios, arguments.quick)
     check_output(arguments.output, RUN_OUTPUT, arguments.force)
-    run_main_job(plant.name, arguments.output, step=arguments.step,
+    run_main_job(plant, arguments.output, step=arguments.step,
                  manoeuvres=arguments.manoeuvres, depth_ratios=arguments.depth_ratios,
                  quick=arguments.quick, force=arguments.force)
 
@@ -353,7 +354,8 @@ def _command(arguments) -> int:
         print("\n".join(environment.lines()))
         return 1 if environment.missing else 0
     elif arguments.command == "build-plant":
-        print(build_plant_fmu(arguments.plant, arguments.output, dict(arguments.parameters),
+        plant = plants.get_plant(arguments.plant)
+        print(build_plant_fmu(plant, arguments.output, dict(arguments.parameters),
                               captive=arguments.captive, force=arguments.force))
     else:
         for name, plant in sorted(plants.PLANTS.items()):

@@ -16,14 +16,13 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmpy import read_model_description
-
-import plants
-from fmu_build.builder import read_model_card
-from plants import ConfigurationError
-from plants.atomic import OutputKind, atomic_directory
-
-from . import campaign, comparison, report, thresholds
+from vesselfmu import plants
+from vesselfmu.fmu_build.archive import read_model_card
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.plants.atomic import OutputKind, atomic_directory
+from vesselfmu.surrogates.fmu_runner import read_description
+from vesselfmu.validation import campaign, comparison, thresholds
+from vesselfmu.validation.report import common, surrogate
 
 VALIDATION_OUTPUT = OutputKind("validation report folder", folder="validate")
 DEFAULT_OUTPUT = "vesselfmu-validate"
@@ -53,12 +52,9 @@ def _card(path: Path, role: str) -> dict:
 
 def _variables(path: Path) -> dict[str, tuple[str, str]]:
     """name -> (causality, unit) of an FMU's variables."""
-    try:
-        description = read_model_description(str(path))
-    except Exception as error:  # noqa: BLE001 - fmpy raises bare exceptions for bad archives
-        raise ConfigurationError(f"cannot read the modelDescription of {path}: {error}") from None
+    variables = read_description(path).modelVariables
     return {v.name: (v.causality, v.unit or (v.declaredType.unit if v.declaredType else "") or "")
-            for v in description.modelVariables}
+            for v in variables}
 
 
 def _interface_differences(plant: dict, surrogate: dict) -> list[str]:
@@ -105,7 +101,7 @@ def check_pair(plant_fmu, surrogate_fmu) -> ValidationPair:
                                  + "; ".join(differences))
     plant = plants.get_plant(plant_card["plant"])
     return ValidationPair(plant_fmu, surrogate_fmu, plant, plant_parameters(plant, plant_card),
-                          comparison.channels_of(plant.name))
+                          comparison.channels_of(plant))
 
 
 def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
@@ -117,8 +113,8 @@ def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float
     """
     comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
                                      progress=progress, channels=channels)
-    plots = report.plot_comparison(name, comparisons, folder, length)
-    section = report.comparison_markdown(name, comparisons)
+    plots = surrogate.plots(name, comparisons, folder, length)
+    section = surrogate.markdown(name, comparisons)
     section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
     return comparisons, section
 
@@ -142,10 +138,10 @@ def run_validation(pair: ValidationPair, output, limits: dict, manoeuvres=None,
         (folder / "report.md").write_text(
             f"# Validation of {pair.surrogate_fmu.name} against {pair.plant_fmu.name}\n\n"
             + ("## Gates\n\n" + "\n".join(lines) + "\n\n" if gates else "") + section)
-        (folder / "report.json").write_text(report.json_text(
+        (folder / "report.json").write_text(common.json_text(
             {"plant": pair.plant.name, "plant_fmu": str(pair.plant_fmu),
              "surrogate_fmu": str(pair.surrogate_fmu), "gates": gates,
-             "comparisons": report.comparison_json(comparisons)}))
+             "comparisons": surrogate.document(comparisons)}))
     for gate in gates:
         print(f"{gate['channel']:6s} worst {gate['worst_percent']:9.3f} %  limit "
               f"{gate['limit_percent']:g} %  {'pass' if gate['passed'] else 'FAIL'}")

@@ -1,16 +1,14 @@
-"""The campaign report of a vehicle steered by thrust (USV, AUV): JSON of every metric, a
-Markdown summary (turning circles, spiral, vertical zig-zags) and PNG plots.
-
-Writers take a folder (the caller makes it atomic) and a list of :class:`campaign.Result`.
-"""
+"""The campaign report of a craft steered by thrust (USV, AUV): turning circles, spiral and
+vertical zig-zags as Markdown, every metric as JSON, and their plots."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
-from .report import _fmt, _save, plot_turning_tracks, plt, write_json
+from .common import fmt, plot_turning_tracks, plt, save
 
 
 def markdown(results, header: dict) -> str:
@@ -31,21 +29,21 @@ def markdown(results, header: dict) -> str:
         for r in turns:
             m = r.metrics
             lines.append(f"| {r.scenario.name} | {r.run.approach_speed:.3f} | "
-                         f"{_fmt(m['advance_per_length'])} | {_fmt(m['transfer_per_length'])} | "
-                         f"{_fmt(m['tactical_diameter_per_length'])} | "
-                         f"{_fmt(m['steady_turning_diameter_per_length'])} | "
-                         f"{_fmt(m['steady_speed_ratio'], 3)} | {_fmt(m['steady_yaw_rate'], 3)} | "
-                         f"{_fmt(m['time_to_90'], 1)} |"
-                         + (f" {_fmt(m['depth_change'])} |" if depth else ""))
+                         f"{fmt(m['advance_per_length'])} | {fmt(m['transfer_per_length'])} | "
+                         f"{fmt(m['tactical_diameter_per_length'])} | "
+                         f"{fmt(m['steady_turning_diameter_per_length'])} | "
+                         f"{fmt(m['steady_speed_ratio'], 3)} | {fmt(m['steady_yaw_rate'], 3)} | "
+                         f"{fmt(m['time_to_90'], 1)} |"
+                         + (f" {fmt(m['depth_change'])} |" if depth else ""))
         lines.append("")
     for r in (r for r in results if r.scenario.kind == "spiral"):
         m = r.metrics
         lines += [f"## Spiral ({r.scenario.name}, each level held {r.scenario.hold:g} s)", "",
                   "Level: (port - starboard) / 2 in percent of the approach thruster speed.", "",
                   "| step | level [%] | steady r [deg/s] |", "|---|---|---|"]
-        lines += [f"| {k + 1} | {level:+g} | {_fmt(rate, 3)} |"
+        lines += [f"| {k + 1} | {level:+g} | {fmt(rate, 3)} |"
                   for k, (level, rate) in enumerate(zip(m["levels"], m["steady_yaw_rates"]))]
-        lines += ["", f"Loop width (down against up at one level): {_fmt(m['loop_width'], 3)} "
+        lines += ["", f"Loop width (down against up at one level): {fmt(m['loop_width'], 3)} "
                   "deg/s (0: directionally stable).", ""]
     zigzags = [r for r in results if r.scenario.kind == "vertical_zigzag"]
     if zigzags:
@@ -56,10 +54,10 @@ def markdown(results, header: dict) -> str:
         for r in zigzags:
             m = r.metrics
             lines.append(f"| {r.scenario.name} | {r.run.approach_speed:.3f} | "
-                         f"{_fmt(m['first_overshoot'])} | {_fmt(m['second_overshoot'])} | "
-                         f"{_fmt(m['initial_turning_time'], 1)} | "
-                         f"{_fmt(m['time_to_check_yaw'], 1)} | {_fmt(m['period'], 1)} | "
-                         f"{_fmt(m['largest_depth_change'])} |")
+                         f"{fmt(m['first_overshoot'])} | {fmt(m['second_overshoot'])} | "
+                         f"{fmt(m['initial_turning_time'], 1)} | "
+                         f"{fmt(m['time_to_check_yaw'], 1)} | {fmt(m['period'], 1)} | "
+                         f"{fmt(m['largest_depth_change'])} |")
         lines.append("")
     lines += ["## Plots", ""] + [f"![{name}]({name})" for name in header.get("plots", [])]
     lines.append("")
@@ -80,7 +78,7 @@ def plot_spiral(result, path: Path) -> str:
     axis.set_title(f"spiral test, {result.scenario.name}")
     axis.grid(True, alpha=0.3)
     axis.legend()
-    return _save(figure, path)
+    return save(figure, path)
 
 
 def plot_vertical_zigzags(results, path: Path) -> str:
@@ -101,11 +99,17 @@ def plot_vertical_zigzags(results, path: Path) -> str:
     depth.invert_yaxis()
     depth.grid(True, alpha=0.3)
     depth.legend(fontsize=7)
-    return _save(figure, path)
+    return save(figure, path)
 
 
-def write_report(results, folder: Path, header: dict) -> dict:
-    """Write report.json, report.md and the plots into ``folder``; return the header used."""
+def campaign_report(plant, results, folder: Path, header: dict) -> tuple[dict, str]:
+    """Plot into ``folder``; the JSON document and the Markdown of the campaign ``results``
+    (``header``: title, plant, FMU, version, step, quick; the craft's length and approach are
+    added)."""
+    approach = results[0].scenario.approach
+    header = {**header, "length_m": plant.default_parameters.length,
+              "approach": ", ".join(f"{k} = {v:g}" for k, v in
+                                    dataclasses.asdict(approach).items())}
     plots = []
     if plot_turning_tracks(results, folder / "turning_tracks.png", header["length_m"]):
         plots.append("turning_tracks.png")
@@ -115,6 +119,4 @@ def write_report(results, folder: Path, header: dict) -> dict:
     if zigzags:
         plots.append(plot_vertical_zigzags(zigzags, folder / "vertical_zigzags.png"))
     header = {**header, "plots": plots}
-    write_json(results, folder / "report.json", header)
-    (folder / "report.md").write_text(markdown(results, header))
-    return header
+    return {**header, "runs": [r.as_dict() for r in results]}, markdown(results, header)

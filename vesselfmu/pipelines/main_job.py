@@ -1,0 +1,149 @@
+"""The main job: build a plant's FMU, fly the standard campaign on it through fmpy, train the
+default surrogates, build their FMUs and co-simulate each against the plant FMU.
+
+Output folder (written atomically, see :mod:`vesselfmu.plants.atomic`): the FMUs and ONNX
+files, report.md, report.json and PNGs, each report file written once at the end. ``quick`` runs the same pipeline on a reduced but real
+configuration (two manoeuvres, deep water and the shallowest standard depth, a fifth of the
+training samples, a smaller PMM matrix): for smoke tests and first looks.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from vesselfmu import plants, version
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.plants import SHIP, TWIN_THRUSTER, VECTORED_THRUST, Plant
+from vesselfmu.plants.atomic import OutputKind, atomic_directory
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import save, train_surrogate
+from vesselfmu.validation import campaign, comparison
+from vesselfmu.validation.pmm import seed001_matrix
+from vesselfmu.validation.report import common, pmm, ships, surrogate, vehicles
+
+from .captive_job import run_captive_job
+from .validate_job import validate_surrogate
+
+# Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains.
+# Seed 000's recipe and seed 001's PMM matrix are the tanker's; the ship recipe "random" is
+# Froude-scaled to KVLCC2; the USV and the AUV have their own random recipes (at 0.1 s).
+DEFAULT_SURROGATES = {
+    "tanker": (("mdrbfn", "seed000", {}, {}), ("mlp-lbfgs", "random", {"samples": 30000}, {})),
+    "kvlcc2": (("mlp-lbfgs", "random", {"samples": 30000}, {}),),
+    "usv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
+    "auv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
+}
+PMM_PLANTS = ("tanker",)
+# The campaign report of each kind of vehicle.
+CAMPAIGN_REPORTS = {SHIP: ships.campaign_report, TWIN_THRUSTER: vehicles.campaign_report,
+                    VECTORED_THRUST: vehicles.campaign_report}
+# The quick job: these manoeuvres and depths (those the plant accepts), a fifth of the samples
+# of the random recipes, seed 001's matrix at two speeds in the shallower water.
+QUICK_MANOEUVRES = ("turn35", "zigzag10_10")
+QUICK_DEPTH_RATIOS = (None, 1.2)
+QUICK_SAMPLE_FRACTION = 0.2
+QUICK_PMM_MATRIX = {"speeds_kn": (11.0, 16.0), "depth_ratios": (1.2,)}
+
+DEFAULT_PLANT = "tanker"
+DEFAULT_OUTPUT = "vesselfmu-out"
+RUN_OUTPUT = OutputKind("main-job output folder", folder="run")
+
+
+def default_surrogates(plant: Plant, quick: bool = False) -> tuple:
+    """The surrogates the main job trains for a plant (:data:`DEFAULT_SURROGATES`); ``quick``
+    takes a fifth of the samples of each recipe that sets them."""
+    surrogates = DEFAULT_SURROGATES.get(plant.name, ())
+    if not quick:
+        return surrogates
+    return tuple((identifier, recipe,
+                  {k: int(v * QUICK_SAMPLE_FRACTION) if k == "samples" else v
+                   for k, v in settings.items()}, hyper)
+                 for identifier, recipe, settings, hyper in surrogates)
+
+
+def job_campaign(plant: Plant, manoeuvres=None, depth_ratios=None, quick: bool = False) -> list:
+    """(depth ratio, scenario) pairs the main job flies on ``plant`` (see
+    :func:`campaign.plant_campaign`); ``quick`` defaults to the quick manoeuvres and depths."""
+    params = plant.default_parameters
+    if quick and not campaign.steered_by_thrust(plant):
+        manoeuvres = manoeuvres or QUICK_MANOEUVRES
+        depth_ratios = depth_ratios or campaign.accepted_depth_ratios(params,
+                                                                      QUICK_DEPTH_RATIOS)
+    return campaign.plant_campaign(plant, params, manoeuvres, depth_ratios)
+
+
+def run_main_job(plant: Plant | str = DEFAULT_PLANT, output: str | Path = DEFAULT_OUTPUT,
+                 step: float = 0.1, manoeuvres=None, depth_ratios=None, surrogates=None,
+                 pmm_job: bool = True, progress=None, quick: bool = False,
+                 force: bool = False) -> dict:
+    """Build, fly and report; returns the report header (with the wall time in seconds).
+
+    ``manoeuvres`` are names such as "turn35" or "zigzag10_10" (each flown to both sides;
+    default :data:`campaign.STANDARD_MANOEUVRES`); ``depth_ratios`` are h/T values, None meaning
+    deep water (default: the standard ratios the plant accepts); a craft steered by thrust
+    (usv, auv) flies its own campaign, which takes neither. ``surrogates`` default to
+    :func:`default_surrogates` of the plant; ``pmm_job``: the captive job too, for the plants of
+    :data:`PMM_PLANTS`. ``quick``: the reduced job (module docstring). ``force``: write into an
+    existing folder that is not a previous main-job output (its other entries are kept).
+    """
+    progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
+    plant = plants.as_plant(plant)
+    pairs = job_campaign(plant, manoeuvres, depth_ratios, quick)
+    if surrogates is None:
+        surrogates = default_surrogates(plant, quick)
+    started = time.perf_counter()
+    output = Path(output)
+    with atomic_directory(output, RUN_OUTPUT, force) as folder:
+        fmu_name = f"{plant.name}.fmu"
+        progress(f"building {fmu_name}")
+        fmu_path = build_plant_fmu(plant, folder / fmu_name)
+        progress(f"flying {len(pairs)} scenarios on {fmu_name} through fmpy")
+        results = campaign.fly(fmu_path, pairs, plant.default_parameters.length, step=step,
+                               progress=progress)
+        header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,
+                  "vesselfmu_version": version(), "communication_step_s": step, "quick": quick}
+        document, markdown = CAMPAIGN_REPORTS[plant.kind](plant, results, folder, header)
+        sections, documents = train_and_compare(plant, folder, fmu_path, pairs, surrogates,
+                                                step, progress)
+        if documents:
+            document["surrogates"] = documents
+        if pmm_job and plant.name in PMM_PLANTS:
+            matrix = seed001_matrix(**QUICK_PMM_MATRIX) if quick else seed001_matrix()
+            captive = run_captive_job(folder, plant, runs=matrix, progress=progress)
+            plot = pmm.plot(captive, folder / "pmm_forces.png")
+            sections.append(pmm.markdown(captive) + f"\n![{plot}]({plot})\n")
+            document["pmm"] = pmm.document(captive)
+        (folder / "report.md").write_text(markdown + ("\n" + "\n".join(sections)
+                                                      if sections else ""))
+        (folder / "report.json").write_text(common.json_text(document))
+        wall_time = time.perf_counter() - started
+    progress(f"report written to {output}/report.md in {wall_time:.1f} s")
+    return {**{k: v for k, v in document.items() if k not in ("runs", "surrogates", "pmm")},
+            "wall_time_s": wall_time}
+
+
+def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, step: float,
+                      progress) -> tuple[list, dict]:
+    """Train each surrogate, write its ONNX file and FMU into ``folder``, co-simulate it against
+    the plant FMU on ``pairs``: (report sections, JSON documents by surrogate name)."""
+    sections, documents = [], {}
+    channels = comparison.channels_of(plant)
+    for identifier, recipe, settings, hyper in surrogates:
+        name = f"{plant.name}_{identifier.replace('-', '_')}"
+        progress(f"training {identifier} on recipe {recipe}")
+        trained = train_surrogate(identifier, make_dataset(recipe, plant=plant, **settings),
+                                  plant=plant, hyper_parameters=hyper)
+        save(trained, folder / f"{name}.onnx")
+        surrogate_fmu = build_surrogate_fmu(trained.onnx, folder / f"{name}.fmu")
+        progress(f"co-simulating {name}.fmu against {Path(fmu_path).name}")
+        comparisons, section = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
+                                                  plant.default_parameters.length, folder, step,
+                                                  progress, channels)
+        sections.append(section)
+        documents[name] = {"identifier": identifier, "recipe": trained.dataset.recipe["name"],
+                           "training_seconds": trained.seconds,
+                           "summary": trained.surrogate.identifier.summary_,
+                           "comparisons": surrogate.document(comparisons)}
+    return sections, documents

@@ -27,10 +27,8 @@ from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from vesselfmu.plants import get_plant
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
-from vesselfmu.validation import campaign
 from vesselfmu.validation.comparison import channels_of, compare
-from vesselfmu.pipelines.main_job import DEFAULT_SURROGATES
-from vesselfmu.validation.thrust_scenarios import thrust_campaign
+from vesselfmu.pipelines.main_job import default_surrogates, job_campaign
 
 from benchmarks.bench_plants import step_microseconds
 from benchmarks.results_file import record_output, write_results
@@ -40,27 +38,21 @@ INDICES = ("tactical_diameter_per_length", "steady_turning_diameter_per_length",
            "first_overshoot", "second_overshoot", "depth_change")
 
 
-def campaign_of(plant: str) -> list:
-    """The main job's (depth ratio, scenario) pairs of ``plant``."""
-    if plant in ("usv", "auv"):
-        return thrust_campaign(plant)
-    return campaign.standard_scenarios(get_plant(plant).default_parameters,
-                                       get_plant(plant).input_start("shaft_speed_command"))
-
-
-def measure(plant: str, identifier: str, samples: int, folder: Path, steps: int) -> dict:
+def measure(plant, identifier: str, samples: int, folder: Path, steps: int) -> dict:
+    """Train ``identifier`` on ``plant`` (a Plant), fly the main job's campaign against the
+    plant FMU and time a step of each FMU."""
     started = time.perf_counter()
     data = make_dataset("random", plant=plant, samples=samples)
     trained = train_surrogate(identifier, data, plant=plant)
     training_seconds = time.perf_counter() - started
-    model = folder / f"{plant}.onnx"
+    model = folder / f"{plant.name}.onnx"
     save(trained, model)
-    fmus = {"plant": build_plant_fmu(plant, folder / f"{plant}.fmu"),
-            "pythonfmu surrogate": build_surrogate_fmu(model, folder / f"{plant}_py.fmu"),
-            "native surrogate": build_surrogate_fmu(model, folder / f"{plant}_c.fmu",
+    fmus = {"plant": build_plant_fmu(plant, folder / f"{plant.name}.fmu"),
+            "pythonfmu surrogate": build_surrogate_fmu(model, folder / f"{plant.name}_py.fmu"),
+            "native surrogate": build_surrogate_fmu(model, folder / f"{plant.name}_c.fmu",
                                                     native=True)}
-    comparisons = compare(fmus["plant"], fmus["pythonfmu surrogate"], campaign_of(plant),
-                          get_plant(plant).default_parameters.length, channels=channels_of(plant),
+    comparisons = compare(fmus["plant"], fmus["pythonfmu surrogate"], job_campaign(plant),
+                          plant.default_parameters.length, channels=channels_of(plant),
                           progress=lambda text: None)
     runs = [{"scenario": f"{c['scenario']} {c['depth_label']}", "failures": c["failures"],
              "fraction_in_envelope": c["fraction_in_envelope"],
@@ -68,7 +60,7 @@ def measure(plant: str, identifier: str, samples: int, folder: Path, steps: int)
              "replay_max_relative_error": {k: v["max_relative_error"]
                                            for k, v in c["series_errors"].items()}}
             for c in comparisons]
-    return {"plant": plant, "identifier": identifier, "samples": samples,
+    return {"plant": plant.name, "identifier": identifier, "samples": samples,
             "recipe": data.recipe["name"], "training_s": training_seconds,
             "summary": trained.surrogate.identifier.summary_, "test_metrics":
             trained.metrics["test"], "runs": runs,
@@ -90,9 +82,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as scratch:
-        for plant in args.plants:
-            samples = DEFAULT_SURROGATES[plant][0][2]["samples"]
-            print(f"  {plant}: training {args.identifier} on {samples} samples ...", flush=True)
+        for name in args.plants:
+            plant = get_plant(name)
+            samples = default_surrogates(plant)[0][2]["samples"]
+            print(f"  {name}: training {args.identifier} on {samples} samples ...", flush=True)
             rows.append(measure(plant, args.identifier, samples, Path(scratch), args.steps))
     print("\n| plant | training [s] | plant / pythonfmu / native [us/step] |\n|---|---|---|")
     for row in rows:

@@ -58,7 +58,7 @@ SEED_TABLE = {  # seed 002 Table 2: (traditional x, y), (modified x, y) [m]
     1000: ((0.147, 0.325), (0.133, 0.287)), -100: ((0.062, 0.103), (0.044, 0.088)),
     -500: ((0.118, 0.103), (0.105, 0.096)), -1000: ((0.138, 0.289), (0.115, 0.244))}
 EPOCHS = 30000
-USV = vehicle_of("usv")
+USV = vehicle_of(get_plant("usv"))
 STRAIGHT = 1e-9  # m: a std of y below this is a straight run kept straight by symmetry
 LEARNERS = {"mlp-bp": {"hidden": (13,), "eta": 0.9, "max_epochs": EPOCHS, "patience": EPOCHS},
             "mlp-momentum": {"hidden": (13,), "eta_max": 0.9, "eta_min": 0.01,

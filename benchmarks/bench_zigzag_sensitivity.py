@@ -2,13 +2,13 @@
 
     python -m benchmarks.bench_zigzag_sensitivity [--output FILE]
 
-The yardstick for the surrogates' free-run table (max|e|/max|y| per channel): the tanker's 10/10 and 20/20 zig-zags from 16 kn, both sides, in deep water and at
-h/T = 2.0 and 1.2, flown on the plant FMU, are replayed (same command history, same start, free
-run) on the Python plant with one hydrodynamic coefficient changed by 0.1 % and by 1 %. The
-errors this gives are what a surrogate that had learned the plant exactly except for that one
-coefficient would score. Printed: per coefficient and change, the worst max|e|/max|y| [%] of
-y and psi per manoeuvre and depth (both sides); written to FILE (default
-benchmarks/results/zigzag_sensitivity.json).
+The yardstick for the surrogates' free-run table (max|e|/max|y| per channel): the tanker's 10/10 and
+20/20 zig-zags from 16 kn, both sides, in deep water and at h/T = 2.0 and 1.2, flown on the plant
+FMU, are replayed (same command history, same start, free run) on the Python plant with one
+hydrodynamic coefficient changed by 0.1 % and by 1 %. The errors this gives are what a surrogate
+that had learned the plant exactly except for that one coefficient would score. Printed: per
+coefficient and change, the worst max|e|/max|y| [%] of y and psi per manoeuvre and depth (both
+sides); written to FILE (default benchmarks/results/zigzag_sensitivity.json).
 
 Coefficients (:class:`vesselfmu.plants.tanker.TankerParameters`): N_uv and d33 = N_ur - x_G
 (the yaw moment's linear sway and yaw-rate terms, which set the tanker's course instability),

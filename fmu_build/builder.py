@@ -91,7 +91,8 @@ def _entry_script(model_identifier: str, library: str, title: str, slave: str,
              f"from {library}.fmu_build.runtime import {module} as _slave"]
     if with_plants:
         lines.append(f"from {library} import plants as _plants")
-    lines += ["", "# Offsets pythonfmu 0.7.0's unbalanced release of this namespace per instantiation",
+    lines += ["",
+              "# Offsets pythonfmu 0.7.0's unbalanced release of this namespace per instantiation",
               "# (vesselfmu.fmu_build.builder.NAMESPACE_REFERENCES).",
               "if '_NAMESPACE_REFERENCES' not in globals():",
               f"    _NAMESPACE_REFERENCES = [globals()] * {NAMESPACE_REFERENCES}", "", "",

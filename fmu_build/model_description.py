@@ -1,9 +1,9 @@
 """FMI 2.0 co-simulation modelDescription.xml written from a variable table.
 
-Every Real carries a unit (declared in UnitDefinitions with its SI base-unit exponents, angles
-with a deg display unit); outputs are listed in ModelStructure/Outputs (no direct feedthrough:
-they change only in doStep; captive models depend directly on every input) and in InitialUnknowns (computed when initialisation ends, from the
-parameters and inputs).
+Every Real carries a unit (declared in UnitDefinitions with its SI base-unit exponents, angles with
+a deg display unit); outputs are listed in ModelStructure/Outputs (no direct feedthrough: they
+change only in doStep; captive models depend directly on every input) and in InitialUnknowns
+(computed when initialisation ends, from the parameters and inputs).
 """
 
 from __future__ import annotations

@@ -1,12 +1,12 @@
 """Native surrogate FMUs: the step graph translated to C and compiled with the FMI 2.0 C API.
 
-A native FMU needs neither Python nor onnxruntime on the host (no libpython to preload) and
-costs microseconds per step. It is built from the same ONNX file as the Python FMU and behaves
-the same way (:file:`runtime/native_surrogate.c` mirrors :mod:`vesselfmu.fmu_build.runtime.surrogate_slave`): same
-modelDescription variables, sub-stepping, equilibrium start, envelope output, errors and FMU
-state. Inside: ``binaries/linux64/<id>.so`` compiled here with the system C compiler
-(``$CC``, else ``cc``), the C sources in ``sources/`` (to recompile on another platform), the
-ONNX model and the model card in ``resources/``.
+A native FMU needs neither Python nor onnxruntime on the host (no libpython to preload) and costs
+microseconds per step. It is built from the same ONNX file as the Python FMU and behaves the same
+way (:file:`runtime/native_surrogate.c` mirrors :mod:`vesselfmu.fmu_build.runtime.surrogate_slave`):
+same modelDescription variables, sub-stepping, equilibrium start, envelope output, errors and FMU
+state. Inside: ``binaries/linux64/<id>.so`` compiled here with the system C compiler (``$CC``, else
+``cc``), the C sources in ``sources/`` (to recompile on another platform), the ONNX model and the
+model card in ``resources/``.
 """
 
 from __future__ import annotations
@@ -83,7 +83,8 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
         f"#define ENVELOPE_ROUNDING {ENVELOPE_ROUNDING!r}",
         f"#define MINIMUM_SPEED {MINIMUM_SPEED!r}",
         f"#define MAX_STEP_VR {index[interface.MAX_STEP_NAME]}",
-        f"#define SPEED_VR {index['speed']}", f"#define ENVELOPE_VR {index[interface.ENVELOPE_NAME]}",
+        f"#define SPEED_VR {index['speed']}",
+        f"#define ENVELOPE_VR {index[interface.ENVELOPE_NAME]}",
         f"#define SURGE_VR {index['initial_surge_speed']}",
         f"#define INITIAL_COUNT {len(initial)}", f"#define START_COUNT {len(start)}",
         f"#define BOUND_COUNT {len(bounds)}", f"#define SPEED_COUNT {len(vehicle['speed_of'])}",

@@ -83,7 +83,8 @@ def parameter_table(params) -> list[dict]:
 
 
 def replace_parameters(params, changes: Mapping[str, float]):
-    """A copy of ``params`` with ``changes`` applied, rejecting unknown names with the allowed ones."""
+    """A copy of ``params`` with ``changes`` applied; unknown names are refused, naming the
+    allowed ones."""
     allowed = {f.name for f in dataclasses.fields(params)}
     unknown = sorted(set(changes) - allowed)
     if unknown:

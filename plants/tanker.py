@@ -212,8 +212,8 @@ def hydrodynamic_forces(kinematics, rudder_angle: float, shaft_speed: float, wat
 def straight_line_speed(shaft_speed: float, water_depth: float, p: TankerParameters) -> float:
     """Surge speed u [m/s] at which surge force balances at the given shaft speed [rpm] and depth.
 
-    Straight line means rudder amidships and v = r = 0 (the small propeller side force and yaw moment Y_T, N_T are
-    left to act from there, as in MSS). Solved by bisection to 1e-12 m/s.
+    Straight line means rudder amidships and v = r = 0 (the small propeller side force and yaw
+    moment Y_T, N_T are left to act from there, as in MSS). Solved by bisection to 1e-12 m/s.
     """
     _check_depth(water_depth, p)
     if not shaft_speed > 0.0:

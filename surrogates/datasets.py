@@ -194,17 +194,16 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
                     time_scale: float = 1.0) -> np.ndarray:
     """Episodes of random conditions and rudder (see the module docstring).
 
-    Each episode (400-1000 s) draws a shaft speed (the maximum with probability
-    ``full_fraction``, else uniform in ``shaft_speed_range``) and a depth (deep with probability
-    ``deep_fraction``, else h/T in ``depth_ratio_range`` drawn so that z = T / (h - T), the
-    shallow-water parameter the hydrodynamics depend on, is uniform; changed over a 120 s ramp
-    linear in z: a ramp linear in h would pass the shallow end of a 1000 m change within a few
-    seconds, where the mean acceleration between samples is no longer the acceleration at their
-    mean state), runs straight for 150-400 s so the ship settles near its approach speed, then steers with
-    rudder levels alternately to port and starboard (0-``rudder_max_deg``, held 15-150 s).
-    The first episode is at full shaft speed in deep water. Every duration is multiplied by
-    ``time_scale`` (Froude scaling of the tanker's seconds to another ship, see
-    :func:`ship_time_scale`).
+    Each episode (400-1000 s) draws a shaft speed (the maximum with probability ``full_fraction``,
+    else uniform in ``shaft_speed_range``) and a depth (deep with probability ``deep_fraction``,
+    else h/T in ``depth_ratio_range`` drawn so that z = T / (h - T), the shallow-water parameter the
+    hydrodynamics depend on, is uniform; changed over a 120 s ramp linear in z: a ramp linear in h
+    would pass the shallow end of a 1000 m change within a few seconds, where the mean acceleration
+    between samples is no longer the acceleration at their mean state), runs straight for 150-400 s
+    so the ship settles near its approach speed, then steers with rudder levels alternately to port
+    and starboard (0-``rudder_max_deg``, held 15-150 s). The first episode is at full shaft speed in
+    deep water. Every duration is multiplied by ``time_scale`` (Froude scaling of the tanker's
+    seconds to another ship, see :func:`ship_time_scale`).
     """
     rng = np.random.default_rng(seed)
     per_second = time_scale / sample_time  # samples per tanker second

@@ -48,7 +48,8 @@ def test_outside_ci_a_skip_is_a_skip_with_its_reason(suite):
 def test_in_ci_every_skip_fails(suite):
     done = _session(suite, VESSELFMU_CI="1")
     assert done.returncode == 1, done.stdout
-    assert "2 failed" in done.stdout and "skipped in CI, where nothing may be skipped" in done.stdout
+    assert "2 failed" in done.stdout
+    assert "skipped in CI, where nothing may be skipped" in done.stdout
 
 
 def test_in_ci_only_ecos_may_skip_when_libtbb12_cannot_be_installed(suite):

@@ -274,6 +274,7 @@ def test_an_interrupted_command_leaves_nothing_and_says_so_in_one_line(tmp_path,
     rest = process.communicate(timeout=300)[1]
     assert process.returncode == code, "".join(seen) + rest
     assert "Traceback" not in rest
-    assert rest.strip().splitlines()[-1] == (f"vesselfmu: interrupted by {signal.Signals(signum).name}"
+    name = signal.Signals(signum).name
+    assert rest.strip().splitlines()[-1] == (f"vesselfmu: interrupted by {name}"
                                              "; nothing half-written was left")
     assert list(tmp_path.iterdir()) == []

@@ -11,7 +11,8 @@ from vesselfmu.plants import ConfigurationError, get_plant
 from vesselfmu.plants import tanker
 from vesselfmu.plants.integrators import advance
 from vesselfmu.surrogates import datasets
-from vesselfmu.surrogates.datasets import load_trial_csv, make_dataset, split_segments, write_trial_csv
+from vesselfmu.surrogates.datasets import (load_trial_csv, make_dataset, split_segments,
+                                           write_trial_csv)
 from vesselfmu.surrogates.dynamics import midpoint_pairs
 from vesselfmu.surrogates.vehicles import vehicle_of
 

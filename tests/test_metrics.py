@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from vesselfmu.validation import criteria
-from vesselfmu.validation.metrics import (crossing, depth_metrics, extremum, fit_circle, spiral_metrics,
-                                turning_circle_metrics, zigzag_metrics)
+from vesselfmu.validation.metrics import (crossing, depth_metrics, extremum, fit_circle,
+                                          spiral_metrics, turning_circle_metrics, zigzag_metrics)
 
 
 def circle_track(radius, speed, side, heading0=0.3, duration=None, dt=0.7):
-    """A ship entering a circle of ``radius`` at once, starting at (100, -50), heading ``heading0``."""
+    """A ship entering a circle of ``radius`` at once from (100, -50), heading ``heading0``."""
     rate = speed / radius
     duration = duration or 2.2 * 2 * math.pi / rate
     t = np.arange(0.0, duration, dt)
@@ -65,7 +65,8 @@ def test_crossing_and_extremum_are_interpolated_between_samples():
 
 @pytest.mark.parametrize("first_sign", [1.0, -1.0])
 def test_sinusoidal_heading_gives_its_overshoots_and_period(first_sign):
-    """Heading change A sin(w t) (deg), executes when it crosses +-trigger: overshoot = A - trigger."""
+    """Heading change A sin(w t) (deg), executed when it crosses +-trigger: overshoot is
+    A - trigger."""
     amplitude, trigger, omega, dt = 17.0, 10.0, 2 * math.pi / 400.0, 0.1
     t = np.arange(0.0, 1200.0, dt)
     change = first_sign * amplitude * np.sin(omega * t)

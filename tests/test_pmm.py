@@ -1,4 +1,5 @@
-"""Captive (PMM) tests: prescribed motions, the captive FMU, Fourier derivatives, force surrogates."""
+"""Captive (PMM) tests: prescribed motions, the captive FMU, Fourier derivatives, force
+surrogates."""
 
 from __future__ import annotations
 

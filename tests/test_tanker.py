@@ -149,11 +149,12 @@ def test_impossible_parameters_are_refused(changes):
 
 def test_captive_forces_have_the_published_linear_derivatives():
     """The forces a PMM would measure, differentiated at the 80 rpm straight run in water deep
-    enough (1e9 m) for every shallow-water term (in z = T / (h - T)) to vanish, against Van Berlekom & Goddard's coefficients as MSS tanker.m publishes them (Bis system:
-    forces per unit mass, u and v in m/s, r in rad/s): Y_v = Y_uv u / L, N_v = N_uv u,
-    Y_r = (1 + d22) u with d22 = Y_ur - 1, N_r = (d33 + x_G) u L, X_udot = 1 - m11,
-    Y_vdot = 1 - m22, N_rdot = (k_z^2 - m33) L^2 (k_z assumed). The rudder force acts at the
-    stern: a positive rudder (to starboard) pushes it to port, 0.47 L aft of midship."""
+    enough (1e9 m) for every shallow-water term (in z = T / (h - T)) to vanish, against Van Berlekom
+    & Goddard's coefficients as MSS tanker.m publishes them (Bis system: forces per unit mass, u and
+    v in m/s, r in rad/s): Y_v = Y_uv u / L, N_v = N_uv u, Y_r = (1 + d22) u with d22 = Y_ur - 1,
+    N_r = (d33 + x_G) u L, X_udot = 1 - m11, Y_vdot = 1 - m22, N_rdot = (k_z^2 - m33) L^2 (k_z
+    assumed). The rudder force acts at the stern: a positive rudder (to starboard) pushes it to
+    port, 0.47 L aft of midship."""
     depth = 1e9
     u = straight_line_speed(80.0, depth, P)
     m, length = 225.5e6, 304.8

@@ -13,8 +13,9 @@ from vesselfmu.fmu_build.builder import build_plant_fmu
 from vesselfmu.plants import ConfigurationError, get_plant
 from vesselfmu.validation.campaign import fly
 from vesselfmu.validation.cosim import ScenarioRunner
-from vesselfmu.validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach, VectoredTurn,
-                                         VerticalZigZag, seed002_cases, thrust_campaign)
+from vesselfmu.validation.thrust_scenarios import (DifferentialTurn, Spiral, ThrustApproach,
+                                                   VectoredTurn, VerticalZigZag, seed002_cases,
+                                                   thrust_campaign)
 
 from .command import vesselfmu
 
@@ -115,7 +116,8 @@ def test_main_job_of_a_thrust_steered_plant(plant, tables, tmp_path):
     assert {f"{name}.onnx", f"{name}.fmu", f"{name}_tracks.png",
             f"{name}_error_boxplot.png"} <= {p.name for p in output.iterdir()}
     comparisons = document["surrogates"][name]["comparisons"]
-    assert [c["scenario"] for c in comparisons] == [s.name for _, s in thrust_campaign(get_plant(plant))]
+    campaign = thrust_campaign(get_plant(plant))
+    assert [c["scenario"] for c in comparisons] == [s.name for _, s in campaign]
     for c in comparisons:
         assert c["failures"] == {"closed_loop": None, "replay": None}
         tactical = c["index_errors"].get("tactical_diameter_per_length")

@@ -189,8 +189,9 @@ def test_surrogate_fmus_fly_the_campaign_like_the_plant(vehicles, plant, channel
     """Closed loop and replay on the craft's campaign (never in training): turning indices and
     pitch overshoots within a few percent of the plant's; no divergence; inside the envelope."""
     length = get_plant(plant).default_parameters.length
+    vehicle = get_plant(plant)
     comparisons = compare(vehicles[plant]["plant"], vehicles[plant]["python"],
-                          thrust_campaign(get_plant(plant)), length, channels=channels_of(get_plant(plant)),
+                          thrust_campaign(vehicle), length, channels=channels_of(vehicle),
                           progress=lambda _text: None)
     for c in comparisons:
         assert c["failures"] == {"closed_loop": None, "replay": None}, c["scenario"]

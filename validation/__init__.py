@@ -1,1 +1,2 @@
-"""Validation harness: scenarios flown on FMUs through fmpy, manoeuvre metrics, IMO criteria, reports."""
+"""Validation harness: scenarios flown on FMUs through fmpy, manoeuvre metrics, IMO criteria,
+reports."""

@@ -71,7 +71,7 @@ _MANOEUVRE_PATTERN = re.compile(r"^(?:turn(?P<turn>\d+(?:\.\d+)?)|"
 
 
 def manoeuvre(name: str, side: str, approach: Approach):
-    """The scenario called ``name`` ("turn<rudder deg>" or "zigzag<rudder>_<heading>") to ``side``."""
+    """The scenario called ``name`` ("turn<rudder deg>", "zigzag<rudder>_<heading>") to ``side``."""
     match = _MANOEUVRE_PATTERN.match(name)
     if not match:
         raise ConfigurationError(f"unknown manoeuvre '{name}'; allowed: turn<rudder deg> (e.g. "

@@ -63,7 +63,8 @@ def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
     ``channels``."""
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     comparisons = []
-    with ScenarioRunner(plant_fmu, step=step) as plant, ScenarioRunner(surrogate_fmu, step=step) as other:
+    with (ScenarioRunner(plant_fmu, step=step) as plant,
+          ScenarioRunner(surrogate_fmu, step=step) as other):
         for index, (ratio, scenario) in enumerate(pairs, start=1):
             started = time.perf_counter()
             reference = plant.run(scenario)

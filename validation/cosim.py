@@ -49,7 +49,8 @@ class ScenarioRunner:
 
     def __init__(self, fmu_path, step: float = 0.1, parameters: dict | None = None):
         if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
-            raise ConfigurationError(f"communication step must be a finite number > 0 s, got {step!r}")
+            raise ConfigurationError(
+                f"communication step must be a finite number > 0 s, got {step!r}")
         self.fmu_path = str(fmu_path)
         self.step = float(step)
         self.parameters = dict(parameters or {})

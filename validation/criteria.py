@@ -30,7 +30,8 @@ def zigzag_10_first_overshoot_limit(length: float, speed: float) -> float:
 
 
 def zigzag_10_second_overshoot_limit(length: float, speed: float) -> float:
-    """10/10 second overshoot limit [deg]: 25 if L/V < 10 s, 40 if L/V >= 30 s, else 17.5 + 0.75 L/V."""
+    """10/10 second overshoot limit [deg]: 25 if L/V < 10 s, 40 if L/V >= 30 s, else
+    17.5 + 0.75 L/V."""
     return _by_length_over_speed(length, speed, 25.0, 40.0, 17.5, 0.75)
 
 
@@ -52,7 +53,8 @@ class Criterion:
         return {**asdict(self), "passed": self.passed}
 
 
-def evaluate(manoeuvre: str, metrics: dict, length: float, speed: float, deep: bool) -> list[Criterion]:
+def evaluate(manoeuvre: str, metrics: dict, length: float, speed: float,
+             deep: bool) -> list[Criterion]:
     """The criteria that apply to one manoeuvre's metrics.
 
     ``manoeuvre``: "turning_circle" (any rudder; IMO asks for the maximum rudder angle),

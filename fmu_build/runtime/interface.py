@@ -37,7 +37,7 @@ class Variable:
 
 
 def plant_variables(plant, params) -> list[Variable]:
-    """Inputs, parameters, then outputs of the FMU of ``plant`` with parameter defaults ``params``."""
+    """Inputs, parameters, then outputs of the FMU of ``plant``, parameter defaults ``params``."""
     variables = [Variable(s.name, "input", "continuous", s.unit, s.description, "input", s.start)
                  for s in plant.inputs]
     for f in dataclasses.fields(params):

@@ -7,18 +7,18 @@ match by construction. A slave holds inputs and parameters in ``values``, its st
 from the values; raises ValueError on impossible settings), ``_advance`` (the state after one
 communication step with held inputs) and ``_publish`` (outputs from the state).
 
-Every error reaches the host as a status with a logged reason, never as a crash: impossible
-settings are logged when initialisation ends, which then answers fmi2Fatal (pythonfmu knows no
-fmi2Error there), and every later doStep answers fmi2Discard until fmi2Reset; a failing step (NaN input, depth below the limit, a
-communication step that is not finite and > 0 or needs more than ``MAX_SUBSTEPS`` sub-steps) is
-logged and answered with fmi2Discard, leaving the state as it was. doStep outside the stepping
-phase (before exitInitializationMode, after terminate) is refused the same way. An unexpected
-exception inside the model is logged with its type and text, answered with fmi2Discard, and
-leaves the instance in an error state until it is reset (pythonfmu would otherwise answer
-fmi2Fatal, on which some hosts abort). A model that cannot be loaded (``unavailable``: a missing
-or corrupted ONNX resource) still instantiates, logs why when initialisation ends and refuses
-every step (libcosim and ecos crash when fmi2Instantiate returns NULL). Log text never contains a raw '%' (C hosts pass it to
-printf). get/setFMUstate and serialisation cover the whole hidden state.
+Every error reaches the host as a status with a logged reason, never as a crash: impossible settings
+are logged when initialisation ends, which then answers fmi2Fatal (pythonfmu knows no fmi2Error
+there), and every later doStep answers fmi2Discard until fmi2Reset; a failing step (NaN input, depth
+below the limit, a communication step that is not finite and > 0 or needs more than ``MAX_SUBSTEPS``
+sub-steps) is logged and answered with fmi2Discard, leaving the state as it was. doStep outside the
+stepping phase (before exitInitializationMode, after terminate) is refused the same way. An
+unexpected exception inside the model is logged with its type and text, answered with fmi2Discard,
+and leaves the instance in an error state until it is reset (pythonfmu would otherwise answer
+fmi2Fatal, on which some hosts abort). A model that cannot be loaded (``unavailable``: a missing or
+corrupted ONNX resource) still instantiates, logs why when initialisation ends and refuses every
+step (libcosim and ecos crash when fmi2Instantiate returns NULL). Log text never contains a raw '%'
+(C hosts pass it to printf). get/setFMUstate and serialisation cover the whole hidden state.
 """
 
 from __future__ import annotations

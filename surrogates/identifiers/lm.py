@@ -25,7 +25,8 @@ class MLPLevenbergMarquardt(TorchMLP):
                  mu_increase: float = 10.0, mu_max: float = 1e10, max_epochs: int = 300,
                  patience: int = 12, monitor_every: int = 5, random_state: int = 0,
                  initialisation: str = "pytorch"):
-        self.hidden, self.mu, self.mu_decrease, self.mu_increase = hidden, mu, mu_decrease, mu_increase
+        self.hidden, self.mu = hidden, mu
+        self.mu_decrease, self.mu_increase = mu_decrease, mu_increase
         self.mu_max, self.max_epochs, self.patience = mu_max, max_epochs, patience
         self.monitor_every, self.random_state = monitor_every, random_state
         self.initialisation = initialisation
@@ -40,7 +41,8 @@ class MLPLevenbergMarquardt(TorchMLP):
         sizes = [p.numel() for _, p in network.named_parameters()]
 
         def unflatten(flat):
-            return dict(zip(names, (t.reshape(s) for t, s in zip(torch.split(flat, sizes), shapes))))
+            pieces = torch.split(flat, sizes)
+            return dict(zip(names, (t.reshape(s) for t, s in zip(pieces, shapes))))
 
         def single(flat, sample):
             return functional_call(network, unflatten(flat), (sample[None, :],))[0]

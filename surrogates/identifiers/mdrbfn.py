@@ -1,9 +1,10 @@
 """MDRBFN: multi-output dynamic RBF network, growing and pruning, learned online (seed 000).
 
-Gaussian units phi_k(x) = exp(-||x - c_k||^2 / sigma_k^2) and a linear output layer (plus a
-bias and, with ``linear_tail``, a term linear in x) fitted by least squares. The network starts empty and sees the observations one at a time
-(in the order given). For observation i (counting from 0), with error e_i = t_i - y_i, nearest
-centre distance d_i, k_e = max(e_max beta^i, e_min) and k_d = max(d_max gamma^i, d_min):
+Gaussian units phi_k(x) = exp(-||x - c_k||^2 / sigma_k^2) and a linear output layer (plus a bias
+and, with ``linear_tail``, a term linear in x) fitted by least squares. The network starts empty and
+sees the observations one at a time (in the order given). For observation i (counting from 0), with
+error e_i = t_i - y_i, nearest centre distance d_i, k_e = max(e_max beta^i, e_min) and k_d =
+max(d_max gamma^i, d_min):
 
 * ||e_i|| > k_e and d_i > k_d: add a unit at x_i with sigma = kappa d_i (the first: sigma_0);
 * ||e_i|| > k_e and d_i <= k_d: scale the nearest unit's width by k_w;
@@ -124,7 +125,8 @@ class MDRBFN(Identifier):
                 progress((i + 1) / n, f"sample {i + 1}/{n}, {len(widths)} units")
         self.centers_, self.widths_ = centres, widths
         self.intercept_, self.weights_ = weights[0], weights[n_fixed:]
-        self.linear_ = weights[1:n_fixed] if self.linear_tail else np.zeros((x.shape[1], y.shape[1]))
+        no_tail = np.zeros((x.shape[1], y.shape[1]))
+        self.linear_ = weights[1:n_fixed] if self.linear_tail else no_tail
         residual = y - self.predict(x)
         self.summary_ = {"units": int(len(widths)), "units_pruned": pruned,
                          "samples": int(n), "peak_units": int(max(growth)),

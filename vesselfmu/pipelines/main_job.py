@@ -1,10 +1,10 @@
 """The main job: build a plant's FMU, fly the standard campaign on it through fmpy, train the
 default surrogates, build their FMUs and co-simulate each against the plant FMU.
 
-Output folder (written atomically, see :mod:`vesselfmu.plants.atomic`): the FMUs and ONNX
-files, report.md, report.json and PNGs, each report file written once at the end. ``quick`` runs the same pipeline on a reduced but real
-configuration (two manoeuvres, deep water and the shallowest standard depth, a fifth of the
-training samples, a smaller PMM matrix): for smoke tests and first looks.
+Output folder (written atomically, see :mod:`vesselfmu.plants.atomic`): the FMUs and ONNX files,
+report.md, report.json and PNGs, each report file written once at the end. ``quick`` runs the same
+pipeline on a reduced but real configuration (two manoeuvres, deep water and the shallowest standard
+depth, a fifth of the training samples, a smaller PMM matrix): for smoke tests and first looks.
 """
 
 from __future__ import annotations

@@ -92,7 +92,8 @@ def check_pair(plant_fmu, surrogate_fmu) -> ValidationPair:
                                  f"{surrogate_card.get('kind')} FMU of "
                                  f"'{surrogate_card.get('plant')}'")
     if surrogate_card.get("plant") != plant_card.get("plant"):
-        raise ConfigurationError(f"{surrogate_fmu} is a surrogate of '{surrogate_card.get('plant')}'"
+        raise ConfigurationError(f"{surrogate_fmu} is a surrogate of "
+                                 f"'{surrogate_card.get('plant')}'"
                                  f", not of the plant FMU's '{plant_card.get('plant')}' "
                                  f"({plant_fmu}); compare a surrogate with its own plant")
     differences = _interface_differences(_variables(plant_fmu), _variables(surrogate_fmu))

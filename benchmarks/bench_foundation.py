@@ -31,10 +31,10 @@ from fmpy import simulate_fmu
 from pythonfmu import FmuBuilder
 
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.pipelines.main_job import run_main_job
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.fmu_runner import FmuFile, read_description
 from vesselfmu.surrogates.training import save, train_surrogate
-from vesselfmu.pipelines.main_job import run_main_job
 from vesselfmu.validation.cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
 
 from benchmarks.bench_surrogates import onnx_microseconds

@@ -22,15 +22,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
+
+from benchmarks.results_file import record_output, write_results
 from tests.host_drivers import (HOSTS, compile_master, python_host_environment,
                                 relative_difference, run_c_master, run_ecos, run_fmpy,
                                 run_libcosim)
-
-from benchmarks.results_file import record_output, write_results
 
 OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 START = {"water_depth": 200.0, "shaft_speed_command": 75.0, "initial_surge_speed": 7.0}

@@ -22,13 +22,12 @@ import tempfile
 import time
 from pathlib import Path
 
-
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.pipelines.main_job import default_surrogates, job_campaign
 from vesselfmu.plants import get_plant
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
 from vesselfmu.validation.comparison import channels_of, compare
-from vesselfmu.pipelines.main_job import default_surrogates, job_campaign
 
 from benchmarks.bench_plants import step_microseconds
 from benchmarks.results_file import record_output, write_results

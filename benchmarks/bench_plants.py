@@ -22,13 +22,12 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-
 from vesselfmu.fmu_build.builder import build_plant_fmu
-from vesselfmu.plants import PLANTS
-from tests.host_drivers import run_fmpy
 from vesselfmu.pipelines.main_job import run_main_job
+from vesselfmu.plants import PLANTS
 
 from benchmarks.results_file import record_output, write_results
+from tests.host_drivers import run_fmpy
 
 STEP = 0.1
 

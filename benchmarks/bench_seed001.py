@@ -45,12 +45,12 @@ import numpy as np
 from vesselfmu.fmu_build.builder import build_plant_fmu
 from vesselfmu.plants import get_plant
 from vesselfmu.surrogates.captive import ForceSurrogate
+from vesselfmu.surrogates.dynamics import Scaler
 from vesselfmu.surrogates.identifiers import make_identifier
+from vesselfmu.surrogates.vehicles import GRAVITY
 from vesselfmu.validation.pmm import fly_captive, seed001_matrix, split_runs
 
 from benchmarks.results_file import record_output, write_results
-from vesselfmu.surrogates.dynamics import Scaler
-from vesselfmu.surrogates.vehicles import GRAVITY
 
 TRAINERS = {"mlp-lm": {"max_epochs": 200, "patience": 20, "initialisation": "nguyen-widrow"},
             "mlp-rprop": {"max_epochs": 20000, "patience": 20000,

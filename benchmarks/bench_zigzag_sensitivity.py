@@ -22,7 +22,6 @@ import platform
 import tempfile
 from pathlib import Path
 
-
 from vesselfmu.fmu_build.builder import build_plant_fmu
 from vesselfmu.plants import get_plant
 from vesselfmu.plants.base import replace_parameters

@@ -13,6 +13,7 @@ import datetime
 import io
 import json
 import platform
+import re
 import sys
 from pathlib import Path
 
@@ -46,22 +47,30 @@ def _command() -> str:
     return " ".join(["python -m", name, *sys.argv[1:]])
 
 
+# Lines fmpy's logger prints for the FMUs' own messages ("[WARNING] ..."): not the benchmark's.
+_FMU_LOG = re.compile(r"^\[(OK|WARNING|DISCARD|ERROR|FATAL|PENDING)\] ")
+
+
+def _without_fmu_log(text: str) -> str:
+    return "".join(line for line in text.splitlines(keepends=True) if not _FMU_LOG.match(line))
+
+
 def write_results(results: dict, path) -> Path:
     """Write ``results`` as indented JSON to ``path`` (folders created) and say so; for a file
     in benchmarks/results/, keep what was printed beside it and rewrite RESULTS.md."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(results, indent=2, default=float))
-    print(f"written {path}")
     if isinstance(sys.stdout, _Tee) and path.resolve().parent == RESULTS.resolve():
-        printed = sys.stdout.kept.getvalue().rstrip()
+        printed = _without_fmu_log(sys.stdout.kept.getvalue()).rstrip()
         sys.stdout = sys.stdout.stream
         stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
         path.with_suffix(".md").write_text(
             f"## {path.stem}\n\n`{_command()}`, {stamp}, {platform.platform()}, "
             f"{platform.processor() or platform.machine()}; every figure in "
-            f"[results/{path.name}](results/{path.name}).\n\n```text\n{printed}\n```\n")
+            f"`benchmarks/results/{path.name}`.\n\n```text\n{printed}\n```\n")
         write_summary()
+    print(f"written {path}")
     return path
 
 

@@ -1,6 +1,7 @@
 """How the main job walks through the package: module entries, re-entries and plant look-ups.
 
-    python -m benchmarks.trace_main_job [--plant tanker] [--full] [--output FILE.json]
+    python -m benchmarks.trace_main_job [--plant tanker] [--full]
+                                        [--output benchmarks/results/trace_main_job.json]
 
 Runs the main job (the quick one unless --full) under a profile hook that sees every Python
 call whose caller and callee both lie in vesselfmu's own modules (the code vendored into FMUs,
@@ -21,10 +22,11 @@ from __future__ import annotations
 
 import argparse
 import collections
-import json
 import sys
 import tempfile
 from pathlib import Path
+
+from benchmarks.results_file import record_output, write_results
 
 PACKAGES = ("plants", "surrogates", "fmu_build", "validation", "vesselfmu")
 
@@ -66,8 +68,9 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--plant", default="tanker")
     parser.add_argument("--full", action="store_true", help="the full job, not --quick")
-    parser.add_argument("--output", help="write the counts as JSON here")
+    parser.add_argument("--output", default="benchmarks/results/trace_main_job.json")
     options = parser.parse_args(argv)
+    record_output()
     try:
         from vesselfmu.pipelines.main_job import run_main_job
     except ImportError:  # the layout before the vesselfmu namespace
@@ -91,8 +94,7 @@ def main(argv=None) -> dict:
           f"{walk.lookups} get_plant calls")
     for edge, count in sorted(walk.reentries.items()):
         print(f"  re-entry  {edge}  ({count} calls)")
-    if options.output:
-        Path(options.output).write_text(json.dumps(result, indent=2))
+    write_results(result, options.output)
     return result
 
 

@@ -20,8 +20,12 @@ tanker alone; "random" names each kind's own random excitation.
 * ``random`` (ships): episodes of 400-1000 s, each at one shaft speed (80 rpm in three of five,
   else 30-80 rpm: about 6-16 kn) and one depth (deep in one of three, else h/T 1.15-4 with the
   shallow-water parameter T / (h - T) uniform, so h/T = 1.2 lies inside the range; changed over
-  120 s ramps linear in T / (h - T)): a straight run of 150-400 s, then multi-level rudder
-  alternately to port and starboard (0-35 deg, holds 15-150 s).
+  120 s ramps linear in T / (h - T)): a straight run of 150-400 s, then in one episode of
+  five a hard-over turn held 300-900 s (to the steady turn) and a hard-over reversal, then
+  multi-level rudder alternately to port and starboard (0-35 deg, one level in five hard over,
+  holds 15-150 s). The first two episodes (deep, full speed) open with hard-over turns held past
+  540 deg to starboard and to port, each a run of its own from the approach equilibrium (the
+  dataset's ``run_starts``): the largest drift, yaw rate and speed loss the campaign reaches.
 * ``prbs`` (ships): a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
   127 clocks), constant shaft speed and depth.
 * ``usv-random`` and ``auv-random`` (``random`` for twin-thruster and vectored-thrust craft):
@@ -60,11 +64,13 @@ DEG = math.pi / 180.0
 
 @dataclass(frozen=True)
 class Dataset:
-    """Samples of one run at a constant ``sample_time`` [s]; see the module docstring.
+    """Samples of one or more runs at a constant ``sample_time`` [s]; see the module docstring.
 
-    ``states`` has the columns ``state_names`` (the imitated plant's states; the surface-vessel
-    ones by default); ``water_depth`` is the depth history of a surface ship (None for craft
-    without a depth input), ``commands`` the plant's inputs (None for recorded trials).
+    ``run_starts`` are the rows where an independent run begins (the first is 0): no training
+    pair, segment or free run crosses one. ``states`` has the columns ``state_names`` (the
+    imitated plant's states; the surface-vessel ones by default); ``water_depth`` is the depth
+    history of a surface ship (None for craft without a depth input), ``commands`` the plant's
+    inputs (None for recorded trials).
     """
 
     time: np.ndarray
@@ -75,11 +81,17 @@ class Dataset:
     commands: np.ndarray | None = None
     alignment: str = field(default=ALIGNMENT)
     state_names: tuple[str, ...] = STATE_NAMES
+    run_starts: tuple[int, ...] = (0,)
 
     def __post_init__(self):
         n = len(self.time)
         if n < 2:
             raise ConfigurationError(f"a dataset needs at least 2 samples, got {n}")
+        starts = self.run_starts
+        if not (starts and starts[0] == 0 and all(a < b for a, b in zip(starts, starts[1:]))
+                and starts[-1] < n):
+            raise ConfigurationError(f"run_starts must begin at 0 and increase below {n}, got "
+                                     f"{starts}")
         if self.states.shape != (n, len(self.state_names)):
             raise ConfigurationError(f"states must have shape ({n}, {len(self.state_names)}) for "
                                      f"{', '.join(self.state_names)}, got {self.states.shape}")
@@ -113,6 +125,8 @@ class Dataset:
         for _, array in self._arrays():
             digest.update(np.ascontiguousarray(array, dtype="<f8").tobytes())
         digest.update(repr(float(self.sample_time)).encode())
+        if len(self.run_starts) > 1:
+            digest.update(repr(tuple(self.run_starts)).encode())
         return digest.hexdigest()
 
     def segment(self, start: int, stop: int) -> "Dataset":
@@ -122,7 +136,14 @@ class Dataset:
                        self.water_depth[start:stop], sample_time=self.sample_time,
                        recipe=self.recipe,
                        commands=None if self.commands is None else self.commands[start:stop],
-                       alignment=self.alignment, state_names=self.state_names)
+                       alignment=self.alignment, state_names=self.state_names,
+                       run_starts=(0,) + tuple(r - start for r in self.run_starts
+                                               if start < r < stop))
+
+    def runs(self) -> list["Dataset"]:
+        """The independent runs, each a dataset of its own."""
+        edges = list(self.run_starts) + [len(self)]
+        return [self.segment(a, b) for a, b in zip(edges, edges[1:])]
 
 
 SPLIT_SEGMENTS, SPLIT_GAP = 20, 10
@@ -161,8 +182,10 @@ def split_segments(count: int, segments: int = SPLIT_SEGMENTS, gap: int = SPLIT_
 
 def split(dataset: Dataset, segments: int = SPLIT_SEGMENTS,
           gap: int = SPLIT_GAP) -> dict[str, list[Dataset]]:
-    """The dataset's training, validation and test segments (see :func:`split_segments`)."""
-    return {role: [dataset.segment(a, b) for a, b in pieces]
+    """The dataset's training, validation and test segments (see :func:`split_segments`), each
+    cut where a run starts (pieces of fewer than 2 samples dropped)."""
+    return {role: [run for a, b in pieces for run in dataset.segment(a, b).runs()
+                   if len(run) >= 2]
             for role, pieces in split_segments(len(dataset), segments, gap).items()}
 
 
@@ -190,47 +213,82 @@ DEPTH_RATIO_RANGE = (1.15, 4.0)
 def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
                     rudder_max_deg: float = 35.0, shaft_speed_range=(30.0, 80.0),
                     depth_ratio_range=DEPTH_RATIO_RANGE, deep_fraction: float = 0.35,
-                    full_fraction: float = 0.6, draft: float = 18.46,
+                    full_fraction: float = 0.6, turn_fraction: float = 0.2,
+                    hard_over_fraction: float = 0.2, opening_turns: bool = True,
+                    draft: float = 18.46,
                     time_scale: float = 1.0) -> np.ndarray:
     """Episodes of random conditions and rudder (see the module docstring).
 
-    Each episode (400-1000 s) draws a shaft speed (the maximum with probability ``full_fraction``,
-    else uniform in ``shaft_speed_range``) and a depth (deep with probability ``deep_fraction``,
-    else h/T in ``depth_ratio_range`` drawn so that z = T / (h - T), the shallow-water parameter the
-    hydrodynamics depend on, is uniform; changed over a 120 s ramp linear in z: a ramp linear in h
-    would pass the shallow end of a 1000 m change within a few seconds, where the mean acceleration
-    between samples is no longer the acceleration at their mean state), runs straight for 150-400 s
-    so the ship settles near its approach speed, then steers with rudder levels alternately to port
-    and starboard (0-``rudder_max_deg``, held 15-150 s). The first episode is at full shaft speed in
-    deep water. Every duration is multiplied by ``time_scale`` (Froude scaling of the tanker's
-    seconds to another ship, see :func:`ship_time_scale`).
+    Each episode (400-1000 s, longer when it holds a turn) draws a shaft speed (the maximum with
+    probability ``full_fraction``, else uniform in ``shaft_speed_range``) and a depth (deep with
+    probability ``deep_fraction``, else h/T in ``depth_ratio_range`` drawn so that z = T / (h -
+    T), the shallow-water parameter the hydrodynamics depend on, is uniform; changed over a 120
+    s ramp linear in z: a ramp linear in h would pass the shallow end of a 1000 m change within
+    a few seconds, where the mean acceleration between samples is no longer the acceleration at
+    their mean state), runs straight for 150-400 s so the ship settles near its approach speed,
+    then steers with rudder levels alternately to port and starboard (0-``rudder_max_deg``, a
+    fraction ``hard_over_fraction`` of them hard over, held 15-150 s). With probability
+    ``turn_fraction`` the steering starts, after 600-1000 s straight, with a hard-over turn held
+    300-900 s (900-1200 s in the first two episodes: past 540 deg of heading change), long
+    enough to reach the steady turn and its speed loss (sides alternating from turn to turn),
+    then a reversal to the other side held 30-150 s. With ``opening_turns`` the first two
+    episodes are at full shaft speed in deep water and start with such a turn, to starboard and
+    to port, each from the straight-line equilibrium at the approach speed (the second is a run
+    of its own: a row of NaN in the returned commands separates runs): where the ship reaches
+    its largest drift and yaw rate. Every duration is multiplied by ``time_scale`` (Froude
+    scaling of the tanker's seconds to another ship, see :func:`ship_time_scale`).
     """
     rng = np.random.default_rng(seed)
     per_second = time_scale / sample_time  # samples per tanker second
     rudder, shaft, depth = (np.empty(samples) for _ in range(3))
-    k, side, first = 0, 1.0, True
+    hard_over = rudder_max_deg * DEG
+    k, side, turn_side, episode, second_run = 0, 1.0, -1.0, 0, samples
     while k < samples:
+        # Deep water, full speed, a hard-over turn: starboard, then port.
+        first = opening_turns and episode < 2
         length = int(rng.uniform(400, 1000) * per_second)
         full = first or rng.random() < full_fraction
         deep = first or rng.random() < deep_fraction
-        shaft[k:k + length] = shaft_speed_range[1] if full else rng.uniform(*shaft_speed_range)
+        shaft_speed = shaft_speed_range[1] if full else rng.uniform(*shaft_speed_range)
         z = rng.uniform(*sorted(1.0 / (ratio - 1.0) for ratio in depth_ratio_range))
-        depth[k:k + length] = DEEP_WATER if deep else draft * (1.0 + 1.0 / z)
-        straight = int(rng.uniform(150, 400) * per_second)
+        turning = rng.random() < turn_fraction or first
+        # Before a turn the ship regains its approach speed: the turn's first drift and yaw rate
+        # peak depend on it.
+        straight = int(rng.uniform(*((600, 1000) if turning and not first else (150, 400)))
+                       * per_second)
         rudder[k:k + straight] = 0.0
         j = k + straight
+        if turning:
+            turn_side = -turn_side
+            turn = int(rng.uniform(*((900, 1200) if first else (300, 900))) * per_second)
+            reversal = int(rng.uniform(30, 150) * per_second)
+            rudder[j:j + turn] = turn_side * hard_over
+            rudder[j + turn:j + turn + reversal] = -turn_side * hard_over
+            length = max(length, straight + turn + reversal)
+            j += turn + reversal
+            side = turn_side
+        shaft[k:k + length] = shaft_speed
+        depth[k:k + length] = DEEP_WATER if deep else draft * (1.0 + 1.0 / z)
         while j < k + length:
             hold = int(rng.uniform(15, 150) * per_second)
             side = -side
-            rudder[j:min(j + hold, k + length)] = side * rng.uniform(0.0, rudder_max_deg) * DEG
+            level = hard_over if rng.random() < hard_over_fraction else rng.uniform(0.0, hard_over)
+            rudder[j:min(j + hold, k + length)] = side * level
             j += hold
         k += length
-        first = False
+        episode += 1
+        if episode == 1 and opening_turns:
+            second_run = k
     levels = draft / (depth - draft)
     ramped = _ramped(levels, max(1, int(120 * per_second)))
     settled = np.isclose(ramped, levels, rtol=1e-12, atol=0.0)  # keep the drawn depth exactly
-    return np.column_stack([rudder, shaft,
-                            np.where(settled, depth, draft * (1.0 + 1.0 / ramped))])
+    commands = np.column_stack([rudder, shaft,
+                                np.where(settled, depth, draft * (1.0 + 1.0 / ramped))])
+    if second_run >= samples:
+        return commands
+    # The second episode is a run of its own from the approach equilibrium (a row of NaN
+    # separates runs): after the first turn the ship would need over an hour to regain speed.
+    return np.insert(commands, second_run, np.nan, axis=0)
 
 
 def prbs_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,
@@ -463,18 +521,26 @@ def make_dataset(recipe: str, plant: Plant | str = "tanker", fmu=None,
         settings["sample_time"] = sample_time
     sample_time = settings["sample_time"]
     levels = _generate(name, spec, settings)
-    if fmu is not None:
-        states, applied = run_on_fmu(fmu, levels, sample_time, plant, spec.feedback)
-        source = {"fmu": Path(fmu).name}
-    else:
-        states, applied = run_on_plant(plant, levels, sample_time, spec.feedback)
-        source = {"plant": plant.name}
+    separators = np.flatnonzero(np.all(np.isnan(levels), axis=1))
+    runs = [run for run in np.split(levels, separators) if len(run)]
+    runs = [runs[0]] + [run[1:] for run in runs[1:]]  # each later run begins with its separator
+    parts = []
+    for run in runs:
+        if fmu is not None:
+            parts.append(run_on_fmu(fmu, run, sample_time, plant, spec.feedback))
+        else:
+            parts.append(run_on_plant(plant, run, sample_time, spec.feedback))
+    source = {"fmu": Path(fmu).name} if fmu is not None else {"plant": plant.name}
+    states = np.concatenate([p[0] for p in parts])
+    applied = np.concatenate([p[1] for p in parts])
+    run_starts = tuple(int(v) for v in np.cumsum([0] + [len(r) for r in runs[:-1]]))
+    levels = applied
     names = plant.input_names
     return Dataset(time=np.arange(len(levels)) * sample_time, states=states,
                    water_depth=applied[:, names.index("water_depth")].copy()
                    if "water_depth" in names else None, sample_time=sample_time,
                    recipe={"name": name, **settings, **source},
-                   commands=applied, state_names=plant.state_names)
+                   commands=applied, state_names=plant.state_names, run_starts=run_starts)
 
 
 # --------------------------------------------------------------------------- recorded trials
@@ -548,8 +614,11 @@ TRIAL_OUTPUT = OutputKind("trial CSV", ".csv", _is_written_trial)
 
 
 def write_trial_csv(dataset: Dataset, path, force: bool = False) -> Path:
-    """Write a dataset in the trial schema (atomically; an existing file that is not such a CSV
-    is replaced only with ``force``)."""
+    """Write a dataset of one run in the trial schema (atomically; an existing file that is not
+    such a CSV is replaced only with ``force``)."""
+    if len(dataset.run_starts) > 1:
+        raise ConfigurationError(f"the dataset holds {len(dataset.run_starts)} runs; a trial CSV "
+                                 "holds one: write each of dataset.runs() to its own file")
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(TRIAL_COLUMNS + ("water_depth",))

@@ -34,6 +34,9 @@ def midpoint_pairs(segment: Dataset, vehicle: Vehicle) -> tuple[np.ndarray, np.n
     unlike a spline slope, does not ring where the rudder servo's rate limit puts kinks into the
     response.
     """
+    if len(segment.run_starts) > 1:  # no pair across the start of a run
+        pairs = [midpoint_pairs(run, vehicle) for run in segment.runs() if len(run) >= 2]
+        return np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs])
     if len(segment) < 2:
         raise ConfigurationError(f"a segment needs at least 2 samples, got {len(segment)}")
     states = 0.5 * (segment.states[1:] + segment.states[:-1])
@@ -63,15 +66,20 @@ def training_arrays(segments, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]
 
 
 class Scaler:
-    """Affine scaling x_scaled = (x - offset) / scale, per column ("standard" or "minmax")."""
+    """Affine scaling x_scaled = (x - offset) / scale, per column ("standard", "minmax", or
+    "none" for an identifier written in the physical quantities themselves)."""
+
+    KINDS = ("standard", "minmax", "none")
 
     def __init__(self, kind: str = "standard"):
-        if kind not in ("standard", "minmax"):
-            raise ConfigurationError(f"unknown scaling '{kind}'; allowed: standard, minmax")
+        if kind not in self.KINDS:
+            raise ConfigurationError(f"unknown scaling '{kind}'; allowed: {', '.join(self.KINDS)}")
         self.kind = kind
 
     def fit(self, values: np.ndarray) -> "Scaler":
-        if self.kind == "standard":
+        if self.kind == "none":
+            self.offset_, scale = np.zeros(values.shape[1]), np.ones(values.shape[1])
+        elif self.kind == "standard":
             self.offset_, scale = values.mean(axis=0), values.std(axis=0)
         else:
             self.offset_, scale = values.min(axis=0), np.ptp(values, axis=0)
@@ -127,7 +135,8 @@ class DynamicSurrogate:
             x, y = np.concatenate([x, mirrored[0]]), np.concatenate([y, mirrored[1]])
         inputs, outputs = self._network_pairs(x, y)
         self.input_scaler_ = Scaler(self.scaling).fit(inputs)
-        self.output_scaler_ = Scaler("standard").fit(outputs)
+        self.output_scaler_ = Scaler(getattr(self.identifier, "preferred_output_scaling",
+                                             "standard")).fit(outputs)
         xs, ys = self.input_scaler_.transform(inputs), self.output_scaler_.transform(outputs)
         validation = list(validation or [])
         monitor = None
@@ -137,7 +146,10 @@ class DynamicSurrogate:
             held_out = (self.input_scaler_.transform(xv), self.output_scaler_.transform(yv))
             monitor = lambda predict_scaled: free_run_error(  # noqa: E731
                 self._predictor(predict_scaled), validation, self.vehicle)
-        self.identifier.fit(xs, ys, validation=held_out, monitor=monitor, progress=progress)
+        names = ({"input_names": self.vehicle.network_input_names}
+                 if getattr(self.identifier, "needs_input_names", False) else {})
+        self.identifier.fit(xs, ys, validation=held_out, monitor=monitor, progress=progress,
+                            **names)
         return self
 
     def _predictor(self, predict_scaled):

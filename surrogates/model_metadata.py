@@ -78,8 +78,13 @@ class SurrogateMetadata:
         values = {name: getattr(self, name) for name in ORDER}
         if self.kind != DYNAMIC:
             values = {"kind": self.kind, **values}
-        return {f"{PREFIX}{name}": json.dumps(value, default=jsonable)
-                for name, value in values.items() if value is not None or name not in DYNAMIC_ONLY}
+        try:  # strict JSON: NaN and Infinity are not JSON, and a model holding them is unfit
+            return {f"{PREFIX}{name}": json.dumps(value, default=jsonable, allow_nan=False)
+                    for name, value in values.items()
+                    if value is not None or name not in DYNAMIC_ONLY}
+        except ValueError as error:
+            raise ConfigurationError(f"the model's metadata hold a non-finite number ({error})"
+                                     ) from None
 
     @classmethod
     def from_props(cls, props: dict[str, str], source: str = "the model") -> "SurrogateMetadata":

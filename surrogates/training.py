@@ -7,6 +7,7 @@ validation and test segments -> ONNX bytes with metadata.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,27 @@ def is_surrogate_model(path) -> bool:
 
 
 ONNX_OUTPUT = OutputKind("ONNX model", ".onnx", is_surrogate_model)
+
+
+class UnfitModelError(RuntimeError):
+    """A trained model refused for export: its free run diverged or a metric is not finite."""
+
+
+def check_fit(identifier: str, metrics: dict) -> None:
+    """Refuse (:class:`UnfitModelError`) a model whose validation or test free run diverged or
+    whose metrics are not finite: it would be written with Infinity in its metadata and an FMU
+    built from it would leave the track."""
+    for split in ("validation", "test"):
+        values = metrics[split]
+        if not math.isfinite(values["free_run_nrmse"]):
+            raise UnfitModelError(
+                f"the trained {identifier} model is refused: its free run on the {split} "
+                "segments diverged (the state became non-finite); nothing was written. Train "
+                "with more samples, another recipe or another identifier")
+        if not all(math.isfinite(v) for v in values["one_step_nmse"]):
+            raise UnfitModelError(f"the trained {identifier} model is refused: its one-step "
+                                  f"error on the {split} segments is not finite; nothing was "
+                                  "written")
 
 
 @dataclass
@@ -84,6 +106,7 @@ def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: Plant | s
     seconds = time.perf_counter() - started
     metrics = {"validation": split_metrics(surrogate, parts["validation"]),
                "test": split_metrics(surrogate, parts["test"])}
+    check_fit(identifier, metrics)
     model = export_model(surrogate, identifier_name=identifier, recipe=dataset.recipe,
                          dataset_sha256=dataset.sha256(), sample_time=dataset.sample_time,
                          metrics=metrics, plant=plant.name)

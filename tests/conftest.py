@@ -47,6 +47,7 @@ def pytest_runtest_makereport(item, call):
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
+from tests.small_data import VARIED_EPISODES
 
 
 @pytest.fixture(scope="session")
@@ -56,7 +57,8 @@ def tanker_fmu(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def trained():
-    return train_surrogate("mlp-lm", make_dataset("random", samples=2500, seed=4),
+    return train_surrogate("mlp-lm",
+                           make_dataset("random", samples=2500, seed=4, **VARIED_EPISODES),
                            hyper_parameters={"max_epochs": 15})
 
 

@@ -67,13 +67,17 @@ def test_random_recipe_midpoint_targets_are_the_plants_accelerations():
     largest acceleration, through depth changes and rudder steps (a depth ramp linear in h put
     errors of 10-22 % there)."""
     data = make_dataset("random", samples=8000, seed=3)
+    assert len(data.run_starts) == 2  # the opening port turn is a run of its own
     vehicle = vehicle_of(get_plant("tanker"))
     _, targets = midpoint_pairs(data, vehicle)
     params = TANKER.default_parameters
-    middle = 0.5 * (data.states[1:] + data.states[:-1])
-    depth = 0.5 * (data.water_depth[1:] + data.water_depth[:-1])
-    exact = np.array([tanker.derivatives(state, np.array([0.0, 0.0, h]), params)[:3]
-                      for state, h in zip(middle, depth)])
+    exact = []
+    for run in data.runs():  # no pair across the start of a run
+        middle = 0.5 * (run.states[1:] + run.states[:-1])
+        depth = 0.5 * (run.water_depth[1:] + run.water_depth[:-1])
+        exact += [tanker.derivatives(state, np.array([0.0, 0.0, h]), params)[:3]
+                  for state, h in zip(middle, depth)]
+    exact = np.array(exact)
     worst = np.max(np.abs(targets - exact), axis=0) / np.max(np.abs(exact), axis=0)
     assert np.all(worst < 0.01), worst
 

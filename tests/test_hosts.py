@@ -32,6 +32,7 @@ from .command import vesselfmu
 from .fmu_driver import damaged_onnx
 from .host_drivers import (c_master_process, compile_master, python_host_environment,
                            relative_difference, run_c_master, run_ecos, run_fmpy, run_libcosim)
+from .small_data import VARIED_EPISODES
 
 OUTPUTS = ("u", "v", "r", "x", "y", "psi", "rudder_angle", "shaft_speed", "speed")
 START = {"water_depth": 200.0, "shaft_speed_command": 70.0}
@@ -215,7 +216,7 @@ def test_host_env_names_what_a_c_host_needs(tanker_fmu, native_surrogate_fmu, tm
 def test_rebuilding_a_surrogate_from_the_same_data_and_seed_is_identical(tmp_path):
     """Determinism: same data and random_state -> the same ONNX bytes, FMU bytes and results
     (bit for bit; likewise two native FMUs built from them)."""
-    data = make_dataset("random", samples=2000, seed=9)
+    data = make_dataset("random", samples=2000, seed=9, **VARIED_EPISODES)
     paths = []
     for name in ("a", "b"):
         trained = train_surrogate("mlp-lm", data, hyper_parameters={"max_epochs": 5})

@@ -19,11 +19,13 @@ from vesselfmu.surrogates.dynamics import free_run, predict_ahead, training_arra
 from vesselfmu.surrogates.identifiers import IDENTIFIERS, make_identifier
 from vesselfmu.surrogates.identifiers.mlp import build_network
 from vesselfmu.surrogates.training import train_surrogate
+from tests.small_data import VARIED_EPISODES
 
 QUICK = {"mdrbfn": {}, "mlp-lm": {"max_epochs": 40}, "mlp-rprop": {"max_epochs": 60},
          "mlp-momentum": {"max_epochs": 60}, "mlp-bp": {"max_epochs": 60},
          "mlp-lbfgs": {"hidden": (16, 16), "max_epochs": 6},
-         "mlp-relu": {"hidden": (128,), "max_epochs": 6}, "linear": {}}
+         "mlp-relu": {"hidden": (128,), "max_epochs": 6}, "linear": {}, "abkowitz": {},
+         "hybrid": {"hidden": (16, 16), "max_epochs": 6}}
 METADATA_KEYS = {"vesselfmu.inputs", "vesselfmu.outputs", "vesselfmu.units",
                  "vesselfmu.sample_time", "vesselfmu.envelope", "vesselfmu.identifier",
                  "vesselfmu.recipe", "vesselfmu.dataset_sha256", "vesselfmu.metrics"}
@@ -31,12 +33,19 @@ METADATA_KEYS = {"vesselfmu.inputs", "vesselfmu.outputs", "vesselfmu.units",
 
 @pytest.fixture(scope="module")
 def data():
-    return make_dataset("random", samples=4000, seed=3)
+    return make_dataset("random", samples=4000, seed=3, **VARIED_EPISODES)
+
+
+# The structured identifiers' cubic terms need the recipe's whole envelope (a model that
+# diverges in its validation or test free run is refused).
+STRUCTURED = ("abkowitz", "hybrid")
 
 
 @pytest.fixture(scope="module")
 def trained(data):
-    return {name: train_surrogate(name, data, hyper_parameters=hp) for name, hp in QUICK.items()}
+    whole = make_dataset("random", samples=30000, seed=3)
+    return {name: train_surrogate(name, whole if name in STRUCTURED else data,
+                                  hyper_parameters=hp) for name, hp in QUICK.items()}
 
 
 def test_every_identifier_is_registered_and_quick_settings_cover_them():

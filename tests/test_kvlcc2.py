@@ -144,7 +144,7 @@ def test_shallow_water_and_astern_motion_are_refused():
 def test_a_surrogate_of_kvlcc2_flies_its_zigzags_like_the_plant(tmp_path):
     """The ship recipes Froude-scaled to the 7 m model, the prime-system surrogate, its FMU
     against the plant FMU in closed loop (own controllers) on 10/10 and 20/20 zig-zags."""
-    trained = train_surrogate("mlp-lbfgs", make_dataset("random", plant="kvlcc2", samples=8000,
+    trained = train_surrogate("mlp-lbfgs", make_dataset("random", plant="kvlcc2", samples=30000,
                                                         seed=1),
                               plant="kvlcc2", hyper_parameters={"hidden": (32, 32),
                                                                 "max_epochs": 40})

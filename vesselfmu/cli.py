@@ -14,11 +14,12 @@
                                                       exit 1 when something is missing here
   vesselfmu plants                                    list the plants
 
-Exit codes: 0 success; 1 a simulation failed, a validation gate failed or a host lacks what an
-FMU needs; 2 bad input (unknown name, impossible value, an output that may not be written), with
-a message naming the problem and what is allowed; 130 interrupted (SIGINT, Ctrl-C); 143
-terminated (SIGTERM). Every check on the input is made before any work starts; an interrupted or
-failed command leaves nothing half-written.
+Exit codes: 0 success; 1 a simulation failed, a trained model was refused (its free run
+diverged), a validation gate failed or a host lacks what an FMU needs; 2 bad input (unknown
+name, impossible value, an output that may not be written), with a message naming the problem
+and what is allowed; 130 interrupted (SIGINT, Ctrl-C); 143 terminated (SIGTERM). Every check
+on the input is made before any work starts; an interrupted or failed command leaves nothing
+half-written.
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ from vesselfmu.pipelines.main_job import (DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUT
 from vesselfmu.plants.atomic import check_output
 from vesselfmu.surrogates.datasets import MINIMUM_SAMPLES, default_recipe, recipe_for
 from vesselfmu.surrogates.identifiers import IDENTIFIERS, make_identifier
-from vesselfmu.surrogates.training import ONNX_OUTPUT, load_data, save, train_surrogate
+from vesselfmu.surrogates.training import (ONNX_OUTPUT, UnfitModelError, load_data, save,
+                                           train_surrogate)
 from vesselfmu.validation import thresholds
 from vesselfmu.validation.campaign import STANDARD_MANOEUVRES, plant_campaign
 from vesselfmu.validation.cosim import SimulationError
@@ -308,13 +310,22 @@ def _train(arguments) -> None:
     print(f"dataset         {dataset.recipe.get('name')}: {len(dataset)} samples at "
           f"{dataset.sample_time:g} s, sha256 {dataset.sha256()[:16]}")
     print(f"training        {result.seconds:.1f} s; " + ", ".join(
-        f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in summary.items()))
+        _summary_item(k, v) for k, v in summary.items()))
     for part in ("validation", "test"):
         m = result.metrics[part]
         print(f"{part:<15} free-run NRMSE {m['free_run_nrmse']:.4g}; one-step NMSE "
               f"{', '.join(result.surrogate.vehicle.learned)} "
               + ", ".join(f"{v:.3g}" for v in m["one_step_nmse"]))
     print(f"written         {arguments.output}")
+
+
+def _summary_item(name: str, value) -> str:
+    """One entry of a training summary for the console (nested tables by their size)."""
+    if isinstance(value, float):
+        return f"{name} {value:.4g}"
+    if isinstance(value, dict) and any(isinstance(v, (dict, list)) for v in value.values()):
+        return f"{name}: {len(value)} (in the model's metadata)"
+    return f"{name} {value}"
 
 
 def _run(arguments) -> None:
@@ -376,6 +387,9 @@ def main(argv=None) -> int:
             return _interrupted(_RECEIVED[0])
         print(f"vesselfmu: error: {error}", file=sys.stderr)
         return USAGE_ERROR
+    except UnfitModelError as error:
+        print(f"vesselfmu: {error}", file=sys.stderr)
+        return 1
     except SimulationError as error:
         if _RECEIVED:
             return _interrupted(_RECEIVED[0])

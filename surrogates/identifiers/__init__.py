@@ -10,7 +10,9 @@ import inspect
 
 from vesselfmu.plants import ConfigurationError
 
+from .abkowitz import Abkowitz
 from .base import Identifier
+from .hybrid import Hybrid
 from .lbfgs import MLPLBFGS
 from .linear import LinearStateSpace
 from .lm import MLPLevenbergMarquardt
@@ -28,6 +30,8 @@ IDENTIFIERS: dict[str, type[Identifier]] = {
     "mlp-bp": MLPBackprop,
     "mlp-relu": ReluMLP,
     "linear": LinearStateSpace,
+    "abkowitz": Abkowitz,
+    "hybrid": Hybrid,
 }
 
 

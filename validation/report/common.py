@@ -34,6 +34,20 @@ def fmt(value, digits: int = 2) -> str:
     return f"{value:.{digits}f}"
 
 
+# Relative errors beyond this [percent] say only that the surrogate is far off: printed as such.
+PERCENT_CEILING = 1000.0
+
+
+def fmt_percent(value, digits: int = 2) -> str:
+    """A relative error in percent; beyond :data:`PERCENT_CEILING` (either sign) "> 1000 %"."""
+    if value is not None and not isinstance(value, bool) and math.isfinite(value) \
+            and abs(value) > PERCENT_CEILING:
+        return f"{'> ' if value > 0 else '< -'}{PERCENT_CEILING:.0f}"
+    if value is not None and not math.isfinite(value):
+        return "n/a"
+    return fmt(value, digits)
+
+
 def strict(value):
     """``value`` with numpy scalars as Python numbers and non-finite floats as None (null)."""
     if isinstance(value, dict):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import fmt, plt, save
+from .common import fmt, fmt_percent, plt, save
 
 
 def document(comparisons) -> list[dict]:
@@ -42,7 +42,8 @@ def markdown(name: str, comparisons) -> str:
              "|---|---|---|" + "---|" * len(compared)]
     for c in comparisons:
         errors = c["series_errors"]
-        cells = [f"{fmt(errors[ch]['max_relative_error'])} ({fmt(errors[ch]['nrmse'], 3)})"
+        cells = [f"{fmt_percent(errors[ch]['max_relative_error'])} "
+                 f"({fmt(errors[ch]['nrmse'], 3)})"
                  for ch in compared]
         fraction = c["fraction_in_envelope"]
         if c["failures"]["replay"]:
@@ -58,7 +59,7 @@ def markdown(name: str, comparisons) -> str:
         for index, e in c["index_errors"].items():
             lines.append(f"| {c['depth_label']} | {c['scenario']} | {index} | "
                          f"{fmt(e['plant'], 3)} | {fmt(e['surrogate'], 3)} | "
-                         f"{fmt(e['error'], 3)} | {fmt(e['relative_error_percent'])} |")
+                         f"{fmt(e['error'], 3)} | {fmt_percent(e['relative_error_percent'])} |")
     if any(c["criteria"] for c in comparisons):
         lines += ["", "| water | run | criterion | limit | plant | surrogate |",
                   "|---|---|---|---|---|---|"]

@@ -1,0 +1,85 @@
+"""``hybrid``: the ``abkowitz`` regression plus a tanh MLP (L-BFGS) on its residual accelerations.
+
+The structured model carries what a polynomial library can say about the ship; the network
+learns what it cannot (for KVLCC2 the MMG rudder-propeller interaction, for any ship the
+non-polynomial |v|v-type terms), on the same prime-system inputs, standard-scaled for the
+network alone. Model selection of the network (early stopping, free-run monitor) scores the
+whole hybrid. One ONNX step graph: the library terms, the network and their sum.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .abkowitz import Abkowitz
+from .base import Identifier
+from .lbfgs import MLPLBFGS
+
+
+def _standard(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    offset, scale = values.mean(axis=0), values.std(axis=0)
+    return offset, np.where(scale > 0, scale, 1.0)
+
+
+class Hybrid(Identifier):
+    """Abkowitz regression + residual MLP."""
+
+    preferred_scaling = "none"
+    preferred_output_scaling = "none"
+    needs_input_names = True
+
+    def __init__(self, hidden=(64, 64), max_epochs: int = 120, patience: int = 12,
+                 monitor_every: int = 4, random_state: int = 0):
+        self.hidden, self.max_epochs, self.patience = hidden, max_epochs, patience
+        self.monitor_every, self.random_state = monitor_every, random_state
+
+    def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None):
+        x, y = self._check_training_data(x, y)
+        self.n_features_in_ = x.shape[1]
+        report = progress or (lambda fraction, message: None)
+        self.structured_ = Abkowitz().fit(
+            x, y, input_names=input_names,
+            progress=lambda f, m: report(0.1 * f, f"abkowitz {m}"))
+        residual = y - self.structured_.predict(x)
+        self.input_offset_, self.input_scale_ = _standard(x)
+        self.residual_offset_, self.residual_scale_ = _standard(residual)
+        network_validation = None
+        if validation is not None:
+            xv, yv = validation
+            network_validation = (self._network_inputs(xv),
+                                  (yv - self.structured_.predict(xv) - self.residual_offset_)
+                                  / self.residual_scale_)
+        network_monitor = None
+        if monitor is not None:
+            network_monitor = lambda predict_network: monitor(  # noqa: E731
+                lambda values: self._combine(values, predict_network))
+        self.network_ = MLPLBFGS(hidden=self.hidden, max_epochs=self.max_epochs,
+                                 patience=self.patience, monitor_every=self.monitor_every,
+                                 random_state=self.random_state)
+        self.network_.fit(self._network_inputs(x),
+                          (residual - self.residual_offset_) / self.residual_scale_,
+                          validation=network_validation, monitor=network_monitor,
+                          progress=lambda f, m: report(0.1 + 0.9 * f, f"network {m}"))
+        self.summary_ = {"abkowitz": self.structured_.summary_, "network": self.network_.summary_,
+                         "train_mse": float(np.mean((self.predict(x) - y) ** 2)),
+                         "abkowitz_train_mse": self.structured_.summary_["train_mse"]}
+        return self
+
+    def _network_inputs(self, x):
+        return (np.asarray(x, dtype=float) - self.input_offset_) / self.input_scale_
+
+    def _combine(self, x, predict_network):
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        return (self.structured_.predict(x) + predict_network(self._network_inputs(x))
+                * self.residual_scale_ + self.residual_offset_)
+
+    def predict(self, x):
+        return self._combine(self._check_predict_input(x), self.network_.predict)
+
+    def onnx_forward(self, graph, x: str) -> str:
+        structured = self.structured_.onnx_forward(graph, x)
+        scaled = graph.op("Div", graph.op("Sub", x, self.input_offset_), self.input_scale_)
+        network = self.network_.onnx_forward(graph, scaled)
+        correction = graph.add(graph.op("Mul", network, self.residual_scale_),
+                               self.residual_offset_)
+        return graph.op("Add", structured, correction)

@@ -1,0 +1,138 @@
+"""The physics-structured identifiers: ``abkowitz`` recovers a known manoeuvring model's terms
+with honest standard errors, and on the tanker it flies as its plant does; ``hybrid`` closes
+what the library cannot say."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+
+from vesselfmu.plants import ConfigurationError
+from vesselfmu.surrogates.identifiers import make_identifier
+from vesselfmu.surrogates.identifiers.abkowitz import INPUTS
+
+NAMES = ("v_over_U", "r_L_over_U", "rudder_angle", "n_L_over_U", "depth_parameter",
+         "froude_number")
+
+
+def _prime_inputs(rng, n):
+    v = rng.uniform(-0.3, 0.3, n)
+    r = rng.uniform(-0.6, 0.6, n)
+    delta = rng.uniform(-0.61, 0.61, n)
+    n_prime = rng.uniform(0.8, 1.6, n)
+    z = np.where(rng.random(n) < 0.4, 0.0185, rng.uniform(0.0185, 6.0, n))
+    froude = rng.uniform(0.05, 0.15, n)
+    return np.column_stack([v, r, delta, n_prime, z, froude])
+
+
+def test_abkowitz_recovers_a_known_sparse_model_with_its_standard_errors():
+    """Accelerations written by hand from named terms (not through the library's code) plus
+    white noise of known size: the selected terms are those used, each within four standard
+    errors of its true value, and the standard errors match the noise."""
+    rng = np.random.default_rng(11)
+    x = _prime_inputs(rng, 20000)
+    v, r, d, n, z = (x[:, i] for i in range(5))
+    u = np.sqrt(1.0 - v ** 2)
+    truth = {
+        "X_0": -0.02, "X_vv": 0.3, "X_rr": 0.05, "X_nn": 0.015, "X_deltadelta": -0.04,
+        "Y_v": -0.45, "Y_r": 0.12, "Y_delta": 0.08, "Y_vvv": -1.2, "Y_vvr": 0.6, "Y_v_z": -0.2,
+        "Y_nn_delta": 0.03, "N_v": -0.15, "N_r": -0.07, "N_delta": -0.04, "N_rrr": -0.03,
+        "N_vrr": 0.1, "N_r_zz": -0.004, "N_un_delta": -0.02,
+    }
+    x_dot = (truth["X_0"] + truth["X_vv"] * v * v + truth["X_rr"] * r * r
+             + truth["X_nn"] * n * n + truth["X_deltadelta"] * d * d)
+    y_dot = (truth["Y_v"] * v + truth["Y_r"] * r + truth["Y_delta"] * d
+             + truth["Y_vvv"] * v ** 3 + truth["Y_vvr"] * v * v * r + truth["Y_v_z"] * v * z
+             + truth["Y_nn_delta"] * n * n * d)
+    n_dot = (truth["N_v"] * v + truth["N_r"] * r + truth["N_delta"] * d
+             + truth["N_rrr"] * r ** 3 + truth["N_vrr"] * v * r * r
+             + truth["N_r_zz"] * r * z * z + truth["N_un_delta"] * u * n * d)
+    noise = 1e-3
+    y = np.column_stack([x_dot, y_dot, n_dot]) + rng.normal(0.0, noise, (len(x), 3))
+    model = make_identifier("abkowitz").fit(x, y, input_names=NAMES)
+    found = model.coefficients()
+    for name, value in truth.items():
+        assert name in found, f"{name} not selected"
+        estimate, error = found[name]
+        assert 0 < error < 0.2 * abs(value), (name, estimate, error)
+        assert abs(estimate - value) < 4.0 * error + 1e-9, (name, estimate, value, error)
+    spurious = {k: v for k, v in found.items() if k not in truth}
+    # A spurious term, if kept, is one the data cannot tell from zero.
+    assert all(abs(value) < 5.0 * error for value, error in spurious.values()), spurious
+    residual = y - model.predict(x)
+    assert np.std(residual) == pytest.approx(noise, rel=0.05)
+
+
+def test_abkowitz_refuses_a_vehicle_that_is_not_a_ship():
+    rng = np.random.default_rng(0)
+    with pytest.raises(ConfigurationError, match="prime-system inputs"):
+        make_identifier("abkowitz").fit(rng.normal(size=(100, 5)), rng.normal(size=(100, 3)),
+                                        input_names=("u_r", "v_r", "r", "port", "starboard"))
+    with pytest.raises(ConfigurationError, match="thresholds"):
+        make_identifier("abkowitz", thresholds=()).fit(
+            rng.normal(size=(100, 6)), rng.normal(size=(100, 3)), input_names=NAMES)
+
+
+def test_library_inputs_are_the_ship_layouts_network_inputs():
+    from vesselfmu.plants import get_plant
+    from vesselfmu.surrogates.vehicles import vehicle_of
+    assert set(INPUTS.values()) <= set(vehicle_of(get_plant("kvlcc2")).network_input_names)
+
+
+def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tmp_path):
+    """Through the installed CLI: the ONNX metadata hold every selected coefficient by name with
+    its standard error, as strict JSON; the model's rudder acts as a rudder aft does (at the
+    approach, 16 kn in deep water, more rudder gives more yaw acceleration to starboard and more
+    sway acceleration to port); the native FMU builds from the model."""
+    from tests.command import vesselfmu
+    model = tmp_path / "abk.onnx"
+    done = vesselfmu("train", "--identifier", "abkowitz", "--recipe", "random", "--samples",
+                     "30000", "-o", model, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "coefficients:" in done.stdout and "(in the model's metadata)" in done.stdout
+    props = {p.key: p.value for p in onnx.load(model).metadata_props}
+    meta = {k: json.loads(v, parse_constant=lambda c: pytest.fail(f"{k} holds {c}"))
+            for k, v in props.items()}
+    coefficients = meta["vesselfmu.identifier"]["summary"]["coefficients"]
+    for name in ("Y_v", "Y_r", "N_v", "N_r", "Y_delta", "N_delta"):
+        value, error = coefficients[name]
+        assert np.isfinite(value) and 0 <= error < abs(value), (name, value, error)
+
+    from vesselfmu.plants import get_plant
+    plant = get_plant("tanker")
+    straight = plant.initial_state(np.array([0.0, 80.0, 1000.0]), plant.default_parameters, {})
+    session = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+    actuators = np.array([[meta["vesselfmu.actuators"][n]
+                           for n in meta["vesselfmu.inputs"]["actuator"]]])
+    rates = []
+    for angle in np.radians([2.0, -2.0]):
+        state = straight.copy()
+        state[plant.state_names.index("rudder_angle")] = angle
+        _, rate, _ = session.run(None, {"state": state[None, :],
+                                        "command": np.array([[angle, 80.0, 1000.0]]),
+                                        "dt": np.zeros((1, 1)), "actuator": actuators})
+        rates.append(rate[0, :3])
+    slope = rates[0] - rates[1]  # (the propeller's side force acts at zero rudder too)
+    assert slope[2] > 0 > slope[1]
+
+    native = vesselfmu("build-surrogate", model, "-o", tmp_path / "abk.fmu", "--native",
+                       cwd=tmp_path)
+    assert native.returncode == 0, native.stderr
+
+
+def test_a_model_whose_free_run_diverges_is_refused_and_nothing_is_written(tmp_path):
+    """abkowitz on too few samples of the ship recipe extrapolates its cubic terms out of the
+    envelope in the validation free run: the CLI refuses the model with exit 1 and a message,
+    and writes no file."""
+    from tests.command import vesselfmu
+    model = tmp_path / "small.onnx"
+    done = vesselfmu("train", "--identifier", "abkowitz", "--recipe", "random", "--samples",
+                     "8000", "-o", model, cwd=tmp_path)
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "refused" in done.stderr and "diverged" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert not model.exists() and list(tmp_path.iterdir()) == []

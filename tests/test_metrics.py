@@ -131,3 +131,10 @@ def test_depth_metrics_give_the_final_and_the_largest_change_with_their_sign():
     z = 20.0 + np.array([0.0, 0.5, 1.5, -2.5, -1.0])
     metrics = depth_metrics(np.rec.fromarrays([z], names="z"))
     assert metrics == {"depth_change": -1.0, "largest_depth_change": -2.5}
+
+
+def test_reports_print_absurd_relative_errors_as_beyond_1000_percent():
+    from vesselfmu.validation.report.common import fmt_percent
+    assert fmt_percent(1.4e94) == "> 1000" and fmt_percent(-2.5e3) == "< -1000"
+    assert fmt_percent(999.994) == "999.99" and fmt_percent(-12.345) == "-12.35"
+    assert fmt_percent(None) == "n/a" and fmt_percent(math.inf) == "n/a"

@@ -47,7 +47,6 @@ def pytest_runtest_makereport(item, call):
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
-from tests.small_data import VARIED_EPISODES
 
 
 @pytest.fixture(scope="session")
@@ -57,6 +56,8 @@ def tanker_fmu(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def trained():
+    # Imported here: tests/test_ci_policy.py runs this conftest outside the tests package.
+    from tests.small_data import VARIED_EPISODES
     return train_surrogate("mlp-lm",
                            make_dataset("random", samples=2500, seed=4, **VARIED_EPISODES),
                            hyper_parameters={"max_epochs": 15})

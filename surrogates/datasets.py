@@ -534,9 +534,8 @@ def make_dataset(recipe: str, plant: Plant | str = "tanker", fmu=None,
     states = np.concatenate([p[0] for p in parts])
     applied = np.concatenate([p[1] for p in parts])
     run_starts = tuple(int(v) for v in np.cumsum([0] + [len(r) for r in runs[:-1]]))
-    levels = applied
     names = plant.input_names
-    return Dataset(time=np.arange(len(levels)) * sample_time, states=states,
+    return Dataset(time=np.arange(len(states)) * sample_time, states=states,
                    water_depth=applied[:, names.index("water_depth")].copy()
                    if "water_depth" in names else None, sample_time=sample_time,
                    recipe={"name": name, **settings, **source},

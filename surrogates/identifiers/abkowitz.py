@@ -255,17 +255,23 @@ class Abkowitz(Identifier):
                                                             float(self.standard_errors_[i, j])]
         return out
 
+    def _selected(self, ops, x):
+        """The selected terms' contribution (N, 3), or None when no term was selected; the
+        same formula for numpy and for the ONNX graph."""
+        used = np.flatnonzero(self.support_.any(axis=1))
+        if not used.size:
+            return None
+        parts = library_columns(ops, x, self.columns_, [self.terms_[i] for i in used])
+        return ops.matmul(ops.concat(*parts) if len(parts) > 1 else parts[0], self.coef_[used])
+
     def predict(self, x):
         x = self._check_predict_input(x)
-        return np.hstack(self._design(NUMPY, x)) @ self.coef_
+        selected = self._selected(NUMPY, x)
+        return np.zeros((len(x), len(EQUATIONS))) if selected is None else selected
 
     def onnx_forward(self, graph, x: str) -> str:
         from vesselfmu.surrogates.onnx_export import Symbol, SymbolOps
-        used = np.flatnonzero(self.support_.any(axis=1))
-        if not used.size:
+        selected = self._selected(SymbolOps(graph), Symbol(graph, x))
+        if selected is None:
             return graph.matmul(graph.columns(x, 0, 1), np.zeros((1, len(EQUATIONS))))
-        ops = SymbolOps(graph)
-        parts = library_columns(ops, Symbol(graph, x), self.columns_,
-                                [self.terms_[i] for i in used])
-        design = ops.concat(*parts) if len(parts) > 1 else parts[0]
-        return ops.matmul(design, self.coef_[used]).name
+        return selected.name

@@ -11,14 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..dynamics import Scaler
 from .abkowitz import Abkowitz
 from .base import Identifier
 from .lbfgs import MLPLBFGS
-
-
-def _standard(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    offset, scale = values.mean(axis=0), values.std(axis=0)
-    return offset, np.where(scale > 0, scale, 1.0)
 
 
 class Hybrid(Identifier):
@@ -41,14 +37,13 @@ class Hybrid(Identifier):
             x, y, input_names=input_names,
             progress=lambda f, m: report(0.1 * f, f"abkowitz {m}"))
         residual = y - self.structured_.predict(x)
-        self.input_offset_, self.input_scale_ = _standard(x)
-        self.residual_offset_, self.residual_scale_ = _standard(residual)
+        self.input_scaler_ = Scaler("standard").fit(x)
+        self.residual_scaler_ = Scaler("standard").fit(residual)
         network_validation = None
         if validation is not None:
             xv, yv = validation
-            network_validation = (self._network_inputs(xv),
-                                  (yv - self.structured_.predict(xv) - self.residual_offset_)
-                                  / self.residual_scale_)
+            network_validation = (self.input_scaler_.transform(xv), self.residual_scaler_.transform(
+                yv - self.structured_.predict(xv)))
         network_monitor = None
         if monitor is not None:
             network_monitor = lambda predict_network: monitor(  # noqa: E731
@@ -56,8 +51,8 @@ class Hybrid(Identifier):
         self.network_ = MLPLBFGS(hidden=self.hidden, max_epochs=self.max_epochs,
                                  patience=self.patience, monitor_every=self.monitor_every,
                                  random_state=self.random_state)
-        self.network_.fit(self._network_inputs(x),
-                          (residual - self.residual_offset_) / self.residual_scale_,
+        self.network_.fit(self.input_scaler_.transform(x),
+                          self.residual_scaler_.transform(residual),
                           validation=network_validation, monitor=network_monitor,
                           progress=lambda f, m: report(0.1 + 0.9 * f, f"network {m}"))
         self.summary_ = {"abkowitz": self.structured_.summary_, "network": self.network_.summary_,
@@ -65,21 +60,18 @@ class Hybrid(Identifier):
                          "abkowitz_train_mse": self.structured_.summary_["train_mse"]}
         return self
 
-    def _network_inputs(self, x):
-        return (np.asarray(x, dtype=float) - self.input_offset_) / self.input_scale_
-
     def _combine(self, x, predict_network):
         x = np.atleast_2d(np.asarray(x, dtype=float))
-        return (self.structured_.predict(x) + predict_network(self._network_inputs(x))
-                * self.residual_scale_ + self.residual_offset_)
+        return self.structured_.predict(x) + self.residual_scaler_.inverse(
+            predict_network(self.input_scaler_.transform(x)))
 
     def predict(self, x):
         return self._combine(self._check_predict_input(x), self.network_.predict)
 
     def onnx_forward(self, graph, x: str) -> str:
         structured = self.structured_.onnx_forward(graph, x)
-        scaled = graph.op("Div", graph.op("Sub", x, self.input_offset_), self.input_scale_)
+        inputs, residuals = self.input_scaler_, self.residual_scaler_
+        scaled = graph.op("Div", graph.op("Sub", x, inputs.offset_), inputs.scale_)
         network = self.network_.onnx_forward(graph, scaled)
-        correction = graph.add(graph.op("Mul", network, self.residual_scale_),
-                               self.residual_offset_)
+        correction = graph.add(graph.op("Mul", network, residuals.scale_), residuals.offset_)
         return graph.op("Add", structured, correction)

@@ -76,11 +76,21 @@ def depth_labels(results) -> list[str]:
     return labels
 
 
-def save(figure, path: Path) -> str:
+def save(figure, path: Path, dpi: int = 100) -> str:
     figure.tight_layout()
-    figure.savefig(path, dpi=100)
+    figure.savefig(path, dpi=dpi)
     plt.close(figure)
     return path.name
+
+
+def track_axes(axis, title: str, legend_size: float) -> None:
+    """Title, labels in ship lengths, equal scales, grid and legend of a track plot."""
+    axis.set_title(title)
+    axis.set_xlabel("east / L")
+    axis.set_ylabel("north / L")
+    axis.set_aspect("equal", adjustable="datalim")
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize=legend_size)
 
 
 def plot_turning_tracks(results, path: Path, length: float) -> bool:
@@ -99,13 +109,6 @@ def plot_turning_tracks(results, path: Path, length: float) -> bool:
             if tactical is not None:
                 axis.axvline(tactical * r.scenario.side_sign,
                              color=SIDE_STYLE.get(side_of(r)), linestyle=":", linewidth=0.8)
-        axis.set_title(f"turning circles, {label}")
-        axis.set_xlabel("east / L")
-        axis.set_ylabel("north / L")
-        axis.set_aspect("equal", adjustable="datalim")
-        axis.grid(True, alpha=0.3)
-        axis.legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+        track_axes(axis, f"turning circles, {label}", 8)
+    save(figure, path, dpi=110)
     return True

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import fmt, fmt_percent, plt, save
+from .common import fmt, fmt_percent, plt, save, track_axes
 
 
 def document(comparisons) -> list[dict]:
@@ -87,12 +87,7 @@ def plots(name: str, comparisons, folder: Path, length: float) -> list[str]:
             axis.plot(p["y"] / length, p["x"] / length, color="black", linewidth=1.0)
             axis.plot(s["y"] / length, s["x"] / length, linestyle="--", linewidth=1.0,
                       label=f"{c['scenario']} {c['depth_label']}")
-        axis.set_title(f"turning circles: plant (black) and {name} (dashed)")
-        axis.set_xlabel("east / L")
-        axis.set_ylabel("north / L")
-        axis.set_aspect("equal", adjustable="datalim")
-        axis.grid(True, alpha=0.3)
-        axis.legend(fontsize=6)
+        track_axes(axis, f"turning circles: plant (black) and {name} (dashed)", 6)
         files.append(save(figure, folder / f"{name}_tracks.png"))
     zigzags = [c for c in comparisons if c["plant"].scenario.kind == "zigzag"]
     if zigzags:

@@ -61,7 +61,7 @@ def measure(plant, identifier: str, samples: int, folder: Path, steps: int) -> d
             for c in comparisons]
     return {"plant": plant.name, "identifier": identifier, "samples": samples,
             "recipe": data.recipe["name"], "training_s": training_seconds,
-            "summary": trained.surrogate.identifier.summary_, "test_metrics":
+            "summary": trained.surrogate.summary, "test_metrics":
             trained.metrics["test"], "runs": runs,
             "us_per_step": {kind: sorted(step_microseconds(path, steps))[1]
                             for kind, path in fmus.items()}}

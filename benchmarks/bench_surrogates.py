@@ -103,7 +103,7 @@ def main(argv=None):
                  "hyper_parameters": {k: list(v) if isinstance(v, tuple) else v
                                       for k, v in hyper.items()},
                  "training_seconds": result.seconds,
-                 "summary": result.surrogate.identifier.summary_,
+                 "summary": result.surrogate.summary,
                  "onnx_microseconds": onnx_microseconds(result.onnx, result.surrogate),
                  "validation": result.metrics["validation"], "test": result.metrics["test"],
                  "worst_all": worst(rows), "worst_deep": worst(rows, deep_only=True),

@@ -209,9 +209,10 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
                                                      f"{cards.PYTHON_HOST}")
     config = {"model": "model.onnx", "actuators": meta.actuators,
               "actuator_names": list(meta.inputs["actuator"]), "vehicle": meta.vehicle,
-              "envelope": meta.envelope}
+              "envelope": meta.envelope, "members": meta.member_count}
     return _package(stem=f"{plant.name}_{name.replace('-', '_')}", title=card["title"],
                     model_name=f"vesselfmu {name} surrogate of {plant.name}",
                     slave="surrogate_slave.SurrogateSlave", with_plants=False, config=config,
-                    variables=interface.surrogate_variables(plant, params), card=card,
-                    resources={"model.onnx": model}, output=output, force=force)
+                    variables=interface.surrogate_variables(
+                        plant, params, meta.member_count, meta.vehicle.get("learned", ())),
+                    card=card, resources={"model.onnx": model}, output=output, force=force)

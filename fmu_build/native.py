@@ -71,6 +71,7 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
     initial = vehicle["initial_conditions"]
     start = vehicle["start_actuators"]
     bounds = vehicle["input_bounds"]
+    spreads = list(vehicle.get("learned", ())) if meta.member_count > 1 else []
     lows = [_bound(low, actuator_names) for _, low, _ in start.values()]
     highs = [_bound(high, actuator_names) for _, _, high in start.values()]
     lines = [
@@ -79,6 +80,10 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
         f"#define VARIABLE_COUNT {len(variables)}", f"#define ACTUATOR_COUNT {len(actuator_names)}",
         f"#define STATE_SIZE {len(states)}", f"#define INPUT_COUNT {len(inputs)}",
         f"#define FEATURE_COUNT {len(features)}", f"#define MODEL_GUID {_c_string(guid)}",
+        f"#define MEMBERS {meta.member_count}",
+        f"#define GRAPH_STATE {meta.member_count * len(states)}",
+        f"#define GRAPH_FEATURES {meta.member_count * len(features)}",
+        f"#define SPREAD_COUNT {len(spreads)}",
         f"#define ENVELOPE_SLACK {ENVELOPE_SLACK!r}",
         f"#define ENVELOPE_ROUNDING {ENVELOPE_ROUNDING!r}",
         f"#define MINIMUM_SPEED {MINIMUM_SPEED!r}",
@@ -104,6 +109,8 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
         _array("int", "BOUND_STRICT", (str(int(b["strict"])) for b in bounds)),
         _array("char *const", "BOUND_WHY", (_c_string(b["why"]) for b in bounds)),
         _array("int", "SPEED_STATE", (str(states.index(n)) for n in vehicle["speed_of"])),
+        _array("int", "SPREAD_STATE", (str(states.index(n)) for n in spreads)),
+        _array("int", "SPREAD_VR", (str(index[n + interface.SPREAD_SUFFIX]) for n in spreads)),
         _array("int", "ACTUATOR_VR", (str(index[n]) if n in parameters else "-1"
                                       for n in actuator_names)),
         _array("double", "ACTUATOR_DEFAULT", (repr(float(actuators[n])) for n in actuator_names)),
@@ -159,7 +166,8 @@ def build_native_surrogate_fmu(model: bytes, meta: SurrogateMetadata, output,
     folder = platform_folder()
     plant = meta.imitated_plant()
     params = meta.plant_parameters(plant)
-    variables = interface.surrogate_variables(plant, params)
+    variables = interface.surrogate_variables(plant, params, meta.member_count,
+                                              meta.vehicle.get("learned", ()))
     name = meta.identifier["name"]
     release = version()
     slave = SLAVE_SOURCE.read_bytes()

@@ -169,6 +169,16 @@ class DynamicSurrogate:
         """Learned accelerations (N, len(vehicle.learned)) for features (N, n_features)."""
         return self._predictor(self.identifier.predict)(np.atleast_2d(x))
 
+    @property
+    def members(self) -> list["DynamicSurrogate"]:
+        """The models integrated side by side: this one (an ensemble has several)."""
+        return [self]
+
+    @property
+    def summary(self) -> dict:
+        """The identifier's training summary."""
+        return self.identifier.summary_
+
     # ---------------------------------------------------------------- simulation
     def derivatives(self, state: np.ndarray, inputs: np.ndarray, actuators: dict) -> np.ndarray:
         """State rate for held inputs (the imitated plant's inputs)."""
@@ -304,11 +314,14 @@ def _prescribed_free_run(predict, segment: Dataset, vehicle: Vehicle) -> np.ndar
 
 def free_run_error(predict, segments, vehicle: Vehicle) -> float:
     """Mean NRMSE (by range) of the non-actuator states in free run over the segments (inf if
-    diverged)."""
+    diverged). ``predict`` is one model's map or a list of them (an ensemble: each member runs
+    on its own state, the error is that of the members' mean)."""
+    predicts = list(predict) if isinstance(predict, (list, tuple)) else [predict]
     errors = []
     motion = vehicle.actuator_slice.start
     for segment in segments:
-        simulated = _prescribed_free_run(predict, segment, vehicle)
+        simulated = np.mean([_prescribed_free_run(p, segment, vehicle) for p in predicts],
+                            axis=0)
         if not np.all(np.isfinite(simulated)):
             return math.inf
         truth = segment.states[:, :motion]

@@ -6,7 +6,8 @@ name, hyper-parameters, summary, scaling; ``recipe``; ``dataset_sha256``; ``metr
 takes and gives (``inputs``, ``outputs``, ``units``, ``sample_time``), where it was trained
 (``envelope``: feature -> [min, max]) and, for a dynamic surrogate, what an FMU slave needs
 (``vehicle``: the layout of :meth:`surrogates.vehicles.Vehicle.as_dict`; ``actuators``: the
-actuator settings). ``kind`` is "dynamic" (a step graph) or "captive" (a force graph).
+actuator settings; ``members``: the number of ensemble members side by side in the step graph,
+absent for a single model). ``kind`` is "dynamic" (a step graph) or "captive" (a force graph).
 """
 
 from __future__ import annotations
@@ -27,8 +28,8 @@ PREFIX = "vesselfmu."
 DYNAMIC, CAPTIVE = "dynamic", "captive"
 # The order of the keys in a model (as written since the first release).
 ORDER = ("inputs", "outputs", "units", "sample_time", "envelope", "identifier", "recipe",
-         "dataset_sha256", "metrics", "plant", "vehicle", "actuators", "draft", "length")
-DYNAMIC_ONLY = ("vehicle", "actuators", "length")
+         "dataset_sha256", "metrics", "plant", "vehicle", "actuators", "draft", "length", "members")
+DYNAMIC_ONLY = ("vehicle", "actuators", "length", "members")
 
 
 def jsonable(value):
@@ -61,6 +62,7 @@ class SurrogateMetadata:
     length: float | None = None
     vehicle: dict | None = None
     actuators: dict | None = None
+    members: int | None = None
     kind: str = DYNAMIC
 
     def __post_init__(self):
@@ -71,6 +73,15 @@ class SurrogateMetadata:
             raise ConfigurationError("the metadata of a dynamic surrogate lack "
                                      "vesselfmu.vehicle or vesselfmu.actuators: retrain it with "
                                      "this version")
+        if self.members is not None and not (isinstance(self.members, int)
+                                             and self.members >= 2):
+            raise ConfigurationError(f"vesselfmu.members must be an integer >= 2, got "
+                                     f"{self.members!r}")
+
+    @property
+    def member_count(self) -> int:
+        """How many models integrate side by side (1 for a single model)."""
+        return self.members or 1
 
     def props(self) -> dict[str, str]:
         """``metadata_props`` (key -> JSON text) in :data:`ORDER`; ``kind`` is written for

@@ -1,6 +1,7 @@
 """ONNX export of a dynamic surrogate: one graph per integration step, float64, dynamic batch.
 
-Graph inputs (N rows, any N; column names in the metadata ``vesselfmu.inputs``):
+Graph inputs (N rows, any N; column names in the metadata ``vesselfmu.inputs``; an ensemble of
+M members (metadata ``vesselfmu.members``) has M blocks of S state and F feature columns):
   ``state``     (N, S)  the imitated plant's states                     [SI, rpm]
   ``command``   (N, C)  the plant's inputs (commands, depth or current)
   ``dt``        (N, 1)  step length [s]
@@ -155,14 +156,11 @@ def _accelerations(graph: Graph, ops: SymbolOps, surrogate):
     return lambda features: vehicle.symmetric(ops, features, learned)
 
 
-def step_graph(surrogate) -> onnx.GraphProto:
-    """The RK4 step graph of a fitted :class:`DynamicSurrogate`."""
-    graph = Graph()
-    ops = SymbolOps(graph)
-    vehicle = surrogate.vehicle
-    state, command = Symbol(graph, "state"), Symbol(graph, "command")
-    dt, actuator = Symbol(graph, "dt"), Symbol(graph, "actuator")
-    accelerations = _accelerations(graph, ops, surrogate)
+def _member_step(graph: Graph, ops: SymbolOps, member, state, command, dt, actuator):
+    """One model's RK4 step of ``state`` as graph nodes: (next state, state rate, features of
+    the next state)."""
+    vehicle = member.vehicle
+    accelerations = _accelerations(graph, ops, member)
 
     def rate(x):
         return vehicle.state_rate(ops, x, command, actuator, accelerations)
@@ -173,21 +171,42 @@ def step_graph(surrogate) -> onnx.GraphProto:
     k3 = rate(state + half * k2)
     k4 = rate(state + dt * k3)
     step = state + dt / 6.0 * (k1 + k2 * 2.0 + k3 * 2.0 + k4)
-    features = vehicle.features(ops, step, vehicle.environment(ops, command))
-    for source, name in ((step, "next_state"), (k1, "state_derivative"),
-                         (features, "next_features")):
+    return step, k1, vehicle.features(ops, step, vehicle.environment(ops, command))
+
+
+def step_graph(surrogate) -> onnx.GraphProto:
+    """The RK4 step graph of a fitted :class:`DynamicSurrogate`, or of an ensemble's members
+    side by side (member i's states in columns i S ... (i + 1) S - 1 of ``state``,
+    ``next_state`` and ``state_derivative``, its features in columns i F ... of
+    ``next_features``)."""
+    graph = Graph()
+    ops = SymbolOps(graph)
+    vehicle = surrogate.vehicle
+    states, commands = len(vehicle.state_names), len(vehicle.command_names)
+    features = len(vehicle.feature_names)
+    members = surrogate.members
+    state, command = Symbol(graph, "state"), Symbol(graph, "command")
+    dt, actuator = Symbol(graph, "dt"), Symbol(graph, "actuator")
+    if len(members) == 1:
+        outputs = _member_step(graph, ops, members[0], state, command, dt, actuator)
+    else:
+        parts = [_member_step(graph, ops, member,
+                              ops.columns(state, i * states, (i + 1) * states), command, dt,
+                              actuator) for i, member in enumerate(members)]
+        outputs = [ops.concat(*column) for column in zip(*parts)]
+    for source, name in zip(outputs, ("next_state", "state_derivative", "next_features")):
         graph.nodes.append(helper.make_node("Identity", [source.name], [name]))
 
     def tensor(name, width):
         return helper.make_tensor_value_info(name, TensorProto.DOUBLE, ["batch", width])
 
-    states, commands = len(vehicle.state_names), len(vehicle.command_names)
+    count = len(members)
     return helper.make_graph(
         graph.nodes, "vesselfmu_surrogate_step",
-        [tensor("state", states), tensor("command", commands), tensor("dt", 1),
+        [tensor("state", count * states), tensor("command", commands), tensor("dt", 1),
          tensor("actuator", len(vehicle.actuator_names))],
-        [tensor("next_state", states), tensor("state_derivative", states),
-         tensor("next_features", len(vehicle.feature_names))], graph.initializers)
+        [tensor("next_state", count * states), tensor("state_derivative", count * states),
+         tensor("next_features", count * features)], graph.initializers)
 
 
 def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha256: str,
@@ -214,9 +233,10 @@ def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha25
                     "features": vehicle.feature_names, "targets": vehicle.target_names,
                     "network_inputs": vehicle.network_input_names,
                     "network_outputs": vehicle.network_output_names,
-                    "scaling": surrogate.scaling, "summary": surrogate.identifier.summary_},
+                    "scaling": surrogate.scaling, "summary": surrogate.summary},
         recipe=recipe, dataset_sha256=dataset_sha256, metrics=metrics, plant=plant,
         vehicle=vehicle.as_dict(), actuators=surrogate.actuators, draft=vehicle.draft,
-        length=vehicle.length).attach(model)
+        length=vehicle.length,
+        members=len(surrogate.members) if len(surrogate.members) > 1 else None).attach(model)
     onnx.checker.check_model(model, full_check=True)
     return model.SerializeToString()

@@ -19,7 +19,8 @@ from vesselfmu.plants.atomic import OutputKind, write_bytes
 
 from . import datasets
 from .dynamics import DynamicSurrogate, free_run_error, training_arrays
-from .identifiers import make_identifier
+from .ensemble import EnsembleSurrogate, fit_ensemble
+from .identifiers import hyper_parameter_names, make_identifier
 from .model_metadata import SurrogateMetadata
 from .onnx_export import export_model
 from .vehicles import vehicle_of
@@ -63,7 +64,7 @@ class TrainingResult:
     """A fitted surrogate with its data, metrics and serialized ONNX model."""
 
     name: str
-    surrogate: DynamicSurrogate
+    surrogate: DynamicSurrogate | EnsembleSurrogate
     dataset: datasets.Dataset
     parts: dict
     metrics: dict
@@ -76,7 +77,8 @@ def split_metrics(surrogate: DynamicSurrogate, segments) -> dict:
     accelerations."""
     x, y = training_arrays(segments, surrogate.vehicle)
     residual = surrogate.predict(x) - y
-    return {"free_run_nrmse": free_run_error(surrogate.predict, segments, surrogate.vehicle),
+    return {"free_run_nrmse": free_run_error([m.predict for m in surrogate.members], segments,
+                                             surrogate.vehicle),
             "one_step_nmse": [float(v) for v in np.mean(residual ** 2, axis=0) / np.var(y, axis=0)],
             "samples": int(len(x))}
 
@@ -92,17 +94,30 @@ def load_data(recipe: str, plant: Plant | str = "tanker", fmu=None, trial=None,
 def train_surrogate(identifier: str, dataset: datasets.Dataset, plant: Plant | str = "tanker",
                     hyper_parameters: dict | None = None, draft: float | None = None,
                     length: float | None = None, actuators: dict | None = None,
-                    progress=None) -> TrainingResult:
+                    progress=None, ensemble: int = 1) -> TrainingResult:
     """Fit identifier ``identifier`` on ``dataset`` as a surrogate of ``plant``; actuator
-    settings, draft and length default to the plant's (give them for a trial of another vessel)."""
+    settings, draft and length default to the plant's (give them for a trial of another vessel).
+    ``ensemble`` > 1 fits that many members (:mod:`surrogates.ensemble`), member i with
+    ``random_state`` = the given one (default 0) + i where the identifier has one."""
     plant = as_plant(plant)
     vehicle = vehicle_of(plant, length=length, draft=draft)
-    estimator = make_identifier(identifier, **(hyper_parameters or {}))
-    surrogate = DynamicSurrogate(estimator, vehicle, actuators or vehicle.actuator_settings(
-        plant.default_parameters))
+    hyper_parameters = dict(hyper_parameters or {})
+    settings = actuators or vehicle.actuator_settings(plant.default_parameters)
+
+    def make_member(index: int) -> DynamicSurrogate:
+        values = dict(hyper_parameters)
+        if "random_state" in hyper_parameter_names(identifier):
+            values["random_state"] = int(values.get("random_state", 0)) + index
+        return DynamicSurrogate(make_identifier(identifier, **values), vehicle, settings)
+
+    surrogate = make_member(0)  # checks the hyper-parameters before any work
     parts = datasets.split(dataset)
     started = time.perf_counter()
-    surrogate.fit(parts["train"], parts["validation"], progress=progress)
+    if ensemble == 1:
+        surrogate.fit(parts["train"], parts["validation"], progress=progress)
+    else:
+        surrogate = fit_ensemble(make_member, ensemble, parts["train"], parts["validation"],
+                                 progress=progress)
     seconds = time.perf_counter() - started
     metrics = {"validation": split_metrics(surrogate, parts["validation"]),
                "test": split_metrics(surrogate, parts["test"])}

@@ -143,7 +143,7 @@ class Vehicle(ABC):
         """What a surrogate FMU's slave needs to know of the layout (JSON-ready)."""
         return {"kind": type(self).__name__, "plant": self.plant_name, "length": self.length,
                 "draft": self.draft, "states": list(self.state_names),
-                "features": list(self.feature_names),
+                "features": list(self.feature_names), "learned": list(self.learned),
                 "initial_conditions": self.initial_conditions,
                 "start_actuators": {k: list(v) for k, v in self.start_actuators.items()},
                 "input_bounds": self.input_bounds(),

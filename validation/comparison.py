@@ -12,11 +12,13 @@ Two modes:
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import time
 
 import numpy as np
 
+from vesselfmu.fmu_build.runtime.interface import SPREAD_SUFFIX
 from vesselfmu.surrogates.vehicles import vehicle_of
 
 from .campaign import measure
@@ -57,6 +59,22 @@ def _padded(values: np.ndarray, length: int) -> np.ndarray:
     return padded
 
 
+def replay_spreads(reference, replay, channels) -> dict:
+    """An ensemble surrogate's uncertainty over a replay, per channel with a ``<channel>_spread``
+    output: max spread / max|y| of the reference [percent] (the scale of ``max_relative_error``);
+    empty for a single model. A replay that stopped early counts to where it stopped."""
+    names = replay.series.dtype.names
+    out = {}
+    for channel in channels:
+        if f"{channel}{SPREAD_SUFFIX}" not in names:
+            continue
+        peak = float(np.max(np.abs(reference.series[channel])))
+        values = replay.series[f"{channel}{SPREAD_SUFFIX}"]
+        out[channel] = (100.0 * float(np.max(values)) / peak if peak > 0 and len(values)
+                        and np.all(np.isfinite(values)) else math.inf)
+    return out
+
+
 def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
             progress=None, channels=CHANNELS) -> list[dict]:
     """Closed-loop and replay comparisons of (depth ratio, scenario) pairs; replay errors for
@@ -84,6 +102,7 @@ def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
                       for c in channels}
             envelope = replay.series["in_envelope"] if "in_envelope" in \
                 replay.series.dtype.names else None
+            spreads = replay_spreads(reference, replay, channels)
             comparisons.append({
                 "scenario": scenario.name, "depth_ratio": ratio,
                 "depth_label": plant_result.depth_label, "plant": plant_result,
@@ -94,6 +113,7 @@ def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
                 "criteria": [(p, None if closed.failure else s)
                              for p, s in zip(plant_result.criteria, closed_result.criteria)],
                 "fraction_in_envelope": None if envelope is None else float(np.mean(envelope)),
+                "spread": spreads,
                 "failures": {"closed_loop": closed.failure, "replay": replay.failure},
             })
             progress(f"[{index}/{len(pairs)}] {scenario.name:<26} {plant_result.depth_label:<8}"

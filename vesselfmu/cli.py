@@ -114,6 +114,20 @@ def _step(text: str) -> float:
     return value
 
 
+MAXIMUM_MEMBERS = 50
+
+
+def _members(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= MAXIMUM_MEMBERS:
+        raise argparse.ArgumentTypeError(f"ensemble size must be an integer from 1 (a single "
+                                         f"model) to {MAXIMUM_MEMBERS}, got '{text}'")
+    return value
+
+
 def _depth_ratio(text: str) -> float | None:
     if text == "deep":
         return None
@@ -200,6 +214,9 @@ def parser() -> argparse.ArgumentParser:
                        help="depth [m] for a trial CSV without a water_depth column")
     train.add_argument("--set", dest="hyper_parameters", type=_hyper_parameter, action="append",
                        default=[], metavar="NAME=JSON", help="identifier hyper-parameter")
+    train.add_argument("--ensemble", type=_members, default=1, metavar="N",
+                       help="train N members (seeds and block-bootstrap resamples); the FMU "
+                            "outputs their mean and the spread of u, v, r (default 1)")
     host = commands.add_parser("host-env", help="print and check what a non-Python host needs "
                                                 "to run an FMU")
     host.add_argument("fmu")
@@ -301,12 +318,15 @@ def _train(arguments) -> None:
     bar = ProgressBar(f"training {arguments.identifier}")
     try:
         result = train_surrogate(arguments.identifier, dataset, plant=plant,
-                                 hyper_parameters=dict(arguments.hyper_parameters), progress=bar)
+                                 hyper_parameters=dict(arguments.hyper_parameters), progress=bar,
+                                 ensemble=arguments.ensemble)
     finally:
         bar.close()
     save(result, arguments.output, arguments.force)
-    summary = result.surrogate.identifier.summary_
-    print(f"identifier      {arguments.identifier} {result.surrogate.identifier.get_params()}")
+    summary = result.surrogate.summary
+    members = len(result.surrogate.members)
+    print(f"identifier      {arguments.identifier} {result.surrogate.identifier.get_params()}"
+          + (f", ensemble of {members} members" if members > 1 else ""))
     print(f"dataset         {dataset.recipe.get('name')}: {len(dataset)} samples at "
           f"{dataset.sample_time:g} s, sha256 {dataset.sha256()[:16]}")
     print(f"training        {result.seconds:.1f} s; " + ", ".join(
@@ -324,6 +344,8 @@ def _summary_item(name: str, value) -> str:
     if isinstance(value, float):
         return f"{name} {value:.4g}"
     if isinstance(value, dict) and any(isinstance(v, (dict, list)) for v in value.values()):
+        return f"{name}: {len(value)} (in the model's metadata)"
+    if isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value):
         return f"{name}: {len(value)} (in the model's metadata)"
     return f"{name} {value}"
 

@@ -61,11 +61,23 @@ def plant_variables(plant, params) -> list[Variable]:
 ENVELOPE_NAME = "in_envelope"
 
 
-def surrogate_variables(plant, params) -> list[Variable]:
-    """The imitated plant's table plus the ``in_envelope`` output (1 inside the training data)."""
+SPREAD_SUFFIX = "_spread"
+
+
+def surrogate_variables(plant, params, members: int = 1, learned=()) -> list[Variable]:
+    """The imitated plant's table plus the ``in_envelope`` output (1 inside the training data)
+    and, for an ensemble of ``members`` > 1, one ``<name>_spread`` output per ``learned``
+    velocity (the standard deviation across the members)."""
+    units = {s.name: s.unit for s in plant.states}
+    spreads = [Variable(
+        f"{name}{SPREAD_SUFFIX}", "output", "continuous", units[name],
+        f"sample standard deviation of {name} across the ensemble's {members} members, each "
+        "integrated on its own state (large where the members disagree: the surrogate is "
+        "unsure there)", "spread") for name in learned] if members > 1 else []
     return plant_variables(plant, params) + [Variable(
         ENVELOPE_NAME, "output", "discrete", "1", "1 while the state and inputs lie inside the "
-        "ranges seen in training, 0 outside (a warning is logged on leaving)", "envelope")]
+        "ranges seen in training, 0 outside (a warning is logged on leaving)",
+        "envelope")] + spreads
 
 
 CAPTIVE_INPUTS = (

@@ -15,6 +15,8 @@
  *    non-finite state) is logged and answered with fmi2Discard, leaving the state unchanged;
  *  - in_envelope is 1 while the features lie within the training ranges (2 percent slack), and a
  *    warning is logged when they leave;
+ *  - an ensemble (MEMBERS > 1) integrates each member on its own state (the graph takes them
+ *    side by side), outputs the members' mean and the spread of the learned velocities;
  *  - log text is passed to the host's logger as the format string and never contains a '%'.
  * get/set/serialise FMU state covers the whole instance (values, state, time, flags).
  */
@@ -67,7 +69,7 @@ static const char *const PHASE_NAMES[] = {"instantiated", "initialising", "stepp
 
 typedef struct {
     double values[VARIABLE_COUNT]; /* every variable by value reference (outputs included) */
-    double state[STATE_SIZE];      /* the imitated plant's states, in its order */
+    double state[GRAPH_STATE];     /* each member's states in the imitated plant's order */
     double actuators[ACTUATOR_COUNT];
     double time;
     int failed;
@@ -120,36 +122,41 @@ static const char *check_commands(const Instance *instance, double commands[INPU
     return NULL;
 }
 
-static void run_graph(const Instance *instance, const double state[STATE_SIZE],
-                      const double commands[INPUT_COUNT], double dt, double next[STATE_SIZE],
-                      double rate[STATE_SIZE], double features[FEATURE_COUNT]) {
+static void run_graph(const Instance *instance, const double state[GRAPH_STATE],
+                      const double commands[INPUT_COUNT], double dt, double next[GRAPH_STATE],
+                      double rate[GRAPH_STATE], double features[GRAPH_FEATURES]) {
     step_graph(state, commands, &dt, instance->now.actuators, next, rate, features);
 }
 
+/* MEMBER's surge acceleration with every member at START and surge speed U. */
 static double surge_acceleration(const Instance *instance, const double start[STATE_SIZE],
-                                 double u, const double commands[INPUT_COUNT]) {
-    double state[STATE_SIZE], next[STATE_SIZE], rate[STATE_SIZE], features[FEATURE_COUNT];
-    memcpy(state, start, sizeof state);
-    state[0] = u;
+                                 int member, double u, const double commands[INPUT_COUNT]) {
+    double state[GRAPH_STATE], next[GRAPH_STATE], rate[GRAPH_STATE], features[GRAPH_FEATURES];
+    for (int m = 0; m < MEMBERS; ++m) {
+        memcpy(state + m * STATE_SIZE, start, STATE_SIZE * sizeof(double));
+        state[m * STATE_SIZE] = u;
+    }
     run_graph(instance, state, commands, 1e-3, next, rate, features);
-    return rate[0];
+    return rate[member * STATE_SIZE];
 }
 
-/* The stable straight-line speed: the first accelerating-to-decelerating crossing on a grid of
- * 61 speeds from 0.1 m/s to 1.5 times the fastest speed seen in training, then bisection. */
+/* MEMBER's stable straight-line speed: the first accelerating-to-decelerating crossing on a
+ * grid of 61 speeds from 0.1 m/s to 1.5 times the fastest speed seen in training, then
+ * bisection. */
 static int straight_line_speed(const Instance *instance, const double start[STATE_SIZE],
-                               const double commands[INPUT_COUNT], double *speed) {
+                               int member, const double commands[INPUT_COUNT], double *speed) {
     const int points = 61;
     double high_end = 1.5 * ENVELOPE_HIGH[0], previous_u = MINIMUM_SPEED;
-    int previous = surge_acceleration(instance, start, previous_u, commands) > 0.0;
+    int previous = surge_acceleration(instance, start, member, previous_u, commands) > 0.0;
     for (int i = 1; i < points; ++i) {
         double u = MINIMUM_SPEED + (high_end - MINIMUM_SPEED) * i / (points - 1);
-        int accelerating = surge_acceleration(instance, start, u, commands) > 0.0;
+        int accelerating = surge_acceleration(instance, start, member, u, commands) > 0.0;
         if (previous && !accelerating) {
             double low = previous_u, high = u;
             while (high - low > 1e-10) {
                 double middle = 0.5 * (low + high);
-                if (surge_acceleration(instance, start, middle, commands) > 0.0) low = middle;
+                if (surge_acceleration(instance, start, member, middle, commands) > 0.0)
+                    low = middle;
                 else high = middle;
             }
             *speed = 0.5 * (low + high);
@@ -161,28 +168,45 @@ static int straight_line_speed(const Instance *instance, const double start[STAT
     return 0;
 }
 
-/* in_envelope for the features POINT of the new state; a warning on leaving. */
-static void check_envelope(Instance *instance, const double point[FEATURE_COUNT]) {
+/* in_envelope for the features POINT of the new state (every member's); a warning on
+ * leaving. */
+static void check_envelope(Instance *instance, const double point[GRAPH_FEATURES]) {
     int outside = -1;
-    for (int i = 0; i < FEATURE_COUNT && outside < 0; ++i) {
+    for (int j = 0; j < GRAPH_FEATURES && outside < 0; ++j) {
+        int i = j % FEATURE_COUNT;
         double slack = ENVELOPE_SLACK * (ENVELOPE_HIGH[i] - ENVELOPE_LOW[i])
                        + ENVELOPE_ROUNDING * (fabs(ENVELOPE_LOW[i]) + fabs(ENVELOPE_HIGH[i]));
-        if (!(ENVELOPE_LOW[i] - slack <= point[i] && point[i] <= ENVELOPE_HIGH[i] + slack))
-            outside = i;
+        if (!(ENVELOPE_LOW[i] - slack <= point[j] && point[j] <= ENVELOPE_HIGH[i] + slack))
+            outside = j;
     }
     if (outside >= 0 && instance->now.inside)
         report(instance, fmi2Warning, "at t = %g s the surrogate left its training envelope: "
-               "%s = %.6g outside [%.6g, %.6g]", instance->now.time, FEATURE_NAMES[outside],
-               point[outside], ENVELOPE_LOW[outside], ENVELOPE_HIGH[outside]);
+               "%s = %.6g outside [%.6g, %.6g]", instance->now.time,
+               FEATURE_NAMES[outside % FEATURE_COUNT], point[outside],
+               ENVELOPE_LOW[outside % FEATURE_COUNT], ENVELOPE_HIGH[outside % FEATURE_COUNT]);
     instance->now.inside = outside < 0;
 }
 
+/* The members' mean state as the outputs; for an ensemble the sample standard deviation of
+ * the learned velocities across members as the spread outputs. */
 static void publish(Instance *instance) {
-    double speed = 0.0; /* hypot, as math.hypot in the Python slave: no overflow of the squares */
-    for (int i = 0; i < STATE_SIZE; ++i)
-        instance->now.values[STATE_VR[i]] = instance->now.state[i];
-    for (int i = 0; i < SPEED_COUNT; ++i)
-        speed = hypot(speed, instance->now.state[SPEED_STATE[i]]);
+    double mean[STATE_SIZE], speed = 0.0; /* hypot, as math.hypot in the Python slave */
+    for (int i = 0; i < STATE_SIZE; ++i) {
+        double sum = 0.0;
+        for (int m = 0; m < MEMBERS; ++m) sum += instance->now.state[m * STATE_SIZE + i];
+        mean[i] = sum / MEMBERS;
+        instance->now.values[STATE_VR[i]] = mean[i];
+    }
+    for (int i = 0; i < SPREAD_COUNT; ++i) {
+        double squares = 0.0;
+        for (int m = 0; m < MEMBERS; ++m) {
+            double deviation = instance->now.state[m * STATE_SIZE + SPREAD_STATE[i]]
+                               - mean[SPREAD_STATE[i]];
+            squares += deviation * deviation;
+        }
+        instance->now.values[SPREAD_VR[i]] = sqrt(squares / (MEMBERS - 1));
+    }
+    for (int i = 0; i < SPEED_COUNT; ++i) speed = hypot(speed, mean[SPEED_STATE[i]]);
     instance->now.values[SPEED_VR] = speed;
     instance->now.values[ENVELOPE_VR] = instance->now.inside ? 1.0 : 0.0;
 }
@@ -225,19 +249,22 @@ static const char *start(Instance *instance) {
                  "got %g", surge);
         return reason;
     }
-    if (surge == 0.0) {
-        if (!straight_line_speed(instance, state, commands, &surge)) {
-            snprintf(reason, sizeof reason, "the surrogate has no straight-line equilibrium "
-                     "between %g and %.3g m/s for the inputs set; set initial_surge_speed > 0",
-                     MINIMUM_SPEED, 1.5 * ENVELOPE_HIGH[0]);
-            return reason;
+    double members[GRAPH_STATE];
+    for (int m = 0; m < MEMBERS; ++m) {
+        memcpy(members + m * STATE_SIZE, state, sizeof state);
+        if (surge == 0.0) {
+            if (!straight_line_speed(instance, state, m, commands, members + m * STATE_SIZE)) {
+                snprintf(reason, sizeof reason, "the surrogate has no straight-line equilibrium "
+                         "between %g and %.3g m/s for the inputs set; set initial_surge_speed > 0",
+                         MINIMUM_SPEED, 1.5 * ENVELOPE_HIGH[0]);
+                return reason;
+            }
         }
-        state[0] = surge;
     }
-    memcpy(instance->now.state, state, sizeof state);
+    memcpy(instance->now.state, members, sizeof members);
     instance->now.inside = 1;
-    double next[STATE_SIZE], rate[STATE_SIZE], features[FEATURE_COUNT];
-    run_graph(instance, state, commands, 0.0, next, rate, features);
+    double next[GRAPH_STATE], rate[GRAPH_STATE], features[GRAPH_FEATURES];
+    run_graph(instance, members, commands, 0.0, next, rate, features);
     check_envelope(instance, features);
     return NULL;
 }
@@ -399,8 +426,8 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
                              fmi2Boolean no_set_prior) {
     (void)no_set_prior;
     Instance *instance = c;
-    double commands[INPUT_COUNT], state[STATE_SIZE], next[STATE_SIZE], rate[STATE_SIZE],
-           features[FEATURE_COUNT];
+    double commands[INPUT_COUNT], state[GRAPH_STATE], next[GRAPH_STATE], rate[GRAPH_STATE],
+           features[GRAPH_FEATURES];
     const char *bad;
     if (instance->now.phase != STEPPING) {
         report(instance, fmi2Error, "do_step refused: the FMU is %s; doStep is allowed only "
@@ -437,7 +464,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
         run_graph(instance, state, commands, dt, next, rate, features);
         memcpy(state, next, sizeof state);
     }
-    for (int i = 0; i < STATE_SIZE; ++i)
+    for (int i = 0; i < GRAPH_STATE; ++i)
         if (!isfinite(state[i])) {
             report(instance, fmi2Error, "do_step at t = %.17g s (step %.17g s) failed: the state "
                    "became non-finite", current_time, step);

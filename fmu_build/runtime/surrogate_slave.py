@@ -19,7 +19,7 @@ import math
 import numpy as np
 from pythonfmu.enums import Fmi2Status
 
-from .interface import MAX_STEP_NAME
+from .interface import MAX_STEP_NAME, SPREAD_SUFFIX
 from .onnx_session import session_or_reason
 from .slave_base import VesselSlave
 
@@ -52,6 +52,8 @@ class SurrogateSlave(VesselSlave):
         self.session, self.unavailable = session_or_reason(self.resources, self.config["model"])
         self.vehicle = self.config["vehicle"]
         self.state_names = self.vehicle["states"]
+        self.members = int(self.config.get("members", 1))
+        self.spread_of = [self.state_names.index(name) for name in self.vehicle.get("learned", ())]
         self.envelope = [self.config["envelope"][name] for name in self.vehicle["features"]]
         self.input_names = [v["name"] for v in self.variables if v["role"] == "input"]
         self.actuators = np.array([[self.config["actuators"][name]
@@ -88,34 +90,44 @@ class SurrogateSlave(VesselSlave):
         name, value = parse_bound(bound)
         return value if name is None else value * settings[name]
 
-    def _straight_line_speed(self, state: np.ndarray, commands: np.ndarray) -> float:
-        def surge_acceleration(u):
-            trial = state.copy()
-            trial[0] = u
-            return self._run(trial, commands, 1e-3)[1][0, 0]
+    def _member_blocks(self, vector: np.ndarray) -> np.ndarray:
+        """A state-sized row per member (members x S) of an ensemble vector."""
+        return vector.reshape(self.members, -1)
+
+    def _straight_line_speed(self, state: np.ndarray, commands: np.ndarray) -> np.ndarray:
+        """Each member's stable straight-line speed (members,) from the member state ``state``."""
+        size = len(self.state_names)
+
+        def accelerating(speeds):
+            trial = np.tile(state, (self.members, 1))
+            trial[:, 0] = speeds
+            rate = self._run(trial.reshape(-1), commands, 1e-3)[1][0]
+            return rate[::size] > 0.0
 
         # The first crossing from accelerating to decelerating on a grid over the speeds seen in
         # training (and half again), refined by bisection: the stable straight-line speed.
         grid = np.linspace(MINIMUM_SPEED, 1.5 * self.envelope[0][1], 61)
-        signs = [surge_acceleration(u) > 0.0 for u in grid]
-        crossings = [i for i in range(60) if signs[i] and not signs[i + 1]]
-        if not crossings:
-            raise ValueError(f"the surrogate has no straight-line equilibrium between "
-                             f"{grid[0]:g} and {grid[-1]:.3g} m/s for the inputs "
-                             f"{commands[0].tolist()}; set initial_surge_speed > 0")
-        low, high = grid[crossings[0]], grid[crossings[0] + 1]
-        while high - low > 1e-10:
+        signs = np.array([accelerating(np.full(self.members, u)) for u in grid])
+        low, high = np.empty(self.members), np.empty(self.members)
+        for member in range(self.members):
+            crossings = [i for i in range(60) if signs[i, member] and not signs[i + 1, member]]
+            if not crossings:
+                raise ValueError(f"the surrogate has no straight-line equilibrium between "
+                                 f"{grid[0]:g} and {grid[-1]:.3g} m/s for the inputs "
+                                 f"{commands[0].tolist()}; set initial_surge_speed > 0")
+            low[member], high[member] = grid[crossings[0]], grid[crossings[0] + 1]
+        while np.max(high - low) > 1e-10:
             middle = 0.5 * (low + high)
-            if surge_acceleration(middle) > 0.0:
-                low = middle
-            else:
-                high = middle
+            faster = accelerating(middle)
+            low, high = np.where(faster, middle, low), np.where(faster, high, middle)
         return 0.5 * (low + high)
 
     def _check_envelope(self, point: np.ndarray) -> None:
-        """Update ``inside`` for the features ``point`` of the new state; warn on leaving."""
-        outside = [(name, value, low, high) for name, value, (low, high) in
-                   zip(self.vehicle["features"], point, self.envelope)
+        """Update ``inside`` for the features ``point`` of the new state (every member's);
+        warn on leaving."""
+        outside = [(name, value, low, high) for row in self._member_blocks(point)
+                   for name, value, (low, high) in zip(self.vehicle["features"], row,
+                                                       self.envelope)
                    if not (low - envelope_slack(low, high) <= value
                            <= high + envelope_slack(low, high))]
         if outside and self.inside:
@@ -144,8 +156,10 @@ class SurrogateSlave(VesselSlave):
         surge = initial["initial_surge_speed"]
         if not (math.isfinite(surge) and surge >= 0.0):
             raise ValueError(f"initial_surge_speed must be >= 0 m/s (0: equilibrium), got {surge}")
+        members = np.tile(state, (self.members, 1))
         if surge == 0.0:
-            state[0] = self._straight_line_speed(state, commands)
+            members[:, 0] = self._straight_line_speed(state, commands)
+        state = members.reshape(-1)
         self.inside = True
         self._check_envelope(self._run(state, commands, 0.0)[2][0])
         return state
@@ -161,11 +175,17 @@ class SurrogateSlave(VesselSlave):
         return state
 
     def _publish(self):
-        for name, value in zip(self.state_names, self.state):
+        members = self._member_blocks(self.state)
+        mean = members.mean(axis=0)
+        for name, value in zip(self.state_names, mean):
             self.outputs[name] = float(value)
-        self.outputs["speed"] = math.hypot(*(self.state[self.state_names.index(n)]
+        self.outputs["speed"] = math.hypot(*(mean[self.state_names.index(n)]
                                              for n in self.vehicle["speed_of"]))
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
+        if self.members > 1:
+            spread = members[:, self.spread_of].std(axis=0, ddof=1)
+            for index, value in zip(self.spread_of, spread):
+                self.outputs[f"{self.state_names[index]}{SPREAD_SUFFIX}"] = float(value)
 
     def _extra_state(self):
         # The actuator settings in effect (set when initialisation ended), not the values set

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..uncertainty import spread_error_correlation
 from .common import fmt, fmt_percent, plt, save, track_axes
 
 
@@ -23,7 +24,8 @@ def document(comparisons) -> list[dict]:
                           "surrogate": None if s is None else s.value,
                           "surrogate_passed": None if s is None else s.passed}
                          for p, s in c["criteria"]],
-            "fraction_in_envelope": c["fraction_in_envelope"], "failures": c["failures"]})
+            "fraction_in_envelope": c["fraction_in_envelope"], "spread": c.get("spread", {}),
+            "failures": c["failures"]})
     return document
 
 
@@ -72,8 +74,33 @@ def markdown(name: str, comparisons) -> str:
             lines.append(f"| {c['depth_label']} | {c['scenario']} | {p.name} | {p.limit:.2f} "
                          f"{p.unit} | {fmt(p.value)} ({fmt(p.passed)}) | {fmt(s.value)} "
                          f"({fmt(s.passed)}) |")
+    lines += spread_markdown(comparisons)
     lines.append("")
     return "\n".join(lines)
+
+
+def spread_markdown(comparisons) -> list[str]:
+    """An ensemble's spread against its replay error per run, with the rank correlations."""
+    correlation = spread_error_correlation(comparisons)
+    if correlation is None:
+        return []
+    spread_channels = list(correlation["per_channel"])
+    lines = ["", "Ensemble spread (max over the replay of the members' standard deviation, "
+             "percent of max|y|) against the replay error (max|e|/max|y|, percent):", "",
+             "| water | run | " + " | ".join(f"{ch} spread | {ch} error" for ch in spread_channels)
+             + " |", "|---|---|" + "---|---|" * len(spread_channels)]
+    for c in comparisons:
+        if c["failures"]["replay"]:
+            continue
+        lines.append(f"| {c['depth_label']} | {c['scenario']} | " + " | ".join(
+            f"{fmt_percent(c['spread'][ch])} | "
+            f"{fmt_percent(c['series_errors'][ch]['max_relative_error'])}"
+            for ch in spread_channels) + " |")
+    ranks = ", ".join(f"{ch} {fmt(rho, 3)}" for ch, rho in correlation["per_channel"].items())
+    lines += ["", f"Spearman rank correlation of spread and error over {correlation['runs']} "
+              f"runs: {ranks}; pooled {fmt(correlation['pooled'], 3)} (goal >= "
+              f"{correlation['goal']:g}: {'met' if correlation['met'] else 'not met'})."]
+    return lines
 
 
 def plots(name: str, comparisons, folder: Path, length: float) -> list[str]:

@@ -22,6 +22,7 @@ from vesselfmu.surrogates.training import save, train_surrogate
 from vesselfmu.validation import campaign, comparison
 from vesselfmu.validation.pmm import seed001_matrix
 from vesselfmu.validation.report import common, pmm, ships, surrogate, vehicles
+from vesselfmu.validation.uncertainty import spread_error_correlation
 
 from .captive_job import run_captive_job
 from .validate_job import validate_surrogate
@@ -144,6 +145,7 @@ def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, s
         sections.append(section)
         documents[name] = {"identifier": identifier, "recipe": trained.dataset.recipe["name"],
                            "training_seconds": trained.seconds,
-                           "summary": trained.surrogate.identifier.summary_,
-                           "comparisons": surrogate.document(comparisons)}
+                           "summary": trained.surrogate.summary,
+                           "comparisons": surrogate.document(comparisons),
+                           "spread_error_correlation": spread_error_correlation(comparisons)}
     return sections, documents

@@ -23,6 +23,7 @@ from vesselfmu.plants.atomic import OutputKind, atomic_directory
 from vesselfmu.surrogates.fmu_runner import read_description
 from vesselfmu.validation import campaign, comparison, thresholds
 from vesselfmu.validation.report import common, surrogate
+from vesselfmu.validation.uncertainty import spread_error_correlation
 
 VALIDATION_OUTPUT = OutputKind("validation report folder", folder="validate")
 DEFAULT_OUTPUT = "vesselfmu-validate"
@@ -142,7 +143,8 @@ def run_validation(pair: ValidationPair, output, limits: dict, manoeuvres=None,
         (folder / "report.json").write_text(common.json_text(
             {"plant": pair.plant.name, "plant_fmu": str(pair.plant_fmu),
              "surrogate_fmu": str(pair.surrogate_fmu), "gates": gates,
-             "comparisons": surrogate.document(comparisons)}))
+             "comparisons": surrogate.document(comparisons),
+             "spread_error_correlation": spread_error_correlation(comparisons)}))
     for gate in gates:
         print(f"{gate['channel']:6s} worst {gate['worst_percent']:9.3f} %  limit "
               f"{gate['limit_percent']:g} %  {'pass' if gate['passed'] else 'FAIL'}")

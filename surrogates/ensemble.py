@@ -1,0 +1,96 @@
+"""Ensembles of dynamic surrogates: several models of one vessel, each on its own state.
+
+Members differ by their identifier's seed (``random_state``, where it has one) and by a block
+bootstrap of the training data: the training segments are cut into blocks of equal length
+(``BOOTSTRAP_BLOCKS`` of them over all the training samples, at least ``MIN_BLOCK`` samples
+each) and every member trains on as many blocks drawn with replacement. Whole blocks keep the
+successive samples a target is built from together and leave out a different part of the
+envelope for each member, so the members disagree where the data tell the dynamics least
+(Efron and Tibshirani 1993, the moving-block bootstrap; Lakshminarayanan et al. 2017 for
+ensembles as a measure of a network's uncertainty). Validation segments are shared: each
+member's early stopping and model selection see the same held-out runs.
+
+The ensemble's state is the mean of the members' states (each integrated on its own, never
+averaged back into them) and its uncertainty the sample standard deviation of the learned
+velocities across members (``<name>_spread``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vesselfmu.plants import ConfigurationError
+
+from .datasets import Dataset
+from .dynamics import DynamicSurrogate, training_arrays
+
+BOOTSTRAP_BLOCKS = 200
+MIN_BLOCK = 20  # samples
+
+
+def bootstrap_blocks(segments: list[Dataset], rng: np.random.Generator) -> list[Dataset]:
+    """A block-bootstrap resample of ``segments`` (module docstring): as many blocks as the
+    segments hold, drawn with replacement, each a contiguous piece of one segment."""
+    total = sum(len(s) for s in segments)
+    length = max(MIN_BLOCK, total // BOOTSTRAP_BLOCKS)
+    blocks = [segment.segment(start, min(start + length, len(segment)))
+              for segment in segments for start in range(0, len(segment), length)
+              if min(start + length, len(segment)) - start >= 2]
+    if not blocks:
+        raise ConfigurationError("the training segments are too short to resample")
+    return [blocks[i] for i in rng.integers(0, len(blocks), len(blocks))]
+
+
+class EnsembleSurrogate:
+    """``members`` (fitted :class:`DynamicSurrogate` of one vehicle and actuator settings) with
+    the training envelope of the data they were drawn from (``envelope``: feature -> [min,
+    max])."""
+
+    def __init__(self, members: list[DynamicSurrogate], envelope: dict, blocks: int):
+        if len(members) < 2:
+            raise ConfigurationError(f"an ensemble needs at least 2 members, got {len(members)}")
+        first = members[0]
+        for member in members[1:]:
+            if (member.vehicle.state_names != first.vehicle.state_names
+                    or member.actuators != first.actuators):
+                raise ConfigurationError("ensemble members must share the vehicle layout and "
+                                         "actuator settings")
+        self.members = list(members)
+        self.vehicle, self.actuators = first.vehicle, first.actuators
+        self.identifier, self.scaling = first.identifier, first.scaling
+        self.envelope_ = envelope
+        self.blocks = blocks
+
+    @property
+    def summary(self) -> dict:
+        return {"members": len(self.members), "bootstrap_blocks_per_member": self.blocks,
+                "member_summaries": [m.summary for m in self.members]}
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """The members' mean learned accelerations (one-step use; free runs integrate each
+        member on its own state)."""
+        return np.mean([m.predict(x) for m in self.members], axis=0)
+
+
+def fit_ensemble(make_member, count: int, train: list[Dataset], validation: list[Dataset],
+                 seed: int = 0, progress=None) -> EnsembleSurrogate:
+    """``count`` members, member i = ``make_member(i)`` (an unfitted :class:`DynamicSurrogate`
+    with its own seed) fitted on a block bootstrap of ``train`` drawn with ``seed`` + i."""
+    if not (isinstance(count, int) and count >= 2):
+        raise ConfigurationError(f"an ensemble needs an integer number of members >= 2, got "
+                                 f"{count!r}")
+    members, blocks = [], 0
+    for i in range(count):
+        resample = bootstrap_blocks(train, np.random.default_rng(seed + i))
+        blocks = len(resample)
+        member = make_member(i)
+
+        def member_progress(fraction, message, i=i):
+            if progress:
+                progress((i + fraction) / count, f"member {i + 1}/{count}: {message}")
+
+        members.append(member.fit(resample, validation, progress=member_progress))
+    x, _ = training_arrays(train, members[0].vehicle)
+    envelope = {name: [float(lo), float(hi)] for name, lo, hi in
+                zip(members[0].vehicle.feature_names, x.min(axis=0), x.max(axis=0))}
+    return EnsembleSurrogate(members, envelope, blocks)

@@ -86,11 +86,12 @@ class Scaler:
         self.scale_ = np.where(scale > 0, scale, 1.0)
         return self
 
-    def transform(self, values: np.ndarray) -> np.ndarray:
-        return (values - self.offset_) / self.scale_
+    def transform(self, values, ops=NUMPY):
+        """Scaled ``values`` (arrays of the ``ops`` backend)."""
+        return (values - ops.const(self.offset_)) / ops.const(self.scale_)
 
-    def inverse(self, values: np.ndarray) -> np.ndarray:
-        return values * self.scale_ + self.offset_
+    def inverse(self, values, ops=NUMPY):
+        return values * ops.const(self.scale_) + ops.const(self.offset_)
 
 
 class DynamicSurrogate:
@@ -146,19 +147,29 @@ class DynamicSurrogate:
             held_out = (self.input_scaler_.transform(xv), self.output_scaler_.transform(yv))
             monitor = lambda predict_scaled: free_run_error(  # noqa: E731
                 self._predictor(predict_scaled), validation, self.vehicle)
-        names = ({"input_names": self.vehicle.network_input_names}
+        extra = ({"input_names": self.vehicle.network_input_names}
                  if getattr(self.identifier, "needs_input_names", False) else {})
+        if getattr(self.identifier, "rollout", ()):  # trajectory training (surrogates.rollout)
+            from .rollout import TrajectoryLoss
+            extra["trajectory"] = TrajectoryLoss(self, train).loss
         self.identifier.fit(xs, ys, validation=held_out, monitor=monitor, progress=progress,
-                            **names)
+                            **extra)
         return self
 
-    def _predictor(self, predict_scaled):
+    def learned_map(self, ops, predict_scaled):
+        """features -> learned accelerations on the ``ops`` backend (numpy, ONNX graph symbols,
+        torch), ``predict_scaled`` being the identifier's map of scaled inputs to scaled outputs:
+        network inputs, scaling, the identifier, unscaling, the vehicle's output scale and its
+        symmetry, written once for every backend."""
         def learned(x):
-            scaled = self.input_scaler_.transform(self.vehicle.network_inputs(NUMPY, x))
-            acceleration = self.output_scaler_.inverse(predict_scaled(scaled))
-            scale = self.vehicle.output_scale(NUMPY, x)
+            scaled = self.input_scaler_.transform(self.vehicle.network_inputs(ops, x), ops)
+            acceleration = self.output_scaler_.inverse(predict_scaled(scaled), ops)
+            scale = self.vehicle.output_scale(ops, x)
             return acceleration if scale is None else acceleration * scale
-        return lambda x: self.vehicle.symmetric(NUMPY, x, learned)
+        return lambda x: self.vehicle.symmetric(ops, x, learned)
+
+    def _predictor(self, predict_scaled):
+        return self.learned_map(NUMPY, predict_scaled)
 
     def features_of(self, dataset: Dataset) -> np.ndarray:
         """The features (N, n_features) at a dataset's samples."""

@@ -140,20 +140,15 @@ class SymbolOps:
     def matmul(self, x, matrix):
         return Symbol(self.graph, self.graph.matmul(x.name, matrix))
 
+    @staticmethod
+    def const(values):
+        return values  # Symbol arithmetic takes numpy constants
+
 
 def _accelerations(graph: Graph, ops: SymbolOps, surrogate):
-    """The learned map features -> accelerations as graph nodes; mirrors DynamicSurrogate."""
-    vehicle = surrogate.vehicle
-
-    def learned(features):
-        scaled = ((vehicle.network_inputs(ops, features) - surrogate.input_scaler_.offset_)
-                  / surrogate.input_scaler_.scale_)
-        network = Symbol(graph, surrogate.identifier.onnx_forward(graph, scaled.name))
-        acceleration = (network * surrogate.output_scaler_.scale_
-                        + surrogate.output_scaler_.offset_)
-        scale = vehicle.output_scale(ops, features)
-        return acceleration if scale is None else acceleration * scale
-    return lambda features: vehicle.symmetric(ops, features, learned)
+    """The learned map features -> accelerations as graph nodes (the surrogate's own formula)."""
+    return surrogate.learned_map(ops, lambda scaled: Symbol(
+        graph, surrogate.identifier.onnx_forward(graph, scaled.name)))
 
 
 def _member_step(graph: Graph, ops: SymbolOps, member, state, command, dt, actuator):

@@ -60,6 +60,11 @@ class NumpyOps:
     def matmul(x, matrix):
         return x @ matrix
 
+    @staticmethod
+    def const(values):
+        """A numpy constant as an operand of this backend (here: itself)."""
+        return values
+
 
 NUMPY = NumpyOps()
 
@@ -228,7 +233,7 @@ class Vehicle(ABC):
         if self.mirror_map is None:
             return learned
         matrix, signs = self.mirror_map
-        return (learned + accelerations(ops.matmul(features, matrix)) * signs) * 0.5
+        return (learned + accelerations(ops.matmul(features, matrix)) * ops.const(signs)) * 0.5
 
 
 def _planar_kinematics(vehicle, ops, state):

@@ -98,9 +98,12 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
     meta = {k: json.loads(v, parse_constant=lambda c: pytest.fail(f"{k} holds {c}"))
             for k, v in props.items()}
     coefficients = meta["vesselfmu.identifier"]["summary"]["coefficients"]
-    for name in ("Y_v", "Y_r", "N_v", "N_r", "Y_delta", "N_delta"):
+    for name in ("Y_v", "Y_r", "N_v", "N_r"):
         value, error = coefficients[name]
         assert np.isfinite(value) and 0 <= error < abs(value), (name, value, error)
+    for equation in ("Y", "N"):  # the rudder acts, alone or in the propeller's slipstream
+        rudder = [k for k in coefficients if k.startswith(equation) and "delta" in k]
+        assert rudder and all(np.isfinite(coefficients[k][0]) for k in rudder), equation
 
     from vesselfmu.plants import get_plant
     plant = get_plant("tanker")
@@ -125,13 +128,13 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
 
 
 def test_a_model_whose_free_run_diverges_is_refused_and_nothing_is_written(tmp_path):
-    """abkowitz on too few samples of the ship recipe extrapolates its cubic terms out of the
-    envelope in the validation free run: the CLI refuses the model with exit 1 and a message,
-    and writes no file."""
+    """abkowitz with every library term kept (no selection: threshold 0) on a fifth of the
+    main job's samples extrapolates its cubic terms out of the envelope in the validation free
+    run: the CLI refuses the model with exit 1 and a message, and writes no file."""
     from tests.command import vesselfmu
     model = tmp_path / "small.onnx"
     done = vesselfmu("train", "--identifier", "abkowitz", "--recipe", "random", "--samples",
-                     "8000", "-o", model, cwd=tmp_path)
+                     "6000", "--set", "thresholds=[0.0]", "-o", model, cwd=tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "refused" in done.stderr and "diverged" in done.stderr
     assert "Traceback" not in done.stderr

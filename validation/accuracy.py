@@ -52,9 +52,11 @@ def start_and_commands(run) -> tuple[np.ndarray, np.ndarray]:
 
 
 def replay(surrogate, run) -> np.ndarray:
-    """The surrogate's free-run trajectory (N, 8) under the run's command history."""
+    """The surrogate's free-run trajectory (N, 8) under the run's command history (of an
+    ensemble: the mean of its members', each flown on its own state)."""
     start, commands = start_and_commands(run)
-    return free_run(surrogate, start, commands, run.step, max_step=run.step)
+    return np.mean([free_run(member, start, commands, run.step, max_step=run.step)
+                    for member in surrogate.members], axis=0)
 
 
 def _errors(reference_states: np.ndarray, reference_speed: np.ndarray,

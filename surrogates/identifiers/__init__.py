@@ -1,7 +1,8 @@
 """The identifiers, by name, with hyper-parameter validation.
 
 ``make_identifier("mlp-lm", hidden=(10, 8, 5))`` returns an unfitted estimator; unknown names and
-unknown hyper-parameters raise :class:`plants.ConfigurationError` listing what is allowed.
+unknown hyper-parameters raise :class:`plants.ConfigurationError` listing what is allowed, and
+impossible values one naming the value and what is allowed.
 """
 
 from __future__ import annotations
@@ -48,4 +49,6 @@ def make_identifier(name: str, **hyper_parameters) -> Identifier:
     if unknown:
         raise ConfigurationError(f"unknown hyper-parameter(s) {', '.join(unknown)} for '{name}'; "
                                  f"allowed: {', '.join(allowed) or 'none'}")
-    return IDENTIFIERS[name](**hyper_parameters)
+    identifier = IDENTIFIERS[name](**hyper_parameters)
+    identifier.check_hyper_parameters()
+    return identifier

@@ -44,9 +44,13 @@ INPUTS = {"v": "v_over_U", "r": "r_L_over_U", "delta": "rudder_angle", "n": "n_L
           "z": "depth_parameter"}
 EQUATIONS = ("X", "Y", "N")
 MOTION = ("v", "r", "delta")
+MODULUS = ("|v|", "|r|", "|delta|")  # |v'|, |r'|, |delta|
 
 
-def term_library() -> tuple[tuple[str, ...], ...]:
+DEPTH_FACTORS = ("z", "t")  # z = T/(h - T); t = T/h = z/(1 + z), bounded in [0, 1)
+
+
+def term_library(depth_terms=("z", "zz")) -> tuple[tuple[str, ...], ...]:
     """The terms as tuples of factors (the empty tuple is the constant), depth factor last."""
     motion = [combo for order in range(4)
               for combo in itertools.combinations_with_replacement(MOTION, order)]
@@ -55,16 +59,22 @@ def term_library() -> tuple[tuple[str, ...], ...]:
     slipstream = [p + extra for p in (("n", "n"), ("u", "n"))
                   for extra in (("delta", "delta"), ("delta", "delta", "delta"), ("v", "delta"),
                                 ("r", "delta"))]
-    base = motion + propulsion + slipstream
-    return tuple(term + depth for depth in ((), ("z",), ("z", "z")) for term in base)
+    # Second-order modulus terms (cross-flow drag: |v|v, |v|r, v|r|, |r|r), alone, with the
+    # rudder, and with the propeller loading and |delta| (the rudder in the slipstream at drift).
+    modulus = [("|v|", "v"), ("|v|", "r"), ("|r|", "v"), ("|r|", "r")]
+    modulus_terms = (modulus + [m + ("delta",) for m in modulus]
+                     + [p + m + ("|delta|",) for p in (("n", "n"), ("u", "n")) for m in modulus])
+    base = motion + propulsion + slipstream + modulus_terms
+    return tuple(term + depth for depth in [()] + [tuple(d) for d in depth_terms]
+                 for term in base)
 
 
 def term_name(equation: str, term: tuple[str, ...]) -> str:
     """Y_vvr, N_delta, X_0 (the constant), Y_v_z, X_nn_delta_zz ..."""
-    depth = [f for f in term if f == "z"]
-    factors = [f for f in term if f != "z"]
-    motion = "".join(f for f in factors if f in MOTION)
-    loading = "".join(f for f in factors if f not in MOTION)
+    depth = [f for f in term if f in DEPTH_FACTORS]
+    factors = [f for f in term if f not in DEPTH_FACTORS]
+    motion = "".join(f for f in factors if f in MOTION + MODULUS)
+    loading = "".join(f for f in factors if f not in MOTION + MODULUS)
     body = "_".join(p for p in (loading, motion) if p) or "0"
     return f"{equation}_{body}" + (f"_{''.join(depth)}" if depth else "")
 
@@ -74,6 +84,9 @@ def _base_columns(ops, x, columns: dict):
     values = {name: ops.columns(x, index, index + 1) for name, index in columns.items()}
     v = values["v"]
     values["u"] = ops.sqrt(ops.maximum(1.0 - v * v, 0.0))
+    for name in MOTION:  # |x| = max(x, -x): an operator every backend has
+        values[f"|{name}|"] = ops.maximum(values[name], -values[name])
+    values["t"] = values["z"] / (values["z"] + 1.0)
     return values
 
 
@@ -129,9 +142,10 @@ class Abkowitz(Identifier):
 
     def __init__(self, folds: int = 5, thresholds=(0.0, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3,
                                                    1e-2, 3e-2, 1e-1),
-                 ridge: float = 1e-9, iterations: int = 10):
+                 ridge: float = 1e-9, iterations: int = 10, depth_terms=("z", "zz")):
         self.folds, self.thresholds, self.ridge, self.iterations = (folds, thresholds, ridge,
                                                                     iterations)
+        self.depth_terms = depth_terms
 
     def _check_hyper_parameters(self):
         check_positive("folds", self.folds, integer=True)
@@ -141,6 +155,14 @@ class Abkowitz(Identifier):
         if not (isinstance(self.ridge, (int, float)) and math.isfinite(self.ridge)
                 and self.ridge >= 0):
             raise ConfigurationError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
+        terms = self.depth_terms
+        if not (isinstance(terms, (list, tuple)) and all(
+                isinstance(t, str) and t and set(t) <= set(DEPTH_FACTORS) for t in terms)
+                and len(set(terms)) == len(terms)):
+            raise ConfigurationError(
+                "depth_terms must be a list of distinct products of the depth factors z = "
+                f"T/(h - T) and t = T/h, written as letters (e.g. [\"z\", \"zz\"] or "
+                f"[\"t\", \"tt\", \"ttt\"]), got {terms!r}")
         grid = list(self.thresholds) if isinstance(self.thresholds, (list, tuple)) else None
         if not grid or not all(isinstance(t, (int, float)) and math.isfinite(t) and t >= 0
                                for t in grid):
@@ -183,7 +205,7 @@ class Abkowitz(Identifier):
                 f"rudder- and shaft-driven ship); got inputs {', '.join(names) or 'unnamed'}")
         self.n_features_in_ = x.shape[1]
         self.columns_ = {short: names.index(column) for short, column in INPUTS.items()}
-        self.terms_ = term_library()
+        self.terms_ = term_library(self.depth_terms)
         design = np.hstack(self._design(NUMPY, x))
         rms = np.sqrt(np.mean(design ** 2, axis=0))
         rms = np.where(rms > 0, rms, 1.0)

@@ -24,6 +24,13 @@ class Identifier:
 
     preferred_scaling = "standard"
 
+    def check_hyper_parameters(self) -> None:
+        """ConfigurationError for an impossible hyper-parameter value (before any work)."""
+        self._check_hyper_parameters()
+
+    def _check_hyper_parameters(self) -> None:
+        """The identifier's own checks (override)."""
+
     def get_params(self) -> dict:
         names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
         return {name: getattr(self, name) for name in names}

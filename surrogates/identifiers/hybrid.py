@@ -25,11 +25,23 @@ class Hybrid(Identifier):
     needs_input_names = True
 
     def __init__(self, hidden=(64, 64), max_epochs: int = 120, patience: int = 12,
-                 monitor_every: int = 4, random_state: int = 0):
+                 monitor_every: int = 4, random_state: int = 0, rollout=(),
+                 rollout_epochs: int = 4):
         self.hidden, self.max_epochs, self.patience = hidden, max_epochs, patience
         self.monitor_every, self.random_state = monitor_every, random_state
+        self.rollout, self.rollout_epochs = rollout, rollout_epochs
 
-    def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None):
+    def _network(self) -> MLPLBFGS:
+        return MLPLBFGS(hidden=self.hidden, max_epochs=self.max_epochs, patience=self.patience,
+                        monitor_every=self.monitor_every, random_state=self.random_state,
+                        rollout=self.rollout, rollout_epochs=self.rollout_epochs)
+
+    def _check_hyper_parameters(self) -> None:
+        self._network().check_hyper_parameters()
+
+    def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None,
+            trajectory=None):
+        self.check_hyper_parameters()
         x, y = self._check_training_data(x, y)
         self.n_features_in_ = x.shape[1]
         report = progress or (lambda fraction, message: None)
@@ -48,13 +60,16 @@ class Hybrid(Identifier):
         if monitor is not None:
             network_monitor = lambda predict_network: monitor(  # noqa: E731
                 lambda values: self._combine(values, predict_network))
-        self.network_ = MLPLBFGS(hidden=self.hidden, max_epochs=self.max_epochs,
-                                 patience=self.patience, monitor_every=self.monitor_every,
-                                 random_state=self.random_state)
+        network_trajectory = None
+        if trajectory is not None:  # the whole hybrid flies the rollouts, the network learns
+            network_trajectory = lambda network, window: trajectory(  # noqa: E731
+                lambda values: self._combine_torch(values, network), window)
+        self.network_ = self._network()
         self.network_.fit(self.input_scaler_.transform(x),
                           self.residual_scaler_.transform(residual),
                           validation=network_validation, monitor=network_monitor,
-                          progress=lambda f, m: report(0.1 + 0.9 * f, f"network {m}"))
+                          progress=lambda f, m: report(0.1 + 0.9 * f, f"network {m}"),
+                          trajectory=network_trajectory)
         self.summary_ = {"abkowitz": self.structured_.summary_, "network": self.network_.summary_,
                          "train_mse": float(np.mean((self.predict(x) - y) ** 2)),
                          "abkowitz_train_mse": self.structured_.summary_["train_mse"]}
@@ -64,6 +79,14 @@ class Hybrid(Identifier):
         x = np.atleast_2d(np.asarray(x, dtype=float))
         return self.structured_.predict(x) + self.residual_scaler_.inverse(
             predict_network(self.input_scaler_.transform(x)))
+
+    def _combine_torch(self, x, network):
+        """:meth:`_combine` on torch tensors with the torch ``network`` (trajectory training)."""
+        from ..rollout import TORCH
+        structured = self.structured_._selected(TORCH, x)
+        correction = self.residual_scaler_.inverse(
+            network(self.input_scaler_.transform(x, TORCH)), TORCH)
+        return correction if structured is None else structured + correction
 
     def predict(self, x):
         return self._combine(self._check_predict_input(x), self.network_.predict)

@@ -24,7 +24,9 @@ class MLPLBFGS(TorchMLP):
 
     def __init__(self, hidden=(64, 64), history: int = 50, iterations_per_epoch: int = 25,
                  max_epochs: int = 120, patience: int = 12, monitor_every: int = 4,
-                 random_state: int = 0):
+                 random_state: int = 0,
+                 rollout=(), rollout_epochs: int = 4):
+        self.rollout, self.rollout_epochs = rollout, rollout_epochs
         self.hidden, self.history, self.iterations_per_epoch = hidden, history, iterations_per_epoch
         self.max_epochs, self.patience = max_epochs, patience
         self.monitor_every, self.random_state = monitor_every, random_state

@@ -24,7 +24,9 @@ class MLPLevenbergMarquardt(TorchMLP):
     def __init__(self, hidden=(10,), mu: float = 1e-3, mu_decrease: float = 0.1,
                  mu_increase: float = 10.0, mu_max: float = 1e10, max_epochs: int = 300,
                  patience: int = 12, monitor_every: int = 5, random_state: int = 0,
-                 initialisation: str = "pytorch"):
+                 initialisation: str = "pytorch",
+                 rollout=(), rollout_epochs: int = 4):
+        self.rollout, self.rollout_epochs = rollout, rollout_epochs
         self.hidden, self.mu = hidden, mu
         self.mu_decrease, self.mu_increase = mu_decrease, mu_increase
         self.mu_max, self.max_epochs, self.patience = mu_max, max_epochs, patience

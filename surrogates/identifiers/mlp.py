@@ -14,6 +14,11 @@ validation segments. The weights kept are those with the best free-run score (el
 validation MSE); training stops when the validation MSE has not improved for ``patience``
 epochs.
 
+Trajectory training (``rollout``, a schedule of window lengths K, empty by default): after the
+one-step fit, L-BFGS on the rollout loss of :mod:`surrogates.rollout` for ``rollout_epochs``
+epochs of ``ROLLOUT_ITERATIONS`` iterations per K; the weights kept are those with the lowest
+validation free-run error over the one-step fit and every epoch of the schedule.
+
 Training runs on one torch thread, whatever the machine: MKL and torch split sums between
 threads, so the weights would depend on the thread count in their last digits, and training
 amplifies those digits into different fits. On one thread the same data and ``random_state``
@@ -34,7 +39,10 @@ from scipy.special import expit
 
 from vesselfmu.plants import ConfigurationError
 
+from ..rollout import check_schedule
 from .base import Identifier, check_positive
+
+ROLLOUT_ITERATIONS = 10  # L-BFGS iterations per rollout epoch
 
 ACTIVATIONS = {"sigmoid": torch.nn.Sigmoid, "tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 ONNX_ACTIVATIONS = {"sigmoid": "Sigmoid", "tanh": "Tanh", "relu": "Relu"}
@@ -155,6 +163,7 @@ class TorchMLP(Identifier, ABC):
 
     activation = "sigmoid"
     initialisation = "pytorch"  # a hyper-parameter of the trainers that offer Nguyen-Widrow
+    rollout, rollout_epochs = (), 4  # trajectory training (hyper-parameters of every trainer)
 
     def _check_common(self):
         if not (len(self.hidden) > 0 and all(isinstance(h, int) and h > 0 for h in self.hidden)):
@@ -165,16 +174,18 @@ class TorchMLP(Identifier, ABC):
         check_positive("monitor_every", self.monitor_every, integer=True)
         if not isinstance(self.random_state, int):
             raise ConfigurationError(f"random_state must be an integer, got {self.random_state!r}")
+        self.schedule_ = check_schedule("rollout", self.rollout)
+        check_positive("rollout_epochs", self.rollout_epochs, integer=True)
         if self.initialisation not in INITIALISATIONS:
             raise ConfigurationError(f"initialisation must be one of {', '.join(INITIALISATIONS)}, "
                                      f"got {self.initialisation!r}")
 
-    def _check_hyper_parameters(self):
-        """Trainer-specific checks (override)."""
-
-    def fit(self, x, y, validation=None, monitor=None, progress=None):
+    def check_hyper_parameters(self) -> None:
         self._check_common()
         self._check_hyper_parameters()
+
+    def fit(self, x, y, validation=None, monitor=None, progress=None, trajectory=None):
+        self.check_hyper_parameters()
         x, y = self._check_training_data(x, y)
         self.n_features_in_ = x.shape[1]
         network = build_network(x.shape[1], tuple(self.hidden), y.shape[1], self.activation,
@@ -206,6 +217,8 @@ class TorchMLP(Identifier, ABC):
         with one_torch_thread():
             epochs = self._train(network, xt, yt, end_epoch, stopper)
             stopper.restore(network)
+            rollout = (self._fine_tune(network, trajectory, monitor, predict, progress)
+                       if self.schedule_ and trajectory is not None else None)
             self._keep_weights(network)
             with torch.no_grad():
                 train_mse = float(torch.mean((network(xt) - yt) ** 2))
@@ -214,7 +227,51 @@ class TorchMLP(Identifier, ABC):
                              "best_free_run_error": (None if math.isinf(stopper.best_score)
                                                      else stopper.best_score),
                              "parameters": int(sum(p.numel() for p in network.parameters()))}
+            if rollout is not None:
+                self.summary_["rollout"] = rollout
         return self
+
+    def _fine_tune(self, network, trajectory, monitor, predict, progress) -> dict:
+        """Trajectory training (module docstring); returns its history and what was kept."""
+        def score() -> float:
+            value = monitor(predict) if monitor is not None else math.nan
+            return value if math.isfinite(value) else math.inf
+
+        best_score, best = score(), copy.deepcopy(network.state_dict())
+        kept = {"window": None, "epoch": 0, "free_run_error": best_score}
+        history = []
+        total = len(self.schedule_) * self.rollout_epochs
+        for stage, window in enumerate(self.schedule_):
+            optimiser = torch.optim.LBFGS(network.parameters(), lr=1.0,
+                                          max_iter=ROLLOUT_ITERATIONS, history_size=20,
+                                          line_search_fn="strong_wolfe", tolerance_grad=1e-12,
+                                          tolerance_change=1e-16)
+            with torch.no_grad():  # each stage's loss relative to its start: O(1) values
+                start = float(trajectory(network, window))
+
+            def closure():
+                optimiser.zero_grad()
+                loss = trajectory(network, window) / start
+                loss.backward()
+                return loss
+
+            for epoch in range(1, self.rollout_epochs + 1):
+                loss = float(optimiser.step(closure).detach()) * start
+                value = score() if math.isfinite(loss) else math.inf
+                history.append({"window": window, "epoch": epoch, "rollout_loss": loss,
+                                "free_run_error": value})
+                if progress:
+                    done = stage * self.rollout_epochs + epoch
+                    progress(done / total, f"rollout K={window} epoch {epoch}: loss "
+                             f"{loss:.3g}, free run {value:.4g}")
+                if value < best_score or monitor is None and math.isfinite(loss):
+                    best_score, best = value, copy.deepcopy(network.state_dict())
+                    kept = {"window": window, "epoch": epoch, "free_run_error": value}
+                if not math.isfinite(loss):
+                    network.load_state_dict(best)
+                    break
+        network.load_state_dict(best)
+        return {"schedule": list(self.schedule_), "history": history, "kept": kept}
 
     def _epoch_budget(self) -> int:
         """Most epochs :meth:`_train` may run (for progress)."""

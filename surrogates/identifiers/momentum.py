@@ -41,7 +41,9 @@ class MLPMomentum(TorchMLP):
 
     def __init__(self, hidden=(14,), eta_max: float = 0.5, eta_min: float = 0.01,
                  momentum: float = 0.9, max_epochs: int = 4000, patience: int = 300,
-                 monitor_every: int = 50, random_state: int = 0):
+                 monitor_every: int = 50, random_state: int = 0,
+                 rollout=(), rollout_epochs: int = 4):
+        self.rollout, self.rollout_epochs = rollout, rollout_epochs
         self.hidden, self.eta_max, self.eta_min, self.momentum = hidden, eta_max, eta_min, momentum
         self.max_epochs, self.patience = max_epochs, patience
         self.monitor_every, self.random_state = monitor_every, random_state
@@ -65,7 +67,9 @@ class MLPBackprop(TorchMLP):
     """Plain back-propagation: constant learning rate, no momentum (seed 002's baseline)."""
 
     def __init__(self, hidden=(14,), eta: float = 0.5, max_epochs: int = 4000,
-                 patience: int = 300, monitor_every: int = 50, random_state: int = 0):
+                 patience: int = 300, monitor_every: int = 50, random_state: int = 0,
+                 rollout=(), rollout_epochs: int = 4):
+        self.rollout, self.rollout_epochs = rollout, rollout_epochs
         self.hidden, self.eta, self.max_epochs, self.patience = hidden, eta, max_epochs, patience
         self.monitor_every, self.random_state = monitor_every, random_state
 

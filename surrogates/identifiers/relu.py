@@ -25,7 +25,9 @@ class ReluMLP(TorchMLP):
     def __init__(self, hidden=(2500,), first_rate: float = 1e-3, second_rate: float = 1e-5,
                  decay: float = 0.96, decay_epochs: int = 10, batch_size: int = 1000,
                  max_epochs: int = 400, patience: int = 30, monitor_every: int = 10,
-                 random_state: int = 0):
+                 random_state: int = 0,
+                 rollout=(), rollout_epochs: int = 4):
+        self.rollout, self.rollout_epochs = rollout, rollout_epochs
         self.hidden, self.first_rate, self.second_rate = hidden, first_rate, second_rate
         self.decay, self.decay_epochs, self.batch_size = decay, decay_epochs, batch_size
         self.max_epochs, self.patience = max_epochs, patience

@@ -19,7 +19,9 @@ class MLPRprop(TorchMLP):
     def __init__(self, hidden=(10,), initial_step: float = 0.07, decrease: float = 0.5,
                  increase: float = 1.2, max_step: float = 50.0, max_epochs: int = 3000,
                  patience: int = 100, monitor_every: int = 25, random_state: int = 0,
-                 initialisation: str = "pytorch"):
+                 initialisation: str = "pytorch",
+                 rollout=(), rollout_epochs: int = 4):
+        self.rollout, self.rollout_epochs = rollout, rollout_epochs
         self.hidden, self.initial_step, self.decrease, self.increase = (
             hidden, initial_step, decrease, increase)
         self.max_step, self.max_epochs, self.patience = max_step, max_epochs, patience

@@ -24,9 +24,10 @@ rpm), each a 30 s free run from rest, never in the training data (the named scen
 :func:`vesselfmu.validation.thrust_scenarios.seed002_cases`, flown on the plant FMU). Written:
 the standard deviation of the track error in x and y per case for both learners, like seed
 002's Table 2 (0.028-0.325 m on its 1.3 m craft), and the errors per vehicle length. "Better" is
-a lower std in x and in y; in the straight runs, where y is zero for both, a lower x. One case's
-verdict is one draw of excitation and initial weights: the learners are compared on a single
-training each.
+a lower median std in x and in y; in the straight runs, where y is zero for both, a lower x. The
+median is over ``--draws`` independent draws (default 5): draw d flies the recipe with seed d
+and starts both learners' weights from random_state d; the spread (min-max over the draws) is
+printed beside each median. The per-length bound compares the median of the modified learner.
 """
 
 from __future__ import annotations
@@ -111,23 +112,28 @@ class OneStepModel(ScaledModel):
         return track
 
 
-def main(argv=None) -> dict:
-    record_output()
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--output", default="benchmarks/results/seed002.json")
-    options = parser.parse_args(argv)
-    plant = get_plant("usv")
-    params = plant.default_parameters
-    scale = params.thruster_astern_limit / 1000.0
-    # the product's usv-random recipe in still water, 3000 s
+def draw_data(plant, params, draw: int):
+    """Training and validation arrays of draw ``draw`` (the recipe with seed ``draw``)."""
     commands = usv_random_commands(samples=int(3000.0 / STEP), sample_time=STEP,
-                                   current_fraction=0.0)
+                                   current_fraction=0.0, seed=draw)
     states = simulate(plant, params, at_rest(), commands, STEP, 0.02)
     x, y = one_step_arrays(states)
     cut = int(0.9 * len(x))
     # the product's port-starboard mirror image (in still water u_r, v_r = u, v)
     mirror_x, mirror_y = USV.mirror(x[:cut], y[:cut])
-    train_x, train_y = np.concatenate([x[:cut], mirror_x]), np.concatenate([y[:cut], mirror_y])
+    return ((np.concatenate([x[:cut], mirror_x]), np.concatenate([y[:cut], mirror_y])),
+            (x[cut:], y[cut:]))
+
+
+def main(argv=None) -> dict:
+    record_output()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output", default="benchmarks/results/seed002.json")
+    parser.add_argument("--draws", type=int, default=5)
+    options = parser.parse_args(argv)
+    plant = get_plant("usv")
+    params = plant.default_parameters
+    scale = params.thruster_astern_limit / 1000.0
     tests = {}
     with tempfile.TemporaryDirectory(prefix="vesselfmu-seed002-") as scratch, \
             ScenarioRunner(build_plant_fmu("usv", Path(scratch) / "usv.fmu"), step=STEP) as runner:
@@ -135,20 +141,36 @@ def main(argv=None) -> dict:
             series = runner.run(case).series
             tests[case.name] = (level, np.column_stack([series[n] for n in plant.state_names]))
     results = {"machine": platform.platform(), "scale": scale, "length_m": params.length,
-               "cases": {}}
-    for learner, hyper in LEARNERS.items():
-        print(f"training {learner}", file=sys.stderr, flush=True)
-        model = OneStepModel(make_identifier(learner, **hyper)).fit(
-            train_x, train_y, validation=(x[cut:], y[cut:]))
-        for name, (level, truth) in tests.items():
-            error = model.free_run(truth) - truth[:, 3:6]
-            entry = results["cases"].setdefault(name, {"level_rpm": level})
-            entry[learner] = {"std_x_m": float(np.std(error[:, 0])),
-                              "std_y_m": float(np.std(error[:, 1])),
-                              "final_position_error_m": float(np.hypot(*error[-1, :2]))}
-    print(f"{'case':16s} {'BP std x':>9s} {'BP std y':>9s} {'mod. x':>9s} {'mod. y':>9s}  "
-          f"better  (m; per length: ours / seed 002 modified BP)")
+               "draws": options.draws, "cases": {}}
+    for draw in range(options.draws):
+        train, validation = draw_data(plant, params, draw)
+        for learner, hyper in LEARNERS.items():
+            print(f"draw {draw + 1}/{options.draws}: training {learner}", file=sys.stderr,
+                  flush=True)
+            model = OneStepModel(make_identifier(learner, **hyper, random_state=draw)).fit(
+                *train, validation=validation)
+            for name, (level, truth) in tests.items():
+                error = model.free_run(truth) - truth[:, 3:6]
+                entry = results["cases"].setdefault(name, {"level_rpm": level})
+                entry.setdefault(learner, {"draws": []})["draws"].append(
+                    {"std_x_m": float(np.std(error[:, 0])), "std_y_m": float(np.std(error[:, 1])),
+                     "final_position_error_m": float(np.hypot(*error[-1, :2]))})
+    for entry in results["cases"].values():
+        for learner in LEARNERS:
+            draws = entry[learner]["draws"]
+            for key in ("std_x_m", "std_y_m", "final_position_error_m"):
+                values = [d[key] for d in draws]
+                entry[learner][key] = float(np.median(values))
+                entry[learner][f"{key}_range"] = [float(min(values)), float(max(values))]
+    print(f"medians over {options.draws} draws [min-max]; m")
+    print(f"{'case':16s} {'BP std x':>22s} {'BP std y':>22s} {'mod. x':>22s} {'mod. y':>22s}  "
+          f"better  per length: ours / seed 002 modified BP")
     better_everywhere = True
+
+    def cell(values, key):
+        low, high = values[f"{key}_range"]
+        return f"{values[key]:.4f} [{low:.4f}-{high:.4f}]"
+
     for name, entry in results["cases"].items():
         plain, modified = entry["mlp-bp"], entry["mlp-momentum"]
         straight = max(modified["std_y_m"], plain["std_y_m"]) < STRAIGHT
@@ -159,11 +181,12 @@ def main(argv=None) -> dict:
         seed = SEED_TABLE[entry["level_rpm"]][1]
         ours = max(modified["std_x_m"], modified["std_y_m"]) / params.length
         entry["per_length"] = {"ours": ours, "seed002": max(seed) / SEED_LENGTH}
-        print(f"{name:16s} {plain['std_x_m']:9.4f} {plain['std_y_m']:9.4f} "
-              f"{modified['std_x_m']:9.4f} {modified['std_y_m']:9.4f}  {str(better):6s}  "
-              f"{ours:.4f} / {max(seed) / SEED_LENGTH:.4f}")
+        print(f"{name:16s} {cell(plain, 'std_x_m'):>22s} {cell(plain, 'std_y_m'):>22s} "
+              f"{cell(modified, 'std_x_m'):>22s} {cell(modified, 'std_y_m'):>22s}  "
+              f"{str(better):6s}  {ours:.4f} / {max(seed) / SEED_LENGTH:.4f}")
     results["modified_better_in_every_case"] = better_everywhere
-    print(f"modified BP better in every case: {better_everywhere}")
+    print(f"modified BP better in every case (medians over {options.draws} draws): "
+          f"{better_everywhere}")
     write_results(results, options.output)
     return results
 

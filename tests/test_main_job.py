@@ -51,7 +51,7 @@ def test_quick_job_writes_fmus_report_json_and_plots(main_job):
     names = {p.name for p in out.iterdir()}
     assert {"report.json", "report.md", "tanker.fmu", "turning_tracks.png", "zigzag_10_10.png",
             ".vesselfmu-output.json", "pmm_forces.png"} <= names
-    for surrogate in ("tanker_mdrbfn", "tanker_mlp_lbfgs"):
+    for surrogate in ("tanker_mdrbfn", "tanker_abkowitz"):
         assert {f"{surrogate}.onnx", f"{surrogate}.fmu", f"{surrogate}_tracks.png",
                 f"{surrogate}_zigzag_headings.png", f"{surrogate}_error_boxplot.png"} <= names
     assert "[8/8]" in progress and "Traceback" not in progress
@@ -62,10 +62,26 @@ def test_quick_job_writes_fmus_report_json_and_plots(main_job):
     report = (out / "report.md").read_text()
     assert "## Turning circles" in report and "## IMO MSC.137(76) criteria" in report
     assert "Quick job" in report
-    assert "## Surrogate `tanker_mlp_lbfgs` against the plant" in report
+    assert "## Surrogate `tanker_abkowitz` against the plant" in report
+    assert "Chosen for this job: `abkowitz`, by the lowest worst-case replay error" in report
+    # Seed 000's method in its own section, its free run beside its one-step-ahead figures.
+    assert "## Reproduction of a seed paper: `tanker_mdrbfn` (mdrbfn on the seed000 recipe)" \
+        in report
+    assert "Free run against one-step-ahead prediction (from every state of the plant's run, " \
+        "1 s ahead" in report
     document = json.loads((out / "report.json").read_text())
+    reproduction = document["surrogates"]["tanker_mdrbfn"]
+    assert reproduction["role"] == "reproduction"
+    assert document["surrogates"]["tanker_abkowitz"]["role"] == "accurate"
+    for c in reproduction["comparisons"]:
+        ahead = c["one_step_ahead"]
+        assert ahead["horizon_s"] == 1.0
+        # In deep water, where seed 000's recipe runs, one sample time ahead from the plant's
+        # own states stays close (in shallow water it may diverge, and says so).
+        if c["depth_ratio"] is None:
+            assert ahead["errors"]["r"]["max_relative_error"] < 50.0
     assert document["quick"] is True
-    comparisons = document["surrogates"]["tanker_mlp_lbfgs"]["comparisons"]
+    comparisons = document["surrogates"]["tanker_abkowitz"]["comparisons"]
     assert len(comparisons) == 8
     assert all(set(c["series_errors"]) == {"u", "v", "r", "x", "y", "psi", "speed"}
                for c in comparisons)
@@ -190,7 +206,7 @@ def test_fmus_run_on_a_python_without_vesselfmu(main_job, tmp_path):
         assert done.returncode == 0, done.stderr
         return json.loads(done.stdout.strip().splitlines()[-1])
 
-    surrogate = main_job[0] / "tanker_mlp_lbfgs.fmu"
+    surrogate = main_job[0] / "tanker_abkowitz.fmu"
     isolated = run_isolated(surrogate)
     inputs = np.array([(0.0, 0.3, 80.0, 50.0)], dtype=[
         ("time", float), ("rudder_command", float), ("shaft_speed_command", float),

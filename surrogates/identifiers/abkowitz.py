@@ -6,10 +6,15 @@ angle delta, n' = nL/(60 U), z = T/(h - T); targets u_dot L/U^2, v_dot L/U^2, r_
 as polynomials in the style of Abkowitz (1964): every monomial up to third order in v', r' and
 delta; the propeller-loading terms n', n'^2, u'n' (thrust) and their products with delta; the
 slipstream terms n'^2 and u'n' times delta^2, delta^3, v' delta and r' delta (the rudder sees the
-propeller race); each term also times z and z^2 (shallow water). One library for every ship:
-nothing in it belongs to one plant. u' = u/U = sqrt(1 - v'^2) appears only in u'n': alone (and
-times delta) it is a function of v' that the v' polynomial already spans, and keeping it would
-only split coefficients between aliases.
+propeller race); the second-order modulus (cross-flow drag) terms |v'|v', |v'|r', v'|r'|,
+|r'|r', alone, times delta, and times n'^2 or u'n' and |delta| (the rudder in the race at a drift
+angle; Norrbin 1970, Fedyaevsky and Sobolev 1964); each term also times the depth factors
+``depth_terms``, products of z and of t = T/h = z/(1 + z) (default z, z^2, t, t^2: z grows
+without bound as the keel nears the bottom, t stays in [0, 1) and spans the rational depth
+dependence of the added masses, 1/(a + b z), that powers of z cannot). One library for every
+ship: nothing in it belongs to one plant. u' = u/U = sqrt(1 - v'^2) appears only in u'n': alone
+(and times delta) it is a function of v' that the v' polynomial already spans, and keeping it
+would only split coefficients between aliases.
 
 Term selection: sequentially thresholded least squares (STLSQ, Brunton et al. 2016) per
 equation on columns scaled to unit RMS, with a small ridge for near-collinear columns (u'n' and
@@ -21,9 +26,10 @@ no standard errors.
 
 The coefficients are accelerations per unit term (force coefficients divided by the generalised
 mass, coupled through it), named as in naval architecture: equation X, Y or N, then the term's
-factors (v, r, delta, u, n), then _z or _zz for the depth factor, e.g. Y_v, N_r, Y_delta, Y_vvr,
-X_vv, N_nn_delta, Y_v_z. Standard errors are ordinary least-squares ones on the selected terms;
-successive samples are correlated, so they are lower bounds.
+factors (v, r, delta, u, n, |v|, |r|, |delta|), then the depth factor (_z, _zz, _t, _tt), e.g.
+Y_v, N_r, Y_delta, Y_vvr, X_vv, N_nn_delta, Y_v_z, Y_|v|v, N_nn_|v|v|delta|_t. Standard errors
+are ordinary least-squares ones on the selected terms; successive samples are correlated, so
+they are lower bounds.
 """
 
 from __future__ import annotations
@@ -50,7 +56,7 @@ MODULUS = ("|v|", "|r|", "|delta|")  # |v'|, |r'|, |delta|
 DEPTH_FACTORS = ("z", "t")  # z = T/(h - T); t = T/h = z/(1 + z), bounded in [0, 1)
 
 
-def term_library(depth_terms=("z", "zz")) -> tuple[tuple[str, ...], ...]:
+def term_library(depth_terms=("z", "zz", "t", "tt")) -> tuple[tuple[str, ...], ...]:
     """The terms as tuples of factors (the empty tuple is the constant), depth factor last."""
     motion = [combo for order in range(4)
               for combo in itertools.combinations_with_replacement(MOTION, order)]
@@ -142,7 +148,8 @@ class Abkowitz(Identifier):
 
     def __init__(self, folds: int = 5, thresholds=(0.0, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3,
                                                    1e-2, 3e-2, 1e-1),
-                 ridge: float = 1e-9, iterations: int = 10, depth_terms=("z", "zz")):
+                 ridge: float = 1e-9, iterations: int = 10,
+                 depth_terms=("z", "zz", "t", "tt")):
         self.folds, self.thresholds, self.ridge, self.iterations = (folds, thresholds, ridge,
                                                                     iterations)
         self.depth_terms = depth_terms

@@ -3,6 +3,7 @@ indices and criteria as Markdown and JSON, tracks, heading time series and error
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ def document(comparisons) -> list[dict]:
                           "surrogate_passed": None if s is None else s.passed}
                          for p, s in c["criteria"]],
             "fraction_in_envelope": c["fraction_in_envelope"], "spread": c.get("spread", {}),
-            "failures": c["failures"]})
+            "one_step_ahead": c.get("one_step_ahead"), "failures": c["failures"]})
     return document
 
 
@@ -34,12 +35,15 @@ def channels(comparisons) -> list[str]:
     return list(comparisons[0]["series_errors"]) if comparisons else []
 
 
-def markdown(name: str, comparisons) -> str:
-    """Markdown section for one surrogate against the plant."""
+def markdown(name: str, comparisons, title: str | None = None, intro: str = "") -> str:
+    """Markdown section for one surrogate against the plant (headed ``title``, opening with
+    ``intro``; one-step-ahead errors where the comparisons have them)."""
     compared = channels(comparisons)
-    lines = [f"## Surrogate `{name}` against the plant", "",
-             "Replay (surrogate fed the plant's inputs from the plant's initial state): "
-             "max|e|/max|y| [percent] per channel; NRMSE by range in brackets.", "",
+    lines = [f"## {title or f'Surrogate `{name}` against the plant'}", ""]
+    if intro:
+        lines += [intro, ""]
+    lines += ["Replay (surrogate fed the plant's inputs from the plant's initial state): "
+              "max|e|/max|y| [percent] per channel; NRMSE by range in brackets.", "",
              "| water | run | in envelope | " + " | ".join(compared) + " |",
              "|---|---|---|" + "---|" * len(compared)]
     for c in comparisons:
@@ -53,6 +57,7 @@ def markdown(name: str, comparisons) -> str:
         lines.append(f"| {c['depth_label']} | {c['scenario']} | "
                      f"{'n/a' if fraction is None else f'{100 * fraction:.0f} %'} | "
                      + " | ".join(cells) + " |")
+    lines += one_step_markdown(comparisons, compared)
     lines += ["", "Closed loop (each FMU with its own controller): manoeuvre indices"
               + (" and IMO criteria." if any(c["criteria"] for c in comparisons) else "."), "",
               "| water | run | index | plant | surrogate | error | relative error [%] |",
@@ -77,6 +82,29 @@ def markdown(name: str, comparisons) -> str:
     lines += spread_markdown(comparisons)
     lines.append("")
     return "\n".join(lines)
+
+
+def one_step_markdown(comparisons, compared) -> list[str]:
+    """The free-run errors beside the one-step-ahead ones, per run and channel."""
+    ahead = [c for c in comparisons if c.get("one_step_ahead")]
+    if not ahead:
+        return []
+    horizon = ahead[0]["one_step_ahead"]["horizon_s"]
+    lines = ["", f"Free run against one-step-ahead prediction (from every state of the plant's "
+             f"run, {horizon:g} s ahead: the model's sample time): max|e|/max|y| [percent], "
+             "free run / one step.", "",
+             "| water | run | " + " | ".join(compared) + " |",
+             "|---|---|" + "---|" * len(compared)]
+    def percent(value):
+        return fmt_percent(value) if math.isfinite(value) else "diverged"
+
+    for c in ahead:
+        free = ("diverged" if c["failures"]["replay"] else None)
+        cells = [f"{free or percent(c['series_errors'][ch]['max_relative_error'])} / "
+                 f"{percent(c['one_step_ahead']['errors'][ch]['max_relative_error'])}"
+                 for ch in compared]
+        lines.append(f"| {c['depth_label']} | {c['scenario']} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def spread_markdown(comparisons) -> list[str]:

@@ -9,8 +9,10 @@ depth, a fifth of the training samples, a smaller PMM matrix): for smoke tests a
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from vesselfmu import plants, version
@@ -27,14 +29,42 @@ from vesselfmu.validation.uncertainty import spread_error_correlation
 from .captive_job import run_captive_job
 from .validate_job import validate_surrogate
 
-# Per plant: (identifier, recipe, recipe settings, hyper-parameters) the main job trains.
-# Seed 000's recipe and seed 001's PMM matrix are the tanker's; the ship recipe "random" is
-# Froude-scaled to KVLCC2; the USV and the AUV have their own random recipes (at 0.1 s).
+
+
+@dataclass(frozen=True)
+class JobSurrogate:
+    """A surrogate the main job trains: ``identifier`` on ``recipe`` with the recipe's
+    ``settings`` and the identifier's ``hyper`` parameters; ``role`` REPRODUCTION (a seed
+    paper's method on its own recipe, reported beside its one-step-ahead figures) or ACCURATE
+    (the most accurate identifier by measurement, ``why`` saying which measurement)."""
+
+    identifier: str
+    recipe: str
+    settings: dict = field(default_factory=dict)
+    hyper: dict = field(default_factory=dict)
+    role: str = "accurate"
+    why: str = ""
+
+
+REPRODUCTION, ACCURATE = "reproduction", "accurate"
+CHOICE = ("the lowest worst-case replay error over this campaign among mlp-lbfgs, abkowitz and "
+          "hybrid trained on the same 30,000 samples (python -m benchmarks.bench_choice, "
+          "benchmarks/RESULTS.md)")
+# Per plant, what the main job trains. Seed 000's recipe and seed 001's PMM matrix are the
+# tanker's; the ship recipe "random" is Froude-scaled to KVLCC2; the USV and the AUV have their
+# own random recipes (at 0.1 s), and no structured identifier (abkowitz is a ship's).
 DEFAULT_SURROGATES = {
-    "tanker": (("mdrbfn", "seed000", {}, {}), ("mlp-lbfgs", "random", {"samples": 30000}, {})),
-    "kvlcc2": (("mlp-lbfgs", "random", {"samples": 30000}, {}),),
-    "usv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
-    "auv": (("mlp-lbfgs", "random", {"samples": 20000}, {}),),
+    "tanker": (JobSurrogate("mdrbfn", "seed000", role=REPRODUCTION,
+                            why="seed 000's growing and pruning RBF network on its sine rudder "
+                                "recipe; its figures are one-step-ahead predictions"),
+               JobSurrogate("abkowitz", "random", {"samples": 30000}, why=CHOICE)),
+    "kvlcc2": (JobSurrogate("abkowitz", "random", {"samples": 30000}, why=CHOICE),),
+    "usv": (JobSurrogate("mlp-lbfgs", "random", {"samples": 20000},
+                         why="the accurate network identifier (abkowitz and hybrid are for "
+                             "ships)"),),
+    "auv": (JobSurrogate("mlp-lbfgs", "random", {"samples": 20000},
+                         why="the accurate network identifier (abkowitz and hybrid are for "
+                             "ships)"),),
 }
 PMM_PLANTS = ("tanker",)
 # The campaign report of each kind of vehicle.
@@ -58,10 +88,9 @@ def default_surrogates(plant: Plant, quick: bool = False) -> tuple:
     surrogates = DEFAULT_SURROGATES.get(plant.name, ())
     if not quick:
         return surrogates
-    return tuple((identifier, recipe,
-                  {k: int(v * QUICK_SAMPLE_FRACTION) if k == "samples" else v
-                   for k, v in settings.items()}, hyper)
-                 for identifier, recipe, settings, hyper in surrogates)
+    return tuple(dataclasses.replace(job, settings={
+        k: int(v * QUICK_SAMPLE_FRACTION) if k == "samples" else v
+        for k, v in job.settings.items()}) for job in surrogates)
 
 
 def job_campaign(plant: Plant, manoeuvres=None, depth_ratios=None, quick: bool = False) -> list:
@@ -131,19 +160,32 @@ def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, s
     the plant FMU on ``pairs``: (report sections, JSON documents by surrogate name)."""
     sections, documents = [], {}
     channels = comparison.channels_of(plant)
-    for identifier, recipe, settings, hyper in surrogates:
+    for job in surrogates:
+        identifier, recipe = job.identifier, job.recipe
         name = f"{plant.name}_{identifier.replace('-', '_')}"
         progress(f"training {identifier} on recipe {recipe}")
-        trained = train_surrogate(identifier, make_dataset(recipe, plant=plant, **settings),
-                                  plant=plant, hyper_parameters=hyper)
+        trained = train_surrogate(identifier, make_dataset(recipe, plant=plant, **job.settings),
+                                  plant=plant, hyper_parameters=job.hyper)
         save(trained, folder / f"{name}.onnx")
         surrogate_fmu = build_surrogate_fmu(trained.onnx, folder / f"{name}.fmu")
         progress(f"co-simulating {name}.fmu against {Path(fmu_path).name}")
-        comparisons, section = validate_surrogate(fmu_path, surrogate_fmu, name, pairs,
-                                                  plant.default_parameters.length, folder, step,
-                                                  progress, channels)
+        if job.role == REPRODUCTION:
+            title = (f"Reproduction of a seed paper: `{name}` ({identifier} on the {recipe} "
+                     "recipe)")
+            intro = (f"{job.why[0].upper()}{job.why[1:]}. Kept in the job as the paper's method, "
+                     "not as a surrogate to fly: its free run is below, and beside it the "
+                     "one-step-ahead prediction the paper's figures measure.")
+            one_step = (trained.surrogate, trained.dataset.sample_time)
+        else:
+            title = None
+            intro = f"Chosen for this job: `{identifier}`, by {job.why}."
+            one_step = None
+        comparisons, section = validate_surrogate(
+            fmu_path, surrogate_fmu, name, pairs, plant.default_parameters.length, folder, step,
+            progress, channels, title=title, intro=intro, one_step=one_step)
         sections.append(section)
         documents[name] = {"identifier": identifier, "recipe": trained.dataset.recipe["name"],
+                           "role": job.role, "why": job.why,
                            "training_seconds": trained.seconds,
                            "summary": trained.surrogate.summary,
                            "comparisons": surrogate.document(comparisons),

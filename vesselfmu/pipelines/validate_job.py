@@ -22,6 +22,7 @@ from vesselfmu.plants import ConfigurationError
 from vesselfmu.plants.atomic import OutputKind, atomic_directory
 from vesselfmu.surrogates.fmu_runner import read_description
 from vesselfmu.validation import campaign, comparison, thresholds
+from vesselfmu.validation.accuracy import ahead_errors
 from vesselfmu.validation.report import common, surrogate
 from vesselfmu.validation.uncertainty import spread_error_correlation
 
@@ -107,16 +108,26 @@ def check_pair(plant_fmu, surrogate_fmu) -> ValidationPair:
 
 
 def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
-                       step: float = 0.1, progress=None,
-                       channels=comparison.CHANNELS) -> tuple[list, str]:
+                       step: float = 0.1, progress=None, channels=comparison.CHANNELS,
+                       title: str | None = None, intro: str = "",
+                       one_step=None) -> tuple[list, str]:
     """Compare one surrogate FMU with the plant FMU; write its plots into ``folder``.
 
-    Returns (comparisons, Markdown section linking the plots).
+    ``one_step`` = (the Python surrogate, horizon [s]) adds to each comparison its
+    one-step-ahead errors over the plant's run (:func:`validation.accuracy.ahead_errors`).
+    Returns (comparisons, Markdown section titled ``title``, opening with ``intro``, linking
+    the plots).
     """
     comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
                                      progress=progress, channels=channels)
+    if one_step is not None:
+        model, horizon = one_step
+        for c in comparisons:
+            errors = ahead_errors(model, c["reference"], horizon)
+            c["one_step_ahead"] = {"horizon_s": horizon,
+                                   "errors": {ch: errors[ch] for ch in channels if ch in errors}}
     plots = surrogate.plots(name, comparisons, folder, length)
-    section = surrogate.markdown(name, comparisons)
+    section = surrogate.markdown(name, comparisons, title=title, intro=intro)
     section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
     return comparisons, section
 

@@ -1,0 +1,155 @@
+"""Which identifier the main job trains: each candidate flown on the main job's campaign.
+
+    python -m benchmarks.bench_choice [--plants tanker kvlcc2]
+        [--identifiers mlp-lbfgs abkowitz hybrid] [--output benchmarks/results/choice.json]
+
+Per plant and identifier: trained on the main job's dataset (recipe ``random``, 30,000
+samples), built as a native FMU (the same step graph as the pythonfmu one, faster to fly) and
+flown against the plant FMU on the main job's campaign (tanker: turn35, zig-zag 10/10 and 20/20,
+both sides, deep, h/T 2.0 and 1.2; KVLCC2: the same in deep water) through
+validation.comparison. Per channel the worst replay max|e|/max|y| over the runs, and the score:
+the mean over u, v, r, x, y, psi of those worst errors (a diverged run scores infinity). The
+identifier with the lowest score is the main job's choice (vesselfmu/pipelines/main_job.py).
+Also the training time, the closed-loop worst relative errors of the tactical diameter and the
+first overshoot and, for the tanker, each surrogate's equivalent coefficient error: the change
+of the plant's N_uv (the yaw moment's linear sway term, which with d33 sets the tanker's course
+instability) that gives the surrogate's y error on each zig-zag, from the plant replaying the
+run with N_uv changed by 0.1 % (benchmarks/bench_zigzag_sensitivity.py; y error linear in the
+change there: 1 % gives ten times 0.1 %'s). Issue goal: <= 0.1 %.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.pipelines.main_job import job_campaign
+from vesselfmu.plants import get_plant
+from vesselfmu.plants.base import replace_parameters
+from vesselfmu.surrogates.datasets import make_dataset
+from vesselfmu.surrogates.training import UnfitModelError, save, train_surrogate
+from vesselfmu.validation.comparison import channels_of, compare
+
+from benchmarks.bench_zigzag_sensitivity import replay_errors
+from benchmarks.results_file import record_output, write_results
+
+SAMPLES = 30000
+SCORED = ("u", "v", "r", "x", "y", "psi")
+INDICES = ("tactical_diameter_per_length", "first_overshoot")
+
+
+SENSITIVITY_COEFFICIENT, SENSITIVITY_CHANGE = "Nuv", 0.001
+
+
+def sensitivities(plant, comparisons) -> dict:
+    """The plant's own y error [%] on each zig-zag of ``comparisons`` with N_uv changed by
+    0.1 % (scenario label -> percent); empty for a plant without that coefficient."""
+    params = plant.default_parameters
+    if not hasattr(params, SENSITIVITY_COEFFICIENT):
+        return {}
+    changed = replace_parameters(params, {SENSITIVITY_COEFFICIENT: getattr(
+        params, SENSITIVITY_COEFFICIENT) * (1.0 + SENSITIVITY_CHANGE)})
+    return {f"{c['scenario']} {c['depth_label']}": replay_errors(plant, changed,
+                                                               c["reference"])["y"]
+            for c in comparisons if c["scenario"].startswith("zigzag")}
+
+
+def measure(plant, identifier: str, data, plant_fmu, folder: Path, cache: dict) -> dict:
+    started = time.perf_counter()
+    try:
+        trained = train_surrogate(identifier, data, plant=plant)
+    except UnfitModelError as error:
+        return {"identifier": identifier, "refused": str(error), "score": math.inf}
+    training_seconds = time.perf_counter() - started
+    model = folder / f"{plant.name}_{identifier}.onnx"
+    save(trained, model)
+    fmu = build_surrogate_fmu(model, model.with_suffix(".fmu"), native=True)
+    comparisons = compare(plant_fmu, fmu, job_campaign(plant), plant.default_parameters.length,
+                          channels=channels_of(plant), progress=lambda text: None)
+    if "sensitivity" not in cache:
+        cache["sensitivity"] = sensitivities(plant, comparisons)
+    equivalent = {label: 100.0 * SENSITIVITY_CHANGE * c["series_errors"]["y"][
+        "max_relative_error"] / cache["sensitivity"][label]
+        for c in comparisons if (label := f"{c['scenario']} {c['depth_label']}")
+        in cache["sensitivity"] and not c["failures"]["replay"]}
+    worst = {c: 0.0 for c in channels_of(plant)}
+    for c in comparisons:
+        for channel, errors in c["series_errors"].items():
+            worst[channel] = max(worst[channel], errors["max_relative_error"])
+    indices = {i: max((abs(c["index_errors"][i]["relative_error_percent"]) for c in comparisons
+                       if i in c["index_errors"]
+                       and c["index_errors"][i]["relative_error_percent"] is not None),
+                      default=None) for i in INDICES}
+    return {"identifier": identifier, "training_s": training_seconds,
+            "worst_replay_percent": worst,
+            "score": sum(worst[c] for c in SCORED) / len(SCORED),
+            "equivalent_coefficient_error_percent": equivalent,
+            "worst_index_error_percent": indices,
+            "diverged": [f"{c['scenario']} {c['depth_label']}" for c in comparisons
+                         if c["failures"]["replay"]],
+            "runs": [{"scenario": f"{c['scenario']} {c['depth_label']}",
+                      "fraction_in_envelope": c["fraction_in_envelope"],
+                      "replay_max_relative_error": {k: v["max_relative_error"]
+                                                    for k, v in c["series_errors"].items()}}
+                     for c in comparisons]}
+
+
+def main(argv=None) -> int:
+    record_output()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--plants", nargs="+", default=["tanker", "kvlcc2"])
+    parser.add_argument("--identifiers", nargs="+", default=["mlp-lbfgs", "abkowitz", "hybrid"])
+    parser.add_argument("--output", default="benchmarks/results/choice.json")
+    args = parser.parse_args(argv)
+    rows = {}
+    with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as scratch:
+        for name in args.plants:
+            plant = get_plant(name)
+            data = make_dataset("random", plant=plant, samples=SAMPLES)
+            plant_fmu = build_plant_fmu(plant, Path(scratch) / f"{name}.fmu")
+            rows[name], cache = [], {}
+            for identifier in args.identifiers:
+                print(f"  {name}: {identifier} on {SAMPLES} samples ...", flush=True)
+                rows[name].append(measure(plant, identifier, data, plant_fmu, Path(scratch),
+                                          cache))
+    for name, entries in rows.items():
+        print(f"\n{name}: worst replay max|e|/max|y| [%] over the campaign; score = mean over "
+              f"{', '.join(SCORED)}\n")
+        print("| identifier | training [s] | " + " | ".join(SCORED) + " | score | tactical "
+              "diameter [%] | first overshoot [%] |\n|---|---|" + "---|" * (len(SCORED) + 3))
+        for row in entries:
+            if "refused" in row:
+                print(f"| {row['identifier']} | refused: {row['refused']} |")
+                continue
+            worst, indices = row["worst_replay_percent"], row["worst_index_error_percent"]
+            cells = [f"{worst[c]:.2f}" for c in SCORED]
+            print(f"| {row['identifier']} | {row['training_s']:.0f} | " + " | ".join(cells)
+                  + f" | {row['score']:.2f} | "
+                  + " | ".join("n/a" if indices[i] is None else f"{indices[i]:.2f}"
+                               for i in INDICES) + " |"
+                  + (f" diverged: {', '.join(row['diverged'])}" if row["diverged"] else ""))
+        equivalents = [row for row in entries if row.get("equivalent_coefficient_error_percent")]
+        if equivalents:
+            labels = list(equivalents[0]["equivalent_coefficient_error_percent"])
+            print(f"\n{name}: equivalent N_uv error [%] per zig-zag (the change of the plant's "
+                  "N_uv giving the surrogate's y error; goal <= 0.1)\n")
+            print("| identifier | " + " | ".join(labels) + " |\n|---|" + "---|" * len(labels))
+            for row in equivalents:
+                values = row["equivalent_coefficient_error_percent"]
+                print(f"| {row['identifier']} | " + " | ".join(
+                    f"{values[k]:.3f}" if k in values else "diverged" for k in labels) + " |")
+        best = min(entries, key=lambda row: row["score"])
+        print(f"\nchoice for {name}: {best['identifier']}")
+    write_results({"machine": platform.platform(), "python": platform.python_version(),
+                   "samples": SAMPLES, "rows": rows}, args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -88,7 +88,7 @@ def test_fine_tuning_keeps_the_best_validation_free_run(fine_tuned):
     assert rollout["schedule"] == [4, 12]
     assert [h["window"] for h in rollout["history"]] == [4, 4, 12, 12]
     kept = rollout["kept"]
-    scores = [h["free_run_error"] for h in rollout["history"]]
+    scores = [h["free_run_error"] for h in rollout["history"] if h["free_run_error"] is not None]
     assert kept["free_run_error"] <= min(scores) + 1e-12
     assert fine_tuned.metrics["validation"]["free_run_nrmse"] == pytest.approx(
         kept["free_run_error"], rel=1e-9)

@@ -128,13 +128,15 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
 
 
 def test_a_model_whose_free_run_diverges_is_refused_and_nothing_is_written(tmp_path):
-    """abkowitz with every library term kept (no selection: threshold 0) on a fifth of the
-    main job's samples extrapolates its cubic terms out of the envelope in the validation free
-    run: the CLI refuses the model with exit 1 and a message, and writes no file."""
+    """abkowitz with every library term kept (no selection: threshold 0) and the powers of z as
+    its only depth factors, on a fifth of the main job's samples, extrapolates out of the
+    envelope in the validation free run: the CLI refuses the model with exit 1 and a message,
+    and writes no file."""
     from tests.command import vesselfmu
     model = tmp_path / "small.onnx"
     done = vesselfmu("train", "--identifier", "abkowitz", "--recipe", "random", "--samples",
-                     "6000", "--set", "thresholds=[0.0]", "-o", model, cwd=tmp_path)
+                     "6000", "--set", "thresholds=[0.0]", "--set", 'depth_terms=["z","zz"]',
+                     "-o", model, cwd=tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "refused" in done.stderr and "diverged" in done.stderr
     assert "Traceback" not in done.stderr

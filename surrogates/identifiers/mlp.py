@@ -238,7 +238,8 @@ class TorchMLP(Identifier, ABC):
             return value if math.isfinite(value) else math.inf
 
         best_score, best = score(), copy.deepcopy(network.state_dict())
-        kept = {"window": None, "epoch": 0, "free_run_error": best_score}
+        kept = {"window": None, "epoch": 0,
+                "free_run_error": best_score if math.isfinite(best_score) else None}
         history = []
         total = len(self.schedule_) * self.rollout_epochs
         for stage, window in enumerate(self.schedule_):
@@ -248,6 +249,10 @@ class TorchMLP(Identifier, ABC):
                                           tolerance_change=1e-16)
             with torch.no_grad():  # each stage's loss relative to its start: O(1) values
                 start = float(trajectory(network, window))
+            if not (math.isfinite(start) and start > 0.0):
+                history.append({"window": window, "epoch": 0, "rollout_loss": None,
+                                "free_run_error": None})
+                continue
 
             def closure():
                 optimiser.zero_grad()
@@ -256,17 +261,21 @@ class TorchMLP(Identifier, ABC):
                 return loss
 
             for epoch in range(1, self.rollout_epochs + 1):
-                loss = float(optimiser.step(closure).detach()) * start
+                optimiser.step(closure)
+                with torch.no_grad():
+                    loss = float(trajectory(network, window))
                 value = score() if math.isfinite(loss) else math.inf
-                history.append({"window": window, "epoch": epoch, "rollout_loss": loss,
-                                "free_run_error": value})
+                history.append({"window": window, "epoch": epoch,  # JSON: None, not inf
+                                "rollout_loss": loss if math.isfinite(loss) else None,
+                                "free_run_error": value if math.isfinite(value) else None})
                 if progress:
                     done = stage * self.rollout_epochs + epoch
                     progress(done / total, f"rollout K={window} epoch {epoch}: loss "
                              f"{loss:.3g}, free run {value:.4g}")
                 if value < best_score or monitor is None and math.isfinite(loss):
                     best_score, best = value, copy.deepcopy(network.state_dict())
-                    kept = {"window": window, "epoch": epoch, "free_run_error": value}
+                    kept = {"window": window, "epoch": epoch,
+                            "free_run_error": value if math.isfinite(value) else None}
                 if not math.isfinite(loss):
                     network.load_state_dict(best)
                     break

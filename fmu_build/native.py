@@ -33,7 +33,8 @@ from .archive import write_fmu
 from .model_description import DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, model_description_xml
 from .onnx_to_c import translate
 from .runtime import interface
-from .runtime.surrogate_slave import ENVELOPE_ROUNDING, ENVELOPE_SLACK, MINIMUM_SPEED, parse_bound
+from .runtime.surrogate_slave import (DIVERGED_SLACK, ENVELOPE_ROUNDING, ENVELOPE_SLACK,
+                                      MINIMUM_SPEED, parse_bound)
 
 SLAVE_SOURCE = Path(interface.__file__).with_name("native_surrogate.c")
 ROLES = {"input": 0, "parameter": 1, "initial": 2, "setting": 3}
@@ -72,6 +73,7 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
     start = vehicle["start_actuators"]
     bounds = vehicle["input_bounds"]
     spreads = list(vehicle.get("learned", ())) if meta.member_count > 1 else []
+    watched = [n for n in vehicle.get("learned", ()) if n in features]
     lows = [_bound(low, actuator_names) for _, low, _ in start.values()]
     highs = [_bound(high, actuator_names) for _, _, high in start.values()]
     lines = [
@@ -84,6 +86,7 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
         f"#define GRAPH_STATE {meta.member_count * len(states)}",
         f"#define GRAPH_FEATURES {meta.member_count * len(features)}",
         f"#define SPREAD_COUNT {len(spreads)}",
+        f"#define WATCH_COUNT {len(watched)}", f"#define DIVERGED_SLACK {DIVERGED_SLACK!r}",
         f"#define ENVELOPE_SLACK {ENVELOPE_SLACK!r}",
         f"#define ENVELOPE_ROUNDING {ENVELOPE_ROUNDING!r}",
         f"#define MINIMUM_SPEED {MINIMUM_SPEED!r}",
@@ -110,6 +113,8 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
         _array("char *const", "BOUND_WHY", (_c_string(b["why"]) for b in bounds)),
         _array("int", "SPEED_STATE", (str(states.index(n)) for n in vehicle["speed_of"])),
         _array("int", "SPREAD_STATE", (str(states.index(n)) for n in spreads)),
+        _array("int", "WATCH_STATE", (str(states.index(n)) for n in watched)),
+        _array("int", "WATCH_FEATURE", (str(features.index(n)) for n in watched)),
         _array("int", "SPREAD_VR", (str(index[n + interface.SPREAD_SUFFIX]) for n in spreads)),
         _array("int", "ACTUATOR_VR", (str(index[n]) if n in parameters else "-1"
                                       for n in actuator_names)),

@@ -158,3 +158,31 @@ def test_validate_reports_the_spread_beside_the_error_and_their_rank_correlation
         assert correlation["per_channel"][channel] == pytest.approx(expected, abs=1e-12)
     assert "Spearman rank correlation of spread and error over 8 runs" in (
         tmp_path / "report" / "report.md").read_text()
+
+
+def test_a_member_that_diverges_is_left_out_and_the_fmu_says_so(ensemble):
+    """The 35 deg turn to port at h/T = 1.2 from 7 m/s: near the turn's lowest speed at the
+    shallow end of the data a member leaves the others (its sway speed runs away). The FMU
+    (pythonfmu and native alike) flies on with the remaining members: every step succeeds, a
+    warning names the member, in_envelope drops to 0 and stays there, and every output stays
+    finite and within the range a ship can have."""
+    depth = 1.2 * 18.46
+    names = STATES + ("u_spread", "v_spread", "r_spread", "in_envelope")
+    flown = {}
+    for kind in ("python", "native"):
+        with FmuFile(ensemble[kind]) as file, file.instance("turn") as fmu:
+            fmu.set({"rudder_command": -np.radians(35.0), "water_depth": depth})
+            fmu.initialise({"initial_surge_speed": APPROACH})
+            rows = []
+            for k in range(1300):
+                fmu.fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
+                rows.append(list(fmu.read(names).values()))
+            warnings = [text for _, text in fmu.log if "ensemble member" in text]
+        rows = np.array(rows)
+        assert len(warnings) >= 1 and "diverged" in warnings[0], kind
+        assert np.all(np.isfinite(rows)), kind
+        assert np.max(np.abs(rows[:, 1])) < 5.0 and np.max(rows[:, 0]) < 10.0, kind
+        dropped = int(np.argmax(rows[:, -1] == 0.0))
+        assert dropped > 0 and np.all(rows[dropped:, -1] == 0.0), kind
+        flown[kind] = rows
+    assert np.max(np.abs(flown["python"] - flown["native"])) < 1e-9

@@ -16,7 +16,10 @@
  *  - in_envelope is 1 while the features lie within the training ranges (2 percent slack), and a
  *    warning is logged when they leave;
  *  - an ensemble (MEMBERS > 1) integrates each member on its own state (the graph takes them
- *    side by side), outputs the members' mean and the spread of the learned velocities;
+ *    side by side), outputs the members' mean and the spread of the learned velocities; a
+ *    member that diverges (a learned velocity outside its training range by more than the range,
+ *    or a non-finite state) is left out from then on (warning; in_envelope 0),
+ *    and the step fails only when every member has diverged;
  *  - log text is passed to the host's logger as the format string and never contains a '%'.
  * get/set/serialise FMU state covers the whole instance (values, state, time, flags).
  */
@@ -70,6 +73,7 @@ static const char *const PHASE_NAMES[] = {"instantiated", "initialising", "stepp
 typedef struct {
     double values[VARIABLE_COUNT]; /* every variable by value reference (outputs included) */
     double state[GRAPH_STATE];     /* each member's states in the imitated plant's order */
+    int alive[MEMBERS];            /* 0 for an ensemble member that diverged (left out) */
     double actuators[ACTUATOR_COUNT];
     double time;
     int failed;
@@ -171,9 +175,11 @@ static int straight_line_speed(const Instance *instance, const double start[STAT
 /* in_envelope for the features POINT of the new state (every member's); a warning on
  * leaving. */
 static void check_envelope(Instance *instance, const double point[GRAPH_FEATURES]) {
-    int outside = -1;
+    int outside = -1, all_alive = 1;
+    for (int m = 0; m < MEMBERS; ++m) all_alive &= instance->now.alive[m];
     for (int j = 0; j < GRAPH_FEATURES && outside < 0; ++j) {
         int i = j % FEATURE_COUNT;
+        if (!instance->now.alive[j / FEATURE_COUNT]) continue;
         double slack = ENVELOPE_SLACK * (ENVELOPE_HIGH[i] - ENVELOPE_LOW[i])
                        + ENVELOPE_ROUNDING * (fabs(ENVELOPE_LOW[i]) + fabs(ENVELOPE_HIGH[i]));
         if (!(ENVELOPE_LOW[i] - slack <= point[j] && point[j] <= ENVELOPE_HIGH[i] + slack))
@@ -184,27 +190,44 @@ static void check_envelope(Instance *instance, const double point[GRAPH_FEATURES
                "%s = %.6g outside [%.6g, %.6g]", instance->now.time,
                FEATURE_NAMES[outside % FEATURE_COUNT], point[outside],
                ENVELOPE_LOW[outside % FEATURE_COUNT], ENVELOPE_HIGH[outside % FEATURE_COUNT]);
-    instance->now.inside = outside < 0;
+    instance->now.inside = outside < 0 && all_alive;
+}
+
+/* A member's STATE: finite, and its learned velocities within DIVERGED_SLACK ranges of their
+ * training ranges (as the Python slave). */
+static int sound(const double state[STATE_SIZE]) {
+    for (int i = 0; i < STATE_SIZE; ++i)
+        if (!isfinite(state[i])) return 0;
+    for (int i = 0; i < WATCH_COUNT; ++i) {
+        double low = ENVELOPE_LOW[WATCH_FEATURE[i]], high = ENVELOPE_HIGH[WATCH_FEATURE[i]];
+        double width = DIVERGED_SLACK * (high - low), value = state[WATCH_STATE[i]];
+        if (!(low - width <= value && value <= high + width)) return 0;
+    }
+    return 1;
 }
 
 /* The members' mean state as the outputs; for an ensemble the sample standard deviation of
  * the learned velocities across members as the spread outputs. */
 static void publish(Instance *instance) {
     double mean[STATE_SIZE], speed = 0.0; /* hypot, as math.hypot in the Python slave */
+    int count = 0;
+    for (int m = 0; m < MEMBERS; ++m) count += instance->now.alive[m];
     for (int i = 0; i < STATE_SIZE; ++i) {
         double sum = 0.0;
-        for (int m = 0; m < MEMBERS; ++m) sum += instance->now.state[m * STATE_SIZE + i];
-        mean[i] = sum / MEMBERS;
+        for (int m = 0; m < MEMBERS; ++m)
+            if (instance->now.alive[m]) sum += instance->now.state[m * STATE_SIZE + i];
+        mean[i] = sum / count;
         instance->now.values[STATE_VR[i]] = mean[i];
     }
-    for (int i = 0; i < SPREAD_COUNT; ++i) {
+    for (int i = 0; i < SPREAD_COUNT; ++i) { /* +inf once fewer than two members are left */
         double squares = 0.0;
         for (int m = 0; m < MEMBERS; ++m) {
+            if (!instance->now.alive[m]) continue;
             double deviation = instance->now.state[m * STATE_SIZE + SPREAD_STATE[i]]
                                - mean[SPREAD_STATE[i]];
             squares += deviation * deviation;
         }
-        instance->now.values[SPREAD_VR[i]] = sqrt(squares / (MEMBERS - 1));
+        instance->now.values[SPREAD_VR[i]] = count > 1 ? sqrt(squares / (count - 1)) : INFINITY;
     }
     for (int i = 0; i < SPEED_COUNT; ++i) speed = hypot(speed, mean[SPEED_STATE[i]]);
     instance->now.values[SPEED_VR] = speed;
@@ -262,6 +285,7 @@ static const char *start(Instance *instance) {
         }
     }
     memcpy(instance->now.state, members, sizeof members);
+    for (int m = 0; m < MEMBERS; ++m) instance->now.alive[m] = 1;
     instance->now.inside = 1;
     double next[GRAPH_STATE], rate[GRAPH_STATE], features[GRAPH_FEATURES];
     run_graph(instance, members, commands, 0.0, next, rate, features);
@@ -460,8 +484,32 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
     if (!(count >= 1.0)) count = 1.0;
     double dt = step / count;
     memcpy(state, instance->now.state, sizeof state);
+    int alive[MEMBERS], left = 0;
+    memcpy(alive, instance->now.alive, sizeof alive);
     for (long k = 0; k < (long)count; ++k) {
         run_graph(instance, state, commands, dt, next, rate, features);
+        if (MEMBERS > 1) { /* a diverged member is left out, not the ensemble */
+            left = 0;
+            for (int m = 0; m < MEMBERS; ++m) {
+                if (alive[m] && !sound(next + m * STATE_SIZE)) {
+                    alive[m] = 0;
+                    report(instance, fmi2Warning, "at t = %g s ensemble member %d of %d "
+                           "diverged (a velocity far outside its training range, or not "
+                           "finite): it is left out of the outputs from here on", current_time,
+                           m + 1, MEMBERS);
+                }
+                if (!alive[m]) /* frozen where it was */
+                    memcpy(next + m * STATE_SIZE, state + m * STATE_SIZE,
+                           STATE_SIZE * sizeof(double));
+                left += alive[m];
+            }
+            if (!left) {
+                report(instance, fmi2Error, "do_step at t = %.17g s (step %.17g s) failed: "
+                       "every ensemble member diverged (a velocity far outside its training "
+                       "range, or not finite)", current_time, step);
+                return fmi2Discard;
+            }
+        }
         memcpy(state, next, sizeof state);
     }
     for (int i = 0; i < GRAPH_STATE; ++i)
@@ -471,6 +519,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real current_time, fmi2Real st
             return fmi2Discard;
         }
     memcpy(instance->now.state, state, sizeof state);
+    memcpy(instance->now.alive, alive, sizeof alive);
     check_envelope(instance, features);
     instance->now.time = current_time + step;
     publish(instance);

@@ -9,7 +9,10 @@ communication step is split into equal sub-steps of at most ``max_integration_st
 one call of the graph each (the graph holds the whole RK4 step: features, scaling, network,
 kinematics and actuators). ``initial_surge_speed`` = 0 starts on the surrogate's own
 straight-line equilibrium (bisection on its surge acceleration) for the inputs set before
-initialisation ends.
+initialisation ends. An ensemble (``members`` > 1 in the config) integrates each member on
+its own state; a member that diverges (a learned velocity outside its training range by more
+than the range, or a non-finite state) is left out of the outputs from then on (warning logged;
+``in_envelope`` 0 until a reset), and the step fails only when every member has diverged.
 """
 
 from __future__ import annotations
@@ -25,6 +28,9 @@ from .slave_base import VesselSlave
 
 # Slack on the training ranges before a state counts as outside the envelope (of each range).
 ENVELOPE_SLACK = 0.02
+# An ensemble member has diverged when a learned velocity lies outside its training range by
+# more than the range itself (or is not finite): it is left out before its numbers explode.
+DIVERGED_SLACK = 1.0
 MINIMUM_SPEED = 0.1  # m/s: the slowest straight-line speed searched
 # Relative rounding allowed on top, so that a feature constant in training (deep water only)
 # is inside at that value.
@@ -54,11 +60,16 @@ class SurrogateSlave(VesselSlave):
         self.state_names = self.vehicle["states"]
         self.members = int(self.config.get("members", 1))
         self.spread_of = [self.state_names.index(name) for name in self.vehicle.get("learned", ())]
+        # Learned velocities that are features too: (state index, their training range).
+        self.watched = [(self.state_names.index(name),
+                         self.config["envelope"][name]) for name in self.vehicle.get(
+                             "learned", ()) if name in self.config["envelope"]]
         self.envelope = [self.config["envelope"][name] for name in self.vehicle["features"]]
         self.input_names = [v["name"] for v in self.variables if v["role"] == "input"]
         self.actuators = np.array([[self.config["actuators"][name]
                                     for name in self.config["actuator_names"]]])
         self.inside = True
+        self.alive = np.ones(self.members, dtype=bool)
         self._initialise(log_failure=False)
 
     # ---------------------------------------------------------------- helpers
@@ -89,6 +100,16 @@ class SurrogateSlave(VesselSlave):
     def _bound(bound, settings: dict) -> float:
         name, value = parse_bound(bound)
         return value if name is None else value * settings[name]
+
+    def _sound(self, blocks: np.ndarray) -> np.ndarray:
+        """Per member (rows of ``blocks``): finite, and its learned velocities within
+        DIVERGED_SLACK ranges of their training ranges."""
+        with np.errstate(invalid="ignore"):
+            sound = np.all(np.isfinite(blocks), axis=1)
+            for index, (low, high) in self.watched:
+                width = DIVERGED_SLACK * (high - low)
+                sound &= (blocks[:, index] >= low - width) & (blocks[:, index] <= high + width)
+        return sound
 
     def _member_blocks(self, vector: np.ndarray) -> np.ndarray:
         """A state-sized row per member (members x S) of an ensemble vector."""
@@ -123,9 +144,10 @@ class SurrogateSlave(VesselSlave):
         return 0.5 * (low + high)
 
     def _check_envelope(self, point: np.ndarray) -> None:
-        """Update ``inside`` for the features ``point`` of the new state (every member's);
-        warn on leaving."""
-        outside = [(name, value, low, high) for row in self._member_blocks(point)
+        """Update ``inside`` for the features ``point`` of the new state (every live member's;
+        a member that diverged counts as outside); warn on leaving."""
+        outside = [(name, value, low, high)
+                   for row in self._member_blocks(point)[self.alive]
                    for name, value, (low, high) in zip(self.vehicle["features"], row,
                                                        self.envelope)
                    if not (low - envelope_slack(low, high) <= value
@@ -135,7 +157,7 @@ class SurrogateSlave(VesselSlave):
             self.report(f"at t = {self.time:g} s the surrogate left its training envelope: "
                         f"{name} = {value:.6g} outside [{low:.6g}, {high:.6g}]",
                         Fmi2Status.warning)
-        self.inside = not outside
+        self.inside = not outside and bool(self.alive.all())
 
     # ---------------------------------------------------------------- VesselSlave
     def _start(self):
@@ -161,6 +183,7 @@ class SurrogateSlave(VesselSlave):
             members[:, 0] = self._straight_line_speed(state, commands)
         state = members.reshape(-1)
         self.inside = True
+        self.alive = np.ones(self.members, dtype=bool)
         self._check_envelope(self._run(state, commands, 0.0)[2][0])
         return state
 
@@ -168,30 +191,49 @@ class SurrogateSlave(VesselSlave):
         commands = self._commands()
         count = max(1, math.ceil(step / self.values[MAX_STEP_NAME] * (1.0 - 1e-9)))
         dt = step / count
+        alive = self.alive.copy()
         for _ in range(count):
             next_state, _, features = self._run(state, commands, dt)
+            if self.members > 1:  # a diverged member is left out, not the ensemble
+                blocks = self._member_blocks(next_state[0])
+                diverged = alive & ~self._sound(blocks)
+                if diverged.sum() == alive.sum():
+                    raise ValueError("every ensemble member diverged (a velocity far outside "
+                                     "its training range, or not finite)")
+                for member in np.flatnonzero(diverged):
+                    self.report(f"at t = {self.time:g} s ensemble member {member + 1} of "
+                                f"{self.members} diverged (a velocity far outside its training "
+                                "range, or not finite): it is left out of the outputs from here "
+                                "on", Fmi2Status.warning)
+                alive &= ~diverged
+                blocks[~alive] = self._member_blocks(state)[~alive]  # frozen where it was
+                next_state = blocks.reshape(1, -1)
             state = next_state[0]
+        self.alive = alive
         self._check_envelope(features[0])
         return state
 
     def _publish(self):
-        members = self._member_blocks(self.state)
+        members = self._member_blocks(self.state)[self.alive]
         mean = members.mean(axis=0)
         for name, value in zip(self.state_names, mean):
             self.outputs[name] = float(value)
         self.outputs["speed"] = math.hypot(*(mean[self.state_names.index(n)]
                                              for n in self.vehicle["speed_of"]))
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
-        if self.members > 1:
-            spread = members[:, self.spread_of].std(axis=0, ddof=1)
+        if self.members > 1:  # +inf once fewer than two members are left: it cannot say
+            spread = (members[:, self.spread_of].std(axis=0, ddof=1) if len(members) > 1
+                      else np.full(len(self.spread_of), math.inf))
             for index, value in zip(self.spread_of, spread):
                 self.outputs[f"{self.state_names[index]}{SPREAD_SUFFIX}"] = float(value)
 
     def _extra_state(self):
         # The actuator settings in effect (set when initialisation ended), not the values set
         # since: a restored state runs on as it ran when saved.
-        return {"inside": self.inside, "actuators": self.actuators.tolist()}
+        return {"inside": self.inside, "actuators": self.actuators.tolist(),
+                "alive": self.alive.tolist()}
 
     def _restore_extra_state(self, saved):
         self.inside = bool(saved["inside"])
+        self.alive = np.array(saved["alive"], dtype=bool)
         self.actuators = np.array(saved["actuators"], dtype=float)

@@ -213,6 +213,6 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
     return _package(stem=f"{plant.name}_{name.replace('-', '_')}", title=card["title"],
                     model_name=f"vesselfmu {name} surrogate of {plant.name}",
                     slave="surrogate_slave.SurrogateSlave", with_plants=False, config=config,
-                    variables=interface.surrogate_variables(
-                        plant, params, meta.member_count, meta.vehicle.get("learned", ())),
+                    variables=interface.surrogate_variables(plant, params, meta.member_count,
+                                                            meta.spread_states),
                     card=card, resources={"model.onnx": model}, output=output, force=force)

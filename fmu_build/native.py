@@ -72,7 +72,7 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str) ->
     initial = vehicle["initial_conditions"]
     start = vehicle["start_actuators"]
     bounds = vehicle["input_bounds"]
-    spreads = list(vehicle.get("learned", ())) if meta.member_count > 1 else []
+    spreads = meta.spread_states
     watched = [n for n in vehicle.get("learned", ()) if n in features]
     lows = [_bound(low, actuator_names) for _, low, _ in start.values()]
     highs = [_bound(high, actuator_names) for _, _, high in start.values()]
@@ -172,7 +172,7 @@ def build_native_surrogate_fmu(model: bytes, meta: SurrogateMetadata, output,
     plant = meta.imitated_plant()
     params = meta.plant_parameters(plant)
     variables = interface.surrogate_variables(plant, params, meta.member_count,
-                                              meta.vehicle.get("learned", ()))
+                                              meta.spread_states)
     name = meta.identifier["name"]
     release = version()
     slave = SLAVE_SOURCE.read_bytes()

@@ -65,6 +65,12 @@ def training_arrays(segments, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]
     return np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs])
 
 
+def training_envelope(features: np.ndarray, vehicle: Vehicle) -> dict:
+    """feature name -> [min, max] over training features (N, n_features)."""
+    return {name: [float(lo), float(hi)] for name, lo, hi in
+            zip(vehicle.feature_names, features.min(axis=0), features.max(axis=0))}
+
+
 class Scaler:
     """Affine scaling x_scaled = (x - offset) / scale, per column ("standard", "minmax", or
     "none" for an identifier written in the physical quantities themselves)."""
@@ -129,8 +135,7 @@ class DynamicSurrogate:
 
     def fit(self, train, validation=None, progress=None) -> "DynamicSurrogate":
         x, y = training_arrays(train, self.vehicle)
-        self.envelope_ = {name: [float(lo), float(hi)] for name, lo, hi in
-                          zip(self.vehicle.feature_names, x.min(axis=0), x.max(axis=0))}
+        self.envelope_ = training_envelope(x, self.vehicle)
         mirrored = self.vehicle.mirror(x, y)
         if mirrored is not None:
             x, y = np.concatenate([x, mirrored[0]]), np.concatenate([y, mirrored[1]])
@@ -278,6 +283,20 @@ def predict_ahead(surrogate: DynamicSurrogate, states, commands, step: float,
     return predicted
 
 
+def interpolated_rk4_step(rate, state, a0, a1, e0, e1, h: float):
+    """One classical RK4 step of ``h`` seconds of the motion states with the actuator states
+    (and the environment, None if there is none) linear from a0 (e0) to a1 (e1) over the step:
+    ``rate(state, actuators, environment)``. Plain arithmetic: numpy arrays or torch tensors,
+    one state or a batch."""
+    mid = 0.5 * (a0 + a1)
+    e_mid = None if e0 is None else 0.5 * (e0 + e1)
+    k1 = rate(state, a0, e0)
+    k2 = rate(state + 0.5 * h * k1, mid, e_mid)
+    k3 = rate(state + 0.5 * h * k2, mid, e_mid)
+    k4 = rate(state + h * k3, a1, e1)
+    return state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def _prescribed_free_run(predict, segment: Dataset, vehicle: Vehicle) -> np.ndarray:
     """The non-actuator states (N, n_motion) in free run over a segment with its recorded
     actuator history.
@@ -301,19 +320,10 @@ def _prescribed_free_run(predict, segment: Dataset, vehicle: Vehicle) -> np.ndar
 
     with np.errstate(all="ignore"):
         for k in range(len(segment) - 1):
-            a0, a1 = actuators[k], actuators[k + 1]
-            mid = 0.5 * (a0 + a1)
-            if environment is None:
-                e0 = e1 = e_mid = None
-            else:
-                e0, e1 = environment[k], environment[k + 1]
-                e_mid = 0.5 * (e0 + e1)
+            ends = (None, None) if environment is None else (environment[k], environment[k + 1])
             try:
-                k1 = rate(state, a0, e0)
-                k2 = rate(state + 0.5 * h * k1, mid, e_mid)
-                k3 = rate(state + 0.5 * h * k2, mid, e_mid)
-                k4 = rate(state + h * k3, a1, e1)
-                state = state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+                state = interpolated_rk4_step(rate, state, actuators[k], actuators[k + 1],
+                                              *ends, h)
             except ValueError:  # math domain errors of a diverged state
                 state = np.full_like(state, np.nan)
             if not np.all(np.isfinite(state)):

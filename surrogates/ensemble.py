@@ -22,7 +22,7 @@ import numpy as np
 from vesselfmu.plants import ConfigurationError
 
 from .datasets import Dataset
-from .dynamics import DynamicSurrogate, training_arrays
+from .dynamics import DynamicSurrogate, training_arrays, training_envelope
 
 BOOTSTRAP_BLOCKS = 200
 MIN_BLOCK = 20  # samples
@@ -90,7 +90,6 @@ def fit_ensemble(make_member, count: int, train: list[Dataset], validation: list
                 progress((i + fraction) / count, f"member {i + 1}/{count}: {message}")
 
         members.append(member.fit(resample, validation, progress=member_progress))
-    x, _ = training_arrays(train, members[0].vehicle)
-    envelope = {name: [float(lo), float(hi)] for name, lo, hi in
-                zip(members[0].vehicle.feature_names, x.min(axis=0), x.max(axis=0))}
-    return EnsembleSurrogate(members, envelope, blocks)
+    vehicle = members[0].vehicle
+    return EnsembleSurrogate(members, training_envelope(training_arrays(train, vehicle)[0],
+                                                        vehicle), blocks)

@@ -83,6 +83,12 @@ class SurrogateMetadata:
         """How many models integrate side by side (1 for a single model)."""
         return self.members or 1
 
+    @property
+    def spread_states(self) -> tuple[str, ...]:
+        """The states an FMU reports the members' spread of: the learned velocities of an
+        ensemble, none for a single model."""
+        return tuple(self.vehicle.get("learned", ())) if self.member_count > 1 else ()
+
     def props(self) -> dict[str, str]:
         """``metadata_props`` (key -> JSON text) in :data:`ORDER`; ``kind`` is written for
         captive models only, the fields only dynamic surrogates have when they are set."""

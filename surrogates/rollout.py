@@ -23,6 +23,8 @@ import torch
 
 from vesselfmu.plants import ConfigurationError
 
+from .dynamics import interpolated_rk4_step
+
 WINDOWS = 256  # start states per window length (drawn once per length)
 
 
@@ -131,19 +133,10 @@ class TrajectoryLoss:
             starts = torch.from_numpy(starts)
             state = states[starts, :self.motion]
             for j in range(length):
-                a0 = states[starts + j, self.motion:]
-                a1 = states[starts + j + 1, self.motion:]
-                mid = 0.5 * (a0 + a1)
-                if environment is None:
-                    e0 = e1 = e_mid = None
-                else:
-                    e0, e1 = environment[starts + j], environment[starts + j + 1]
-                    e_mid = 0.5 * (e0 + e1)
-                k1 = rate(state, a0, e0)
-                k2 = rate(state + 0.5 * h * k1, mid, e_mid)
-                k3 = rate(state + 0.5 * h * k2, mid, e_mid)
-                k4 = rate(state + h * k3, a1, e1)
-                state = state + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+                ends = ((None, None) if environment is None
+                        else (environment[starts + j], environment[starts + j + 1]))
+                state = interpolated_rk4_step(rate, state, states[starts + j, self.motion:],
+                                              states[starts + j + 1, self.motion:], *ends, h)
                 error = state[:, :self.learned] - states[starts + j + 1, :self.learned]
                 total = total + torch.sum(error ** 2 / self.variance)
                 count += error.numel()

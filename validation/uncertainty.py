@@ -46,7 +46,7 @@ def spread_error_correlation(comparisons) -> dict | None:
         return None
     per_channel = {channel: _rho(values) for channel, values in pairs.items()}
     pooled = _rho([p for values in pairs.values() for p in values])
-    values = [v for v in per_channel.values()] + [pooled]
+    values = list(per_channel.values()) + [pooled]
     return {"per_channel": per_channel, "pooled": pooled,
             "runs": max(len(v) for v in pairs.values()), "goal": GOAL,
             "met": all(v is not None and v >= GOAL for v in values)}

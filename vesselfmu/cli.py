@@ -343,10 +343,10 @@ def _summary_item(name: str, value) -> str:
     """One entry of a training summary for the console (nested tables by their size)."""
     if isinstance(value, float):
         return f"{name} {value:.4g}"
-    if isinstance(value, dict) and any(isinstance(v, (dict, list)) for v in value.values()):
-        return f"{name}: {len(value)} (in the model's metadata)"
-    if isinstance(value, list) and any(isinstance(v, (dict, list)) for v in value):
-        return f"{name}: {len(value)} (in the model's metadata)"
+    if isinstance(value, (dict, list)):
+        entries = value.values() if isinstance(value, dict) else value
+        if any(isinstance(v, (dict, list)) for v in entries):
+            return f"{name}: {len(value)} (in the model's metadata)"
     return f"{name} {value}"
 
 

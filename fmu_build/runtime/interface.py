@@ -64,16 +64,16 @@ ENVELOPE_NAME = "in_envelope"
 SPREAD_SUFFIX = "_spread"
 
 
-def surrogate_variables(plant, params, members: int = 1, learned=()) -> list[Variable]:
+def surrogate_variables(plant, params, members: int = 1, spreads=()) -> list[Variable]:
     """The imitated plant's table plus the ``in_envelope`` output (1 inside the training data)
-    and, for an ensemble of ``members`` > 1, one ``<name>_spread`` output per ``learned``
-    velocity (the standard deviation across the members)."""
+    and one ``<name>_spread`` output per state in ``spreads`` (the standard deviation across an
+    ensemble's ``members``)."""
     units = {s.name: s.unit for s in plant.states}
     spreads = [Variable(
         f"{name}{SPREAD_SUFFIX}", "output", "continuous", units[name],
         f"sample standard deviation of {name} across the ensemble's {members} members, each "
         "integrated on its own state (large where the members disagree: the surrogate is "
-        "unsure there)", "spread") for name in learned] if members > 1 else []
+        "unsure there)", "spread") for name in spreads]
     return plant_variables(plant, params) + [Variable(
         ENVELOPE_NAME, "output", "discrete", "1", "1 while the state and inputs lie inside the "
         "ranges seen in training, 0 outside (a warning is logged on leaving)",

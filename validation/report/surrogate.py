@@ -95,6 +95,7 @@ def one_step_markdown(comparisons, compared) -> list[str]:
              "free run / one step.", "",
              "| water | run | " + " | ".join(compared) + " |",
              "|---|---|" + "---|" * len(compared)]
+
     def percent(value):
         return fmt_percent(value) if math.isfinite(value) else "diverged"
 

@@ -18,6 +18,9 @@
   vesselfmu plants                                    list the plants
   vesselfmu make-trials -o trials [--seed 0] [--no-wind] [--no-noise] [--true-wind]
                                                       write synthetic recorded trials (KVLCC2)
+  vesselfmu sweep sweep.toml -o DIR [--workers N | --scheduler ADDRESS]
+                                                      train, build and validate every point of
+                                                      a sweep; table, report, Pareto plot
 
 Exit codes: 0 success; 1 a simulation failed, a trained model was refused (its free run
 diverged), a validation gate failed or a host lacks what an FMU needs; 2 bad input (unknown
@@ -44,6 +47,7 @@ from vesselfmu.fmu_build import host_env
 from vesselfmu.fmu_build.archive import FMU_OUTPUT, read_model_card
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu, runs_fmu_code
 from vesselfmu.pipelines import trial_validate_job, validate_job
+from vesselfmu.pipelines import sweep_job
 from vesselfmu.pipelines.main_job import (DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUTPUT,
                                           job_campaign, run_main_job)
 from vesselfmu.plants.atomic import check_output
@@ -57,6 +61,7 @@ from vesselfmu.surrogates.vessel import VesselDescription
 from vesselfmu.validation import thresholds
 from vesselfmu.validation.campaign import STANDARD_MANOEUVRES, plant_campaign
 from vesselfmu.validation.cosim import SimulationError
+from vesselfmu.validation.sweep import read_spec
 
 USAGE_ERROR = 2
 # The most samples a recipe may be asked for (about 5 GB of float64 training arrays).
@@ -266,6 +271,15 @@ def parser() -> argparse.ArgumentParser:
     trials.add_argument("--true-wind", action="store_true",
                         help="write the true wind (wind_speed, wind_direction) instead of the "
                              "apparent wind an on-board anemometer measures")
+    sweep = commands.add_parser(
+        "sweep", help="train, build and validate every point of a sweep spec (identifiers x "
+                      "hyper-parameters x recipes x samples x seeds): table, report, Pareto plot")
+    sweep.add_argument("spec", help="the sweep spec, a TOML file (docs/sweeps.md)")
+    _output_options(sweep, "sweep folder (resumed when it holds an earlier run of the sweep)")
+    sweep.add_argument("--workers", type=int, metavar="N",
+                       help="local worker processes (1: in this process; default: one per core)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on the Dask cluster at this address (tcp://host:8786) instead")
     return main
 
 
@@ -520,6 +534,20 @@ def _make_trials(arguments) -> None:
           f"{', '.join(p.name for p in written if p.suffix != '.csv')}")
 
 
+def _sweep(arguments) -> None:
+    spec = read_spec(arguments.spec)
+    sweep_job.check_sweep(spec, arguments.output, arguments.workers, arguments.scheduler,
+                          arguments.force)
+    report = sweep_job.run_sweep(spec, arguments.output, workers=arguments.workers,
+                                 scheduler=arguments.scheduler, force=arguments.force)
+    counts = report["counts"]
+    print(f"points          {report['points']}: {counts['ok']} validated, {counts['refused']} "
+          f"refused, {counts['failed']} failed")
+    for name, points in report["pareto"].items():
+        print(f"pareto {name.replace('_', ' '):<8} {', '.join(points) or 'none'}")
+    print(f"written         {arguments.output}")
+
+
 def _command(arguments) -> int:
     if arguments.command == "run":
         _run(arguments)
@@ -541,6 +569,8 @@ def _command(arguments) -> int:
                               captive=arguments.captive, force=arguments.force))
     elif arguments.command == "make-trials":
         _make_trials(arguments)
+    elif arguments.command == "sweep":
+        _sweep(arguments)
     else:
         for name, plant in sorted(plants.PLANTS.items()):
             print(f"{name:10s} {plant.title}")

@@ -141,6 +141,12 @@ class FmuInstance:
             values.update(zip(booleans, map(bool, flags)))
         return {n: values[n] for n in names}
 
+    def reset(self) -> None:
+        """fmi2Reset: back to the state just after instantiation (start values), with the log of
+        earlier runs cleared, so that :meth:`why` names this run's reasons only."""
+        self.fmu.reset()
+        self.log.clear()
+
     def close(self) -> None:
         """terminate (whatever it answers) and free the instance."""
         try:

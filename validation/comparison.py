@@ -89,46 +89,55 @@ def approach_from(reference, approach):
         if name in fields})
 
 
+def compare_scenario(plant: ScenarioRunner, other: ScenarioRunner, ratio, scenario,
+                     length: float, channels=CHANNELS) -> dict:
+    """One (depth ratio, scenario) pair of :func:`compare`: the plant's run on ``plant``, the
+    surrogate's closed-loop run and replay of it on ``other`` (both runners at the same
+    communication step), their metrics, IMO checks and replay errors for ``channels``; ``length``
+    [m] scales the indices per ship length."""
+    step = plant.step
+    reference = plant.run(scenario)
+    approach = approach_from(reference, scenario.approach)
+    closed = other.run(dataclasses.replace(scenario, approach=approach), tolerate_failure=True)
+    replay = other.run(Replay(original=scenario,
+                              inputs={n: tuple(reference.series[n]) for n in plant.inputs},
+                              step=step, executes=tuple(reference.executes),
+                              approach=approach), tolerate_failure=True)
+    plant_result = measure(reference, length, ratio)
+    closed_result = measure(closed, length, ratio)
+    series = {c: error_metrics(reference.series[c], _padded(replay.series[c],
+                                                             len(reference.series)))
+              for c in channels}
+    envelope = (replay.series["in_envelope"] if "in_envelope" in replay.series.dtype.names
+                else None)
+    return {
+        "scenario": scenario.name, "depth_ratio": ratio,
+        "depth_label": plant_result.depth_label, "plant": plant_result,
+        "surrogate": closed_result, "replay": replay, "reference": reference,
+        "series_errors": series,
+        "index_errors": ({} if closed.failure else
+                         _index_errors(plant_result.metrics, closed_result.metrics)),
+        "criteria": [(p, None if closed.failure else s)
+                     for p, s in zip(plant_result.criteria, closed_result.criteria)],
+        "fraction_in_envelope": None if envelope is None else float(np.mean(envelope)),
+        "spread": replay_spreads(reference, replay, channels),
+        "failures": {"closed_loop": closed.failure, "replay": replay.failure},
+    }
+
+
 def compare(plant_fmu, surrogate_fmu, pairs, length: float, step: float = 0.1,
             progress=None, channels=CHANNELS) -> list[dict]:
     """Closed-loop and replay comparisons of (depth ratio, scenario) pairs; replay errors for
-    ``channels``."""
+    ``channels`` (:func:`compare_scenario` for each pair, on one extraction of each FMU)."""
     progress = progress or (lambda text: print(text, file=sys.stderr, flush=True))
     comparisons = []
     with (ScenarioRunner(plant_fmu, step=step) as plant,
           ScenarioRunner(surrogate_fmu, step=step) as other):
         for index, (ratio, scenario) in enumerate(pairs, start=1):
             started = time.perf_counter()
-            reference = plant.run(scenario)
-            approach = approach_from(reference, scenario.approach)
-            closed = other.run(dataclasses.replace(scenario, approach=approach),
-                               tolerate_failure=True)
-            replay = other.run(Replay(original=scenario,
-                                      inputs={n: tuple(reference.series[n])
-                                              for n in plant.inputs},
-                                      step=step, executes=tuple(reference.executes),
-                                      approach=approach), tolerate_failure=True)
-            plant_result = measure(reference, length, ratio)
-            closed_result = measure(closed, length, ratio)
-            series = {c: error_metrics(reference.series[c], _padded(replay.series[c],
-                                                                     len(reference.series)))
-                      for c in channels}
-            envelope = replay.series["in_envelope"] if "in_envelope" in \
-                replay.series.dtype.names else None
-            spreads = replay_spreads(reference, replay, channels)
-            comparisons.append({
-                "scenario": scenario.name, "depth_ratio": ratio,
-                "depth_label": plant_result.depth_label, "plant": plant_result,
-                "surrogate": closed_result, "replay": replay, "reference": reference,
-                "series_errors": series,
-                "index_errors": ({} if closed.failure else
-                                 _index_errors(plant_result.metrics, closed_result.metrics)),
-                "criteria": [(p, None if closed.failure else s)
-                             for p, s in zip(plant_result.criteria, closed_result.criteria)],
-                "fraction_in_envelope": None if envelope is None else float(np.mean(envelope)),
-                "spread": spreads,
-                "failures": {"closed_loop": closed.failure, "replay": replay.failure},
-            })
-            progress(f"[{index}/{len(pairs)}] {scenario.name:<26} {plant_result.depth_label:<8}"
-                     f" compared in {time.perf_counter() - started:5.1f} s")
+            comparisons.append(compare_scenario(plant, other, ratio, scenario, length,
+                                                channels))
+            progress(f"[{index}/{len(pairs)}] {scenario.name:<26} "
+                     f"{comparisons[-1]['depth_label']:<8} compared in "
+                     f"{time.perf_counter() - started:5.1f} s")
     return comparisons

@@ -2,12 +2,16 @@
 :mod:`vesselfmu.surrogates.fmu_runner`).
 
 :class:`ScenarioRunner` reads and extracts an FMU once and flies each scenario on a fresh
-instance: set the approach (``scenario.approach.start_values()``: parameters and inputs) during
-initialisation, then step with a fixed communication step, the scenario's controller choosing the
-inputs between steps from the FMU's outputs (``controller.inputs(time, outputs)``). A scenario
-names the variables it needs in ``scenario.interface`` (inputs, outputs). Results are numpy
-structured arrays indexed by variable name, like fmpy's own (``run.series["psi"]``): every output
-and every input of the FMU; row k holds the outputs at t_k and the inputs held over [t_k, t_k+1).
+instance, or with ``reuse_instance`` on one instance reset (fmi2Reset) between runs, which spares
+a long campaign an instantiation per run (a pythonfmu FMU loads its Python slave each time, and
+one process cannot instantiate FMUs without end); after a refused call that instance is freed
+and the next run gets a new one. Each run: set the approach
+(``scenario.approach.start_values()``: parameters and inputs) during initialisation, then step
+with a fixed communication step, the scenario's controller choosing the inputs between steps
+from the FMU's outputs (``controller.inputs(time, outputs)``). A scenario names the variables it
+needs in ``scenario.interface`` (inputs, outputs). Results are numpy structured arrays indexed
+by variable name, like fmpy's own (``run.series["psi"]``): every output and every input of the
+FMU; row k holds the outputs at t_k and the inputs held over [t_k, t_k+1).
 """
 
 from __future__ import annotations
@@ -45,9 +49,11 @@ class Run:
 
 
 class ScenarioRunner:
-    """An FMU read and extracted once, flying scenarios on new instances."""
+    """An FMU read and extracted once, flying scenarios on new instances (``reuse_instance``:
+    on one instance, reset between runs; see the module docstring)."""
 
-    def __init__(self, fmu_path, step: float = 0.1, parameters: dict | None = None):
+    def __init__(self, fmu_path, step: float = 0.1, parameters: dict | None = None,
+                 reuse_instance: bool = False):
         if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
             raise ConfigurationError(
                 f"communication step must be a finite number > 0 s, got {step!r}")
@@ -60,9 +66,25 @@ class ScenarioRunner:
             self.file.close()
             raise ConfigurationError(f"FMU {self.fmu_path} has no variable(s) {', '.join(unknown)}")
         self.inputs, self.outputs = self.file.inputs, self.file.outputs
+        self.reuse_instance = bool(reuse_instance)
+        self._kept = None  # the instance of the last clean run, when reusing
 
     def close(self) -> None:
+        if self._kept is not None:
+            self._kept.fmu.freeInstance()
+            self._kept = None
         self.file.close()
+
+    def _instance(self, name: str):
+        """The kept instance, reset, or a new one (also when the reset is refused)."""
+        kept, self._kept = self._kept, None
+        if kept is not None:
+            try:
+                kept.reset()
+                return kept
+            except FMICallException:
+                kept.fmu.freeInstance()
+        return self.file.instance(name)
 
     def __enter__(self):
         return self
@@ -95,8 +117,9 @@ class ScenarioRunner:
         steps = int(math.ceil(scenario.max_duration / self.step - 1e-9))
         rows = np.zeros((steps + 1, 1 + len(self.outputs) + len(self.inputs)))
         failure = None
-        instance = self.file.instance(scenario.name)
+        instance = self._instance(scenario.name)
         fmu = instance.fmu
+        clean = False
         try:
             try:
                 try:
@@ -126,8 +149,12 @@ class ScenarioRunner:
                     values = fmu.getReal(outputs)
                     k += 1
                 fmu.terminate()
+                clean = failure is None
             finally:
-                fmu.freeInstance()
+                if clean and self.reuse_instance:
+                    self._kept = instance
+                else:
+                    fmu.freeInstance()
         except Exception as error:  # fmpy raises FMICallException (an Exception) on bad status
             raise SimulationError(f"{scenario.name} on {self.fmu_path} failed: "
                                   f"{instance.why(error)}") from error

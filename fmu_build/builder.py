@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 import uuid
 from pathlib import Path
 
@@ -29,7 +30,7 @@ from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
 
 from . import cards, runtime
 from .archive import FMU_OUTPUT, write_fmu
-from .native import build_native_surrogate_fmu
+from .native import build_native_surrogate_fmu, compiled_step_resources
 from .model_description import DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, model_description_xml
 from .runtime import interface
 
@@ -180,7 +181,7 @@ def read_surrogate(model: str | Path | bytes) -> tuple[bytes, SurrogateMetadata]
 
 
 def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: bool = False,
-                        force: bool = False) -> Path:
+                        force: bool = False, compiled_step: bool = True, progress=None) -> Path:
     """Build the co-simulation FMU of a trained surrogate from its ONNX file (or the serialised
     model, as a pipeline that has just trained it passes it) and its metadata.
 
@@ -188,6 +189,11 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
     units) plus the output ``in_envelope``. ``native`` builds it as compiled C instead of on
     pythonfmu and onnxruntime (:mod:`vesselfmu.fmu_build.native`; dynamic surrogates only). An
     existing ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
+
+    A dynamic pythonfmu surrogate also carries its step graph compiled to C for this machine
+    (``compiled_step``, when a C compiler is here), which its slave calls through ctypes instead
+    of onnxruntime (the same numbers, tested, at a fraction of the cost); on a host it does not
+    fit, the slave uses onnxruntime. Without a compiler ``progress`` (default: stderr) says so.
     """
     check_output(output, FMU_OUTPUT, force)
     model, meta = read_surrogate(model)
@@ -205,14 +211,23 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
                         resources={"model.onnx": model}, output=output, force=force,
                         direct_feedthrough=True)
     params = meta.plant_parameters(plant)
-    card = cards.surrogate_card(meta, plant, params, "Python 3 with numpy and onnxruntime; "
-                                                     f"{cards.PYTHON_HOST}")
     config = {"model": "model.onnx", "actuators": meta.actuators,
               "actuator_names": list(meta.inputs["actuator"]), "vehicle": meta.vehicle,
               "envelope": meta.envelope, "members": meta.member_count}
+    resources, host = {"model.onnx": model}, "Python 3 with numpy and onnxruntime"
+    if compiled_step:
+        try:
+            members, config["compiled_step"] = compiled_step_resources(model)
+            resources.update(members)
+            host = (f"Python 3 with numpy (the step graph compiled for "
+                    f"{', '.join(config['compiled_step']['libraries'])}; onnxruntime elsewhere)")
+        except ConfigurationError as error:
+            (progress or (lambda text: print(text, file=sys.stderr)))(
+                f"note: {error}; the FMU evaluates its step graph with onnxruntime")
+    card = cards.surrogate_card(meta, plant, params, f"{host}; {cards.PYTHON_HOST}")
     return _package(stem=f"{plant.name}_{name.replace('-', '_')}", title=card["title"],
                     model_name=f"vesselfmu {name} surrogate of {plant.name}",
                     slave="surrogate_slave.SurrogateSlave", with_plants=False, config=config,
                     variables=interface.surrogate_variables(plant, params, meta.member_count,
                                                             meta.spread_states),
-                    card=card, resources={"model.onnx": model}, output=output, force=force)
+                    card=card, resources=resources, output=output, force=force)

@@ -3,8 +3,8 @@
 A native surrogate FMU (``needsExecutionTool="false"``) needs libc and libm only. A pythonfmu FMU
 embeds the host's Python: a C or C++ master must preload that Python's shared library
 (LD_PRELOAD; without it the FMU binary fails to load or crashes), point PYTHONHOME at its
-installation and PYTHONPATH at the site-packages holding numpy (and onnxruntime for surrogates).
-Python hosts (fmpy, libcosimpy, ecospy run inside Python) need only the packages.
+installation and PYTHONPATH at the site-packages holding numpy (and onnxruntime for a surrogate
+without a compiled step for this platform). Python hosts (fmpy, libcosimpy, ecospy run inside Python) need only the packages.
 """
 
 from __future__ import annotations
@@ -73,7 +73,11 @@ def inspect(fmu_path) -> HostEnvironment:
                               " use a Python built with --enable-shared")
     result.variables = {"LD_PRELOAD": str(libpython), "PYTHONHOME": sys.base_prefix,
                         "PYTHONPATH": ":".join(site.getsitepackages())}
-    required = ["numpy"] + (["onnxruntime"] if "resources/model.onnx" in names else [])
+    # A surrogate runs its compiled step where the FMU has one for this platform, else its ONNX
+    # model on onnxruntime (fmu_build/runtime/step_graph.py).
+    compiled = any(n.startswith("resources/compiled_step/linux64/") for n in names)
+    required = ["numpy"] + (["onnxruntime"] if "resources/model.onnx" in names and not compiled
+                            else [])
     for package in required:
         found = importlib.util.find_spec(package) is not None
         result.packages[package] = importlib.metadata.version(package) if found else None

@@ -31,7 +31,7 @@ from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
 from . import cards
 from .archive import write_fmu
 from .model_description import DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, model_description_xml
-from .onnx_to_c import translate
+from .onnx_to_c import LIBRARY_DIGEST, LIBRARY_FUNCTION, library_source, translate
 from .runtime import interface
 from .runtime.surrogate_slave import (DIVERGED_SLACK, ENVELOPE_ROUNDING, ENVELOPE_SLACK,
                                       MINIMUM_SPEED, parse_bound)
@@ -39,7 +39,10 @@ from .runtime.surrogate_slave import (DIVERGED_SLACK, ENVELOPE_ROUNDING, ENVELOP
 SLAVE_SOURCE = Path(interface.__file__).with_name("native_surrogate.c")
 ROLES = {"input": 0, "parameter": 1, "initial": 2, "setting": 3}
 ROLE_OUTPUT = 4
-COMPILER_FLAGS = ("-O2", "-std=c99", "-shared", "-fPIC", "-fvisibility=hidden")
+# -O3 vectorises the step's loops (matrix rows, tanh); no trap handling is assumed so that the
+# clamps of tanh vectorise too (values are unchanged); ISO C: no fused multiply-add contraction.
+COMPILER_FLAGS = ("-O3", "-std=c99", "-fno-trapping-math", "-shared", "-fPIC",
+                  "-fvisibility=hidden")
 
 
 def _c_string(text: str) -> str:
@@ -166,19 +169,41 @@ def platform_folder() -> str:
     return "linux64"
 
 
-def compile_library(sources: dict[str, bytes], library_name: str) -> bytes:
-    """Compile the slave and model header into a shared library; its bytes."""
+def compile_library(sources: dict[str, bytes], library_name: str,
+                    main: str = SLAVE_SOURCE.name, what: str = "the native FMU") -> bytes:
+    """Compile ``sources[main]`` (with the other sources beside it, e.g. the model header) into a
+    shared library; its bytes."""
     with tempfile.TemporaryDirectory(prefix="vesselfmu-native-") as folder:
         folder = Path(folder)
         for name, data in sources.items():
             (folder / name).write_bytes(data)
         target = folder / library_name
-        command = [compiler(), *COMPILER_FLAGS, "-o", str(target), str(folder / SLAVE_SOURCE.name),
-                   "-lm"]
+        command = [compiler(), *COMPILER_FLAGS, "-o", str(target), str(folder / main), "-lm"]
         result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0:
-            raise ConfigurationError(f"compiling the native FMU failed:\n{result.stderr[-2000:]}")
+            raise ConfigurationError(f"compiling {what} failed:\n{result.stderr[-2000:]}")
         return target.read_bytes()
+
+
+STEP_SOURCE = "compiled_step/step_graph.c"
+
+
+def compiled_step_resources(model: bytes) -> tuple[dict[str, bytes], dict]:
+    """The step graph compiled for this machine, for a pythonfmu surrogate FMU to call through
+    ctypes (:mod:`vesselfmu.fmu_build.runtime.step_graph`): (resources/ members: the C source and
+    the library, the config entry). ConfigurationError when there is no C compiler or this is not
+    64-bit Linux."""
+    folder = platform_folder()
+    digest = hashlib.sha256(model).hexdigest()
+    source, sizes = library_source(model, digest)
+    library = f"compiled_step/{folder}/step_graph.so"
+    members = {STEP_SOURCE: source.encode(),
+               library: compile_library({"step_graph.c": source.encode()}, "step_graph.so",
+                                        main="step_graph.c", what="the compiled step graph")}
+    entry = {"function": LIBRARY_FUNCTION, "digest_symbol": LIBRARY_DIGEST,
+             "model_sha256": digest, "sizes": sizes, "source": STEP_SOURCE,
+             "libraries": {folder: {"path": library, "machine": platform.machine()}}}
+    return members, entry
 
 
 def build_native_surrogate_fmu(model: bytes, meta: SurrogateMetadata, output,

@@ -22,10 +22,43 @@ from onnx import numpy_helper, shape_inference
 from vesselfmu.plants import ConfigurationError
 
 UNARY = {"Neg": "-({x})", "Sqrt": "sqrt({x})", "Exp": "exp({x})", "Sin": "sin({x})",
-         "Cos": "cos({x})", "Sigmoid": "1.0 / (1.0 + exp(-({x})))", "Tanh": "tanh({x})",
+         "Cos": "cos({x})", "Sigmoid": "1.0 / (1.0 + exp(-({x})))", "Tanh": "vesselfmu_tanh({x})",
          "Relu": "fmax({x}, 0.0)", "Identity": "{x}"}
 BINARY = {"Add": "{a} + {b}", "Sub": "{a} - {b}", "Mul": "{a} * {b}", "Div": "{a} / {b}",
           "Max": "fmax({a}, {b})", "Min": "fmin({a}, {b})"}
+
+
+# The step compiled twice where GCC can dispatch at load time (ifunc: Linux, x86-64): for AVX2
+# and for any x86-64; without fused multiply-add (ISO C, no contraction) both give the same bits.
+CLONES = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) \\
+    && defined(__linux__)
+#define CLONED __attribute__((target_clones("avx2", "default")))
+#else
+#define CLONED
+#endif"""
+
+
+def _tanh_source() -> str:
+    """C of tanh in arithmetic only, so that a layer's tanh vectorise (libm's tanh is a call each,
+    most of a (64, 64) network's step): q = expm1(x / 16) by its Taylor series to degree 19
+    (truncation below 1e-16 relative for |x| <= 19.5), five squarings (1 + q)^2 - 1 = q (q + 2)
+    give q = expm1(2 x) without cancellation, and tanh x = q / (q + 2); beyond |x| = 19.5, tanh is
+    +-1 in double precision. A NaN stays NaN. Tested against numpy's tanh."""
+    horner = repr(1.0 / math.factorial(19))
+    for order in range(18, 0, -1):
+        horner = f"{1.0 / math.factorial(order)!r} + r * ({horner})"
+    return "\n".join([
+        "static inline double vesselfmu_tanh(double x) {",
+        "  x = x > 19.5 ? 19.5 : x;",
+        "  x = x < -19.5 ? -19.5 : x;",
+        "  const double r = 0.0625 * x;",
+        f"  double q = r * ({horner});",
+        "  for (int k = 0; k < 5; ++k) q = q * (q + 2.0);",
+        "  return q / (q + 2.0);",
+        "}"])
+
+
+TANH = _tanh_source()
 
 
 def _literal(value: float) -> str:
@@ -132,9 +165,16 @@ class _Translator:
                 raise ConfigurationError("MatMul is supported for 2-D operands only")
             a, b = self.symbol(inputs[0]), self.symbol(inputs[1])
             target = self.declare(out)
-            self.loops([rows, columns], f"{{ double sum = 0.0; for (int k = 0; k < {inner}; ++k) "
-                       f"sum += {a}[i0 * {inner} + k] * {b}[k * {columns} + i1]; "
-                       f"{target}[i0 * {columns} + i1] = sum; }}")
+            # Row times matrix as a sum of scaled rows of b (contiguous, so the compiler
+            # vectorises it), each output summed over k in order from 0.0.
+            self.lines += [
+                f"  for (int i0 = 0; i0 < {rows}; ++i0) {{",
+                f"    for (int i1 = 0; i1 < {columns}; ++i1) {target}[i0 * {columns} + i1] = 0.0;",
+                f"    for (int k = 0; k < {inner}; ++k) {{",
+                f"      const double scale = {a}[i0 * {inner} + k];",
+                f"      for (int i1 = 0; i1 < {columns}; ++i1) "
+                f"{target}[i0 * {columns} + i1] += scale * {b}[k * {columns} + i1];",
+                "    }", "  }"]
         elif op == "Slice":
             self.slice(inputs, out)
         elif op == "Concat":
@@ -204,10 +244,41 @@ class _Translator:
             size = max(1, int(np.prod(self.shapes[value.name])))
             self.lines.append(f"  for (int k = 0; k < {size}; ++k) out_{self.symbol(value.name)}"
                               f"[k] = {self.symbol(value.name)}[k];")
-        signature = f"static void {function}({', '.join(arguments + outputs)})"
-        return "\n".join(self.statics + [signature + " {"] + self.lines + ["}", ""])
+        signature = f"CLONED static void {function}({', '.join(arguments + outputs)})"
+        return "\n".join([CLONES, TANH] + self.statics + [signature + " {"] + self.lines
+                         + ["}", ""])
 
 
 def translate(model: onnx.ModelProto, function: str = "step_graph") -> str:
     """C source of ``function`` computing the graph's outputs from its inputs (batch of one)."""
     return _Translator(model).translate(function)
+
+
+# The exported entry point of a compiled step library and the symbol holding the SHA-256 of the
+# ONNX file it was translated from (a host checks it against the model beside the library).
+LIBRARY_FUNCTION = "vesselfmu_step_graph"
+LIBRARY_DIGEST = "vesselfmu_model_sha256"
+
+
+def library_source(model_bytes: bytes, digest: str) -> tuple[str, list[int]]:
+    """C source of a shared library exporting :data:`LIBRARY_FUNCTION` and :data:`LIBRARY_DIGEST`,
+    for a Python host to call through ctypes; and the flat size of each graph input and output.
+
+    The function takes one buffer holding the graph's inputs and then its outputs, each flat and
+    in graph order (the arguments of :func:`translate`'s function, packed): one pointer to pass
+    is the cheapest ctypes call.
+    """
+    translator = _Translator(onnx.load_from_string(model_bytes))
+    body = translator.translate("step_graph")
+    values = list(translator.graph.input) + list(translator.graph.output)
+    sizes = [max(1, int(np.prod(translator.shapes[v.name]))) for v in values]
+    offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(int).tolist()
+    forwarded = ", ".join(f"buffer + {offset}" for offset in offsets)
+    export = ('#if defined(_WIN32)\n#define EXPORT __declspec(dllexport)\n#else\n'
+              '#define EXPORT __attribute__((visibility("default")))\n#endif')
+    source = "\n".join([
+        "/* The step graph of a vesselfmu surrogate, generated from its ONNX file. */",
+        "#include <math.h>", "", export, "", body,
+        f'EXPORT const char {LIBRARY_DIGEST}[] = "{digest}";', "",
+        f"EXPORT void {LIBRARY_FUNCTION}(double *buffer) {{ step_graph({forwarded}); }}", ""])
+    return source, sizes

@@ -59,6 +59,12 @@ class Signal:
     value_type: str = REAL
 
 
+def floats(values) -> list[float]:
+    """``values`` (an array or a sequence) as Python floats, to unpack into the scalar
+    arithmetic of a plant's equations (cheaper per element than numpy scalars, same values)."""
+    return np.asarray(values, dtype=float).tolist()
+
+
 def switch(name: str, description: str, start: bool) -> Signal:
     """A Boolean signal (an on/off setting) with its default ``start``."""
     return Signal(name, "", description, bool(start), value_type=BOOLEAN)

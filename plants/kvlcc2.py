@@ -50,7 +50,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuators import rudder_rate, shaft_acceleration
-from .base import SHIP, ConfigurationError, Plant, PlantDomainError, parameter, require_positive
+from .base import (SHIP, ConfigurationError, Plant, PlantDomainError, floats, parameter,
+                   require_positive)
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES, bisect_root,
                       speed_output, straight_running, surface_inputs)
 
@@ -252,8 +253,8 @@ def motion_rates(u: float, v: float, r: float, psi: float, forces, p: KVLCC2Para
 
 def derivatives(state: np.ndarray, inputs: np.ndarray, p: KVLCC2Parameters) -> np.ndarray:
     """Rate of [u, v, r, x, y, psi, rudder_angle, shaft_speed] for held inputs (SI, rpm/s)."""
-    u, v, r, _x, _y, psi, rudder_angle, shaft_speed = (float(s) for s in state)
-    rudder_command, shaft_speed_command, water_depth = (float(i) for i in inputs)
+    u, v, r, _x, _y, psi, rudder_angle, shaft_speed = floats(state)
+    rudder_command, shaft_speed_command, water_depth = floats(inputs)
     _check_depth(water_depth, p)
     return np.array(motion_rates(u, v, r, psi, mmg_forces(u, v, r, rudder_angle, shaft_speed, p),
                                  p) + [

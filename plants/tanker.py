@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuators import rudder_rate, shaft_acceleration
-from .base import SHIP, ConfigurationError, Plant, PlantDomainError, parameter, require_positive
+from .base import (SHIP, ConfigurationError, Plant, PlantDomainError, floats, parameter,
+                   require_positive)
 from .surface import (SURFACE_DERIVED, SURFACE_INITIAL_CONDITIONS, SURFACE_STATES,
                       bisect_root, speed_output, straight_running, surface_inputs)
 
@@ -171,8 +172,8 @@ def _generalised_forces(u: float, v: float, r: float, rudder_angle: float, shaft
 
 def derivatives(state: np.ndarray, inputs: np.ndarray, p: TankerParameters) -> np.ndarray:
     """Rate of [u, v, r, x, y, psi, rudder_angle, shaft_speed] for held inputs (SI, rpm/s)."""
-    u, v, r, _x, _y, psi, rudder_angle, shaft_speed = (float(s) for s in state)
-    rudder_command, shaft_speed_command, water_depth = (float(i) for i in inputs)
+    u, v, r, _x, _y, psi, rudder_angle, shaft_speed = floats(state)
+    rudder_command, shaft_speed_command, water_depth = floats(inputs)
     g_x, g_y, g_ln, m11, m22, m33 = _generalised_forces(u, v, r, rudder_angle, shaft_speed,
                                                         water_depth, p)
     cos_psi, sin_psi = math.cos(psi), math.sin(psi)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import (TWIN_THRUSTER, ConfigurationError, Plant, PlantDomainError, Signal,
-                   parameter, require_positive)
+                   floats, parameter, require_positive)
 from .hydro import crossflow_drag
 from .surface import (SURFACE_DERIVED, SURFACE_STATES, bisect_root, speed_output,
                       start_position, start_velocities, surface_initial_conditions)
@@ -126,8 +126,8 @@ def thrust(speed_rpm: float, p: USVParameters) -> float:
 
 def derivatives(state: np.ndarray, inputs: np.ndarray, p: USVParameters) -> np.ndarray:
     """Rate of [u, v, r, x, y, psi, port_thruster_speed, starboard_thruster_speed]."""
-    u, v, r, _x, _y, psi, port, starboard = (float(s) for s in state)
-    port_command, starboard_command, current_speed, current_direction = (float(i) for i in inputs)
+    u, v, r, _x, _y, psi, port, starboard = floats(state)
+    port_command, starboard_command, current_speed, current_direction = floats(inputs)
     matrix, a11, a22, mx_g = inertia(p)
     m = p.mass
     u_c = current_speed * math.cos(current_direction - psi)

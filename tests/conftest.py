@@ -76,6 +76,13 @@ def python_surrogate_fmu(model_file):
 
 
 @pytest.fixture(scope="session")
+def onnxruntime_surrogate_fmu(model_file):
+    """The pythonfmu FMU without its compiled step: the slave runs the graph on onnxruntime."""
+    return build_surrogate_fmu(model_file, model_file.with_name("tanker_lm_onnxruntime.fmu"),
+                               compiled_step=False)
+
+
+@pytest.fixture(scope="session")
 def native_surrogate_fmu(model_file):
     return build_surrogate_fmu(model_file, model_file.with_name("tanker_lm_native.fmu"),
                                native=True)

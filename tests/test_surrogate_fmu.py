@@ -1,5 +1,6 @@
-"""The surrogate FMUs (pythonfmu + onnxruntime, and native C), run through fmpy: interface,
-equality with the Python free run and with each other, envelope, state, reset and bad input."""
+"""The surrogate FMUs (pythonfmu with its compiled step or onnxruntime, and native C), run through
+fmpy: interface, equality with the Python free run and with each other, envelope, state, reset
+and bad input."""
 
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ from .fmu_driver import initialise, instantiate, open_fmu, read
 DEG = math.pi / 180
 
 
-@pytest.fixture(params=["python", "native"])
+@pytest.fixture(params=["python", "onnxruntime", "native"])
 def surrogate_fmu(request):
     return request.getfixturevalue(f"{request.param}_surrogate_fmu")
 

@@ -46,8 +46,7 @@ class PlantSlave(VesselSlave):
                                                       self.values[MAX_STEP_NAME])
 
     def _publish(self):
-        for name, value in zip(self.plant.state_names, self.state):
-            self.outputs[name] = float(value)
+        self.outputs.update(zip(self.plant.state_names, self.state.tolist()))
         self.outputs.update(self.plant.derived_outputs(self.state, self.params))
 
     def _extra_state(self):

@@ -99,6 +99,7 @@ class VesselSlave(Fmi2Slave, ABC):
         self.variables = self.config["variables"]
         self.values = {v["name"]: v["start"] for v in self.variables if v["start"] is not None}
         self.outputs = {v["name"]: 0.0 for v in self.variables if v["causality"] == "output"}
+        self.input_names = [v["name"] for v in self.variables if v["role"] == "input"]
         self.time = 0.0
         self.state = np.zeros(0)  # until an initialisation succeeds
         self.failed = False
@@ -135,7 +136,7 @@ class VesselSlave(Fmi2Slave, ABC):
         return {v["name"]: self.values[v["name"]] for v in self.variables if v["role"] == role}
 
     def input_vector(self) -> np.ndarray:
-        return np.array([self.values[v["name"]] for v in self.variables if v["role"] == "input"])
+        return np.array([self.values[name] for name in self.input_names])
 
     @abstractmethod
     def _start(self) -> np.ndarray:
@@ -207,7 +208,7 @@ class VesselSlave(Fmi2Slave, ABC):
                 self.report(refusal)
                 return False
             state = self._advance(self.state, step_size)
-            if not np.all(np.isfinite(state)):
+            if not math.isfinite(sum(state.tolist())):  # a NaN or an infinity anywhere
                 raise ValueError("the state became non-finite")
         except ValueError as error:
             self.report(f"do_step at t = {current_time} s (step {step_size} s) failed: {error}")

@@ -4,10 +4,11 @@
 ``in_envelope``), the ONNX file name, the actuator settings, the training envelope and the
 vehicle layout (:meth:`surrogates.vehicles.Vehicle.as_dict`: state names, which initial
 conditions set which states, which actuator states start at their saturated command, lower
-bounds on inputs). One onnxruntime session per instance is created at instantiation. Each
+bounds on inputs). The step graph's evaluator is opened per instance at instantiation. Each
 communication step is split into equal sub-steps of at most ``max_integration_step`` seconds,
 one call of the graph each (the graph holds the whole RK4 step: features, scaling, network,
-kinematics and actuators). ``start_on_equilibrium`` true starts on the surrogate's own
+kinematics and actuators), compiled C through ctypes where the FMU carries a library for the host,
+else onnxruntime (:mod:`.step_graph`). ``start_on_equilibrium`` true starts on the surrogate's own
 straight-line equilibrium (bisection on its surge acceleration) for the inputs set before
 initialisation ends, v = r = 0 (a non-zero initial velocity then fails the initialisation);
 false starts exactly at the initial velocities, any finite values (a surrogate's equations hold
@@ -22,13 +23,15 @@ step fails only when every member has diverged.
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 from pythonfmu.enums import Fmi2Status
 
 from .interface import MAX_STEP_NAME, SPREAD_SUFFIX, START_ON_EQUILIBRIUM
-from .onnx_session import session_or_reason
+from .onnx_session import ModelResourceError
 from .slave_base import VesselSlave
+from .step_graph import open_step_graph
 
 # Slack on the training ranges before a state counts as outside the envelope (of each range).
 ENVELOPE_SLACK = 0.02
@@ -61,19 +64,32 @@ class SurrogateSlave(VesselSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.session, self.unavailable = session_or_reason(self.resources, self.config["model"])
+        self.step_graph = None
+        try:
+            self.step_graph, note = open_step_graph(self.resources, self.config)
+            if note:
+                self.report(f"the step graph runs on onnxruntime: {note}", Fmi2Status.ok)
+        except ModelResourceError as error:
+            self.unavailable = str(error)
         self.vehicle = self.config["vehicle"]
         self.state_names = self.vehicle["states"]
         self.members = int(self.config.get("members", 1))
         self.spread_of = [self.state_names.index(name) for name in self.vehicle.get("learned", ())]
+        self.speed_of = [self.state_names.index(name) for name in self.vehicle["speed_of"]]
         # Learned velocities that are features too: (state index, their training range).
         self.watched = [(self.state_names.index(name),
                          self.config["envelope"][name]) for name in self.vehicle.get(
                              "learned", ()) if name in self.config["envelope"]]
         self.envelope = [self.config["envelope"][name] for name in self.vehicle["features"]]
-        self.input_names = [v["name"] for v in self.variables if v["role"] == "input"]
-        self.actuators = np.array([[self.config["actuators"][name]
-                                    for name in self.config["actuator_names"]]])
+        # The envelope with its slack per feature of every member: the test of every step.
+        self.inside_low = [low - envelope_slack(low, high)
+                           for low, high in self.envelope] * self.members
+        self.inside_high = [high + envelope_slack(low, high)
+                            for low, high in self.envelope] * self.members
+        self.input_bounds = [(self.input_names.index(bound["name"]), bound)
+                             for bound in self.vehicle["input_bounds"]]
+        self.actuators = np.array([self.config["actuators"][name]
+                                   for name in self.config["actuator_names"]])
         self.inside = True
         self.alive = np.ones(self.members, dtype=bool)
         self._initialise(log_failure=False)
@@ -91,21 +107,22 @@ class SurrogateSlave(VesselSlave):
                 raise ValueError(f"{name} must be a finite number{allowed}, got {value}")
         return settings
 
-    def _commands(self) -> np.ndarray:
-        commands = self.input_vector()
-        if not np.all(np.isfinite(commands)):
-            raise ValueError(f"inputs must be finite numbers, got {commands.tolist()}")
-        for bound in self.vehicle["input_bounds"]:
-            value = commands[self.input_names.index(bound["name"])]
+    def _commands(self) -> list[float]:
+        commands = [self.values[name] for name in self.input_names]
+        if not all(map(math.isfinite, commands)):
+            raise ValueError(f"inputs must be finite numbers, got {commands}")
+        for index, bound in self.input_bounds:
+            value = commands[index]
             if not (value > bound["lower"] if bound["strict"] else value >= bound["lower"]):
                 relation = "exceed" if bound["strict"] else "be at least"
                 raise ValueError(f"{bound['name']} = {value:g} must {relation} "
                                  f"{bound['lower']:g}: {bound['why']}")
-        return commands[None, :]
+        return commands
 
-    def _run(self, state: np.ndarray, commands: np.ndarray, dt: float):
-        return self.session.run(None, {"state": state[None, :], "command": commands,
-                                       "dt": np.array([[dt]]), "actuator": self.actuators})
+    def _run(self, state: np.ndarray, commands: list[float], dt: float):
+        """(next_state, state_derivative, next_features) of one RK4 step, 1-D arrays valid until
+        the next call (the compiled evaluator's buffer)."""
+        return self.step_graph.run(state, commands, dt, self.actuators)
 
     @staticmethod
     def _bound(bound, settings: dict) -> float:
@@ -133,7 +150,7 @@ class SurrogateSlave(VesselSlave):
         def accelerating(speeds):
             trial = np.tile(state, (self.members, 1))
             trial[:, 0] = speeds
-            rate = self._run(trial.reshape(-1), commands, 1e-3)[1][0]
+            rate = self._run(trial.reshape(-1), commands, 1e-3)[1]
             return rate[::size] > 0.0
 
         # The first crossing from accelerating to decelerating on a grid over the speeds seen in
@@ -147,7 +164,7 @@ class SurrogateSlave(VesselSlave):
             if not crossings:
                 raise ValueError(f"the surrogate has no straight-line equilibrium between "
                                  f"{grid[0]:g} and {grid[-1]:.3g} m/s for the inputs "
-                                 f"{commands[0].tolist()}; set {START_ON_EQUILIBRIUM} = false "
+                                 f"{commands}; set {START_ON_EQUILIBRIUM} = false "
                                  "and the initial velocities")
             low[member], high[member] = grid[crossings[0]], grid[crossings[0] + 1]
         while np.max(high - low) > 1e-10:
@@ -159,6 +176,11 @@ class SurrogateSlave(VesselSlave):
     def _check_envelope(self, point: np.ndarray) -> None:
         """Update ``inside`` for the features ``point`` of the new state (every live member's;
         a member that diverged counts as outside); warn on leaving."""
+        values = point.tolist()  # a NaN compares False: outside
+        if all(map(operator.le, self.inside_low, values)) and all(
+                map(operator.le, values, self.inside_high)):
+            self.inside = self.members == 1 or bool(self.alive.all())
+            return
         outside = [(name, value, low, high)
                    for row in self._member_blocks(point)[self.alive]
                    for name, value, (low, high) in zip(self.vehicle["features"], row,
@@ -199,11 +221,11 @@ class SurrogateSlave(VesselSlave):
             raise ValueError(f"{MAX_STEP_NAME} must be a finite number > 0 s, got "
                              f"{self.values[MAX_STEP_NAME]}")
         settings = self._settings()
-        self.actuators = np.array([[settings[name] for name in self.config["actuator_names"]]])
+        self.actuators = np.array([settings[name] for name in self.config["actuator_names"]])
         commands = self._commands()
         state = np.zeros(len(self.state_names))
         for name, (command, lower, upper) in self.vehicle["start_actuators"].items():
-            value = commands[0, self.input_names.index(command)]
+            value = commands[self.input_names.index(command)]
             state[self.state_names.index(name)] = min(max(value, self._bound(lower, settings)),
                                                       self._bound(upper, settings))
         initial = self.values_of("initial")
@@ -217,42 +239,49 @@ class SurrogateSlave(VesselSlave):
         state = members.reshape(-1)
         self.inside = True
         self.alive = np.ones(self.members, dtype=bool)
-        self._check_envelope(self._run(state, commands, 0.0)[2][0])
+        self._check_envelope(self._run(state, commands, 0.0)[2])
         return state
 
     def _advance(self, state, step):
         commands = self._commands()
         count = max(1, math.ceil(step / self.values[MAX_STEP_NAME] * (1.0 - 1e-9)))
         dt = step / count
+        if self.members == 1:  # the common case, kept short: a bridge simulator steps it often
+            for _ in range(count):
+                next_state, _, features = self._run(state, commands, dt)
+                state = next_state.copy()
+            self._check_envelope(features)
+            return state
         alive = self.alive.copy()
         for _ in range(count):
             next_state, _, features = self._run(state, commands, dt)
-            if self.members > 1:  # a diverged member is left out, not the ensemble
-                blocks = self._member_blocks(next_state[0])
-                diverged = alive & ~self._sound(blocks)
-                if diverged.sum() == alive.sum():
-                    raise ValueError("every ensemble member diverged (a velocity far outside "
-                                     "its training range, or not finite)")
-                for member in np.flatnonzero(diverged):
-                    self.report(f"at t = {self.time:g} s ensemble member {member + 1} of "
-                                f"{self.members} diverged (a velocity far outside its training "
-                                "range, or not finite): it is left out of the outputs from here "
-                                "on", Fmi2Status.warning)
-                alive &= ~diverged
-                blocks[~alive] = self._member_blocks(state)[~alive]  # frozen where it was
-                next_state = blocks.reshape(1, -1)
-            state = next_state[0]
+            # A diverged member is left out, not the ensemble.
+            blocks = self._member_blocks(next_state)
+            diverged = alive & ~self._sound(blocks)
+            if diverged.sum() == alive.sum():
+                raise ValueError("every ensemble member diverged (a velocity far outside "
+                                 "its training range, or not finite)")
+            for member in np.flatnonzero(diverged):
+                self.report(f"at t = {self.time:g} s ensemble member {member + 1} of "
+                            f"{self.members} diverged (a velocity far outside its training "
+                            "range, or not finite): it is left out of the outputs from here "
+                            "on", Fmi2Status.warning)
+            alive &= ~diverged
+            blocks[~alive] = self._member_blocks(state)[~alive]  # frozen where it was
+            state = next_state.copy()
         self.alive = alive
-        self._check_envelope(features[0])
+        self._check_envelope(features)
         return state
 
     def _publish(self):
-        members = self._member_blocks(self.state)[self.alive]
-        mean = members.mean(axis=0)
-        for name, value in zip(self.state_names, mean):
-            self.outputs[name] = float(value)
-        self.outputs["speed"] = math.hypot(*(mean[self.state_names.index(n)]
-                                             for n in self.vehicle["speed_of"]))
+        if self.members > 1:
+            members = self._member_blocks(self.state)[self.alive]
+            mean = members.mean(axis=0)
+        else:  # one member never diverges away (the step fails instead)
+            mean = self.state
+        mean = mean.tolist()
+        self.outputs.update(zip(self.state_names, mean))
+        self.outputs["speed"] = math.hypot(*(mean[index] for index in self.speed_of))
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
         if self.members > 1:  # +inf once fewer than two members are left: it cannot say
             spread = (members[:, self.spread_of].std(axis=0, ddof=1) if len(members) > 1
@@ -269,4 +298,4 @@ class SurrogateSlave(VesselSlave):
     def _restore_extra_state(self, saved):
         self.inside = bool(saved["inside"])
         self.alive = np.array(saved["alive"], dtype=bool)
-        self.actuators = np.array(saved["actuators"], dtype=float)
+        self.actuators = np.array(saved["actuators"], dtype=float).reshape(-1)

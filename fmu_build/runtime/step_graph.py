@@ -1,0 +1,125 @@
+"""How a surrogate slave evaluates its ONNX step graph (state, command, dt, actuator ->
+next_state, state_derivative, next_features; a batch of one).
+
+Two evaluators, the same graph: :class:`CompiledStepGraph`, the graph translated to C and
+compiled when the FMU was built (:func:`vesselfmu.fmu_build.onnx_to_c.library_source`), called
+through ctypes on preallocated buffers: microseconds instead of an onnxruntime call, which costs
+per node of the graph; and :class:`OnnxStepGraph`, onnxruntime on the ONNX file itself, used
+where no compiled library fits the host (another platform or machine, no compiler at build time,
+a library that does not match the model beside it). ``config["compiled_step"]`` (the builder's)
+names the library per FMI platform folder with the machine it was compiled for, the argument
+sizes and the SHA-256 of the ONNX file, which the library exports too.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import struct
+import sys
+
+import numpy as np
+
+from .onnx_session import ModelResourceError, open_session
+
+INPUTS = ("state", "command", "dt", "actuator")
+
+
+def platform_folder() -> str | None:
+    """This host's FMI 2.0 binaries/ folder name (linux64, win64, darwin64, ...), or None."""
+    bits = 8 * struct.calcsize("P")
+    for prefix, name in (("linux", "linux"), ("win", "win"), ("darwin", "darwin")):
+        if sys.platform.startswith(prefix):
+            return f"{name}{bits}"
+    return None
+
+
+class OnnxStepGraph:
+    """The step graph run by onnxruntime (one single-threaded session)."""
+
+    kind = "onnxruntime"
+
+    def __init__(self, resources: str, file_name: str):
+        self.session = open_session(resources, file_name)
+
+    def run(self, state: np.ndarray, command: np.ndarray, dt: float, actuator: np.ndarray):
+        """(next_state, state_derivative, next_features), each a new 1-D array."""
+        outputs = self.session.run(None, {"state": state[None, :],
+                                          "command": np.array([command], dtype=float),
+                                          "dt": np.array([[dt]]),
+                                          "actuator": actuator[None, :]})
+        return tuple(output[0] for output in outputs)
+
+
+class CompiledStepGraph:
+    """The step graph compiled to a shared library, called through ctypes on one buffer (the
+    graph's inputs, then its outputs, flat) that the arrays below are views of."""
+
+    kind = "compiled C"
+
+    def __init__(self, path: str, function: str, digest_symbol: str, digest: str, sizes):
+        library = ctypes.CDLL(path)
+        exported = (ctypes.c_char * (len(digest) + 1)).in_dll(library, digest_symbol).value
+        if exported.decode() != digest:
+            raise ModelResourceError("the compiled step library was not built from this FMU's "
+                                     "model (digest mismatch)")
+        self.library = library  # kept: the function lives as long as the library
+        self.function = getattr(library, function)
+        self.function.restype = None
+        self.function.argtypes = [ctypes.c_void_p]
+        self.buffer = np.zeros(sum(sizes))
+        self.address = self.buffer.ctypes.data
+        bounds = np.cumsum([0, *sizes])
+        views = [self.buffer[low:high] for low, high in zip(bounds[:-1], bounds[1:])]
+        self.state, self.command, self.dt, self.actuator = views[:len(INPUTS)]
+        self.outputs = tuple(views[len(INPUTS):])
+
+    def run(self, state, command, dt: float, actuator):
+        """(next_state, state_derivative, next_features): views of the buffer, valid until the
+        next call (copy what is kept)."""
+        self.state[:] = state
+        self.command[:] = command
+        self.dt[0] = dt
+        self.actuator[:] = actuator
+        self.function(self.address)
+        return self.outputs
+
+
+def _compiled(resources: str, config: dict, model_path: str):
+    """The compiled evaluator, or (None, why not)."""
+    compiled = config.get("compiled_step")
+    if not compiled:
+        return None, "the FMU carries no compiled step (no C compiler when it was built)"
+    folder = platform_folder()
+    entry = compiled["libraries"].get(folder)
+    if entry is None:
+        return None, (f"no compiled step for this platform ({folder}; the FMU has "
+                      f"{', '.join(sorted(compiled['libraries']))})")
+    if entry["machine"] != platform.machine():
+        return None, (f"the compiled step is for {entry['machine']}, this host is "
+                      f"{platform.machine()}")
+    with open(model_path, "rb") as handle:
+        digest = hashlib.sha256(handle.read()).hexdigest()
+    if digest != compiled["model_sha256"]:
+        return None, "the compiled step was not built from this FMU's model (digest mismatch)"
+    try:
+        return CompiledStepGraph(os.path.join(resources, entry["path"]), compiled["function"],
+                                 compiled["digest_symbol"], digest, compiled["sizes"]), None
+    except (OSError, AttributeError, ValueError, ModelResourceError) as error:
+        return None, f"the compiled step library cannot be loaded: {error}"
+
+
+def open_step_graph(resources: str, config: dict):
+    """(evaluator, note): the compiled step where it fits this host, else onnxruntime with a
+    note saying why the compiled one is not used (None when it is). Raises ModelResourceError
+    when neither can run (onnxruntime missing, the model missing or corrupted)."""
+    model_path = os.path.join(resources, config["model"])
+    if not os.path.isfile(model_path):
+        raise ModelResourceError(f"the FMU's model resource resources/{config['model']} is "
+                                 "missing")
+    evaluator, why = _compiled(resources, config, model_path)
+    if evaluator is not None:
+        return evaluator, None
+    return OnnxStepGraph(resources, config["model"]), why

@@ -1,0 +1,136 @@
+"""The pythonfmu surrogate FMU's compiled step graph (C through ctypes) against onnxruntime on the
+same ONNX file: step by step, over a flown manoeuvre, and the fall-back to onnxruntime where the
+library does not fit; the vectorisable tanh of the C translation against numpy's."""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import subprocess
+import zipfile
+
+import numpy as np
+import onnx
+import pytest
+
+from vesselfmu.fmu_build import native
+from vesselfmu.fmu_build.builder import build_surrogate_fmu
+from vesselfmu.fmu_build.onnx_to_c import TANH
+from vesselfmu.fmu_build.runtime.step_graph import CompiledStepGraph, OnnxStepGraph
+from vesselfmu.validation.cosim import ScenarioRunner
+from vesselfmu.validation.scenarios import Approach, ZigZag
+
+from .fmu_driver import open_fmu, rebuilt
+
+ATOL = 1e-12  # relative to each output's scale over the run
+
+
+def _library(tmp_path, model: bytes):
+    members, entry = native.compiled_step_resources(model)
+    for name, data in members.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_bytes(data)
+    (tmp_path / "model.onnx").write_bytes(model)
+    library = entry["libraries"][native.platform_folder()]["path"]
+    return CompiledStepGraph(str(tmp_path / library), entry["function"], entry["digest_symbol"],
+                             entry["model_sha256"], entry["sizes"]), OnnxStepGraph(
+                                 str(tmp_path), "model.onnx")
+
+
+def test_the_compiled_step_equals_onnxruntime_across_the_envelope(model_file, tmp_path):
+    model = model_file.read_bytes()
+    compiled, reference = _library(tmp_path, model)
+    graph = onnx.load_from_string(model).graph
+    sizes = {i.name: i.type.tensor_type.shape.dim[1].dim_value for i in graph.input}
+    random = np.random.default_rng(7)
+    for _ in range(200):  # states from rest to beyond the training range, both rudder sides
+        state = random.uniform(-1.0, 1.0, sizes["state"]) * [12, 2, 0.02, 5e3, 5e3, 7, 0.6, 80]
+        command = random.uniform(-1.0, 1.0, sizes["command"]) * [0.6, 90, 0] + [0, 0, 60]
+        actuator = random.uniform(0.5, 2.0, sizes["actuator"])
+        dt = float(random.uniform(0.0, 2.0))
+        got = compiled.run(state, command, dt, actuator)
+        expected = reference.run(state, command, dt, actuator)
+        for a, b in zip(got, expected):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+
+
+def test_a_zigzag_on_the_compiled_fmu_equals_the_onnxruntime_fmu(model_file, tmp_path):
+    compiled = build_surrogate_fmu(model_file, tmp_path / "compiled.fmu")
+    onnxruntime = build_surrogate_fmu(model_file, tmp_path / "ort.fmu", compiled_step=False)
+    with zipfile.ZipFile(compiled) as archive:
+        config = json.loads(archive.read("resources/config.json"))
+        assert f"resources/{config['compiled_step']['source']}" in archive.namelist()
+        card = json.loads(archive.read("resources/model_card.json"))
+    with zipfile.ZipFile(onnxruntime) as archive:
+        assert "compiled_step" not in json.loads(archive.read("resources/config.json"))
+    assert "compiled for linux64" in card["host_requirements"]
+    scenario = ZigZag(rudder=20.0, heading=20.0, side="port", approach=Approach(shaft_speed=70))
+    runs = []
+    for path in (compiled, onnxruntime):
+        with ScenarioRunner(path) as runner:
+            runs.append(runner.run(scenario).series)
+    assert len(runs[0]) == len(runs[1]) > 1000
+    for name in ("u", "v", "r", "x", "y", "psi", "in_envelope"):
+        scale = max(1.0, float(np.max(np.abs(runs[1][name]))))
+        assert np.max(np.abs(runs[0][name] - runs[1][name])) <= ATOL * scale, name
+    assert np.ptp(runs[0]["psi"]) > 0.3  # it zig-zagged
+
+
+def _tamper_digest(name, data):
+    if name == "resources/config.json":
+        config = json.loads(data)
+        config["compiled_step"]["model_sha256"] = hashlib.sha256(b"another model").hexdigest()
+        return json.dumps(config).encode()
+    return data
+
+
+def _other_machine(name, data):
+    if name == "resources/config.json":
+        config = json.loads(data)
+        for entry in config["compiled_step"]["libraries"].values():
+            entry["machine"] = "sparc64"
+        return json.dumps(config).encode()
+    return data
+
+
+@pytest.mark.parametrize("edit, why", [(_tamper_digest, "digest mismatch"),
+                                       (_other_machine, "compiled step is for sparc64")])
+def test_a_library_that_does_not_fit_falls_back_to_onnxruntime_and_says_why(
+        model_file, tmp_path, edit, why):
+    compiled = build_surrogate_fmu(model_file, tmp_path / "compiled.fmu")
+    damaged = tmp_path / "damaged.fmu"
+    rebuilt(compiled, damaged, edit)
+    outputs = []
+    for path in (compiled, damaged):
+        messages = []
+        with open_fmu(path, {"initial_surge_speed": 7.0, "start_on_equilibrium": False},
+                      messages=messages) as (fmu, refs):
+            for k in range(50):
+                fmu.setReal([refs["rudder_command"]], [0.2])
+                fmu.doStep(currentCommunicationPoint=0.1 * k, communicationStepSize=0.1)
+            outputs.append(fmu.getReal([refs[n] for n in ("u", "v", "r", "psi")]))
+        notes = [text for _, text in messages if "runs on onnxruntime" in text]
+        assert bool(notes) == (path == damaged)
+    assert why in notes[0]
+    np.testing.assert_allclose(outputs[0], outputs[1], rtol=1e-12, atol=1e-15)
+
+
+def test_the_c_tanh_equals_numpy_to_a_few_ulp(tmp_path):
+    source = tmp_path / "tanh.c"
+    source.write_text("#include <math.h>\n" + TANH + '\n__attribute__((visibility("default"))) '
+                      "void each(const double *x, double *y, long n) {\n"
+                      "  for (long i = 0; i < n; ++i) y[i] = vesselfmu_tanh(x[i]);\n}\n")
+    library = tmp_path / "tanh.so"
+    subprocess.run([native.compiler(), *native.COMPILER_FLAGS, "-o", str(library), str(source),
+                    "-lm"], check=True)
+    each = ctypes.CDLL(str(library)).each
+    x = np.concatenate([np.linspace(-30.0, 30.0, 600_001), np.geomspace(1e-300, 40.0, 20_001),
+                        -np.geomspace(1e-300, 40.0, 20_001), [0.0, np.inf, -np.inf]])
+    y = np.empty_like(x)
+    each(ctypes.c_void_p(x.ctypes.data), ctypes.c_void_p(y.ctypes.data), ctypes.c_long(len(x)))
+    expected = np.tanh(x)
+    assert np.max(np.abs(y - expected) / np.abs(expected + (expected == 0))) < 5e-15
+    nan = np.array([np.nan])
+    each(ctypes.c_void_p(nan.ctypes.data), ctypes.c_void_p(nan.ctypes.data), ctypes.c_long(1))
+    assert np.isnan(nan[0])

@@ -263,14 +263,28 @@ def _cache_cleanup():
     return CacheCleanup()
 
 
+def _start_method() -> str:
+    """How local workers are started: forked from a fork server where the platform has one, so
+    that a worker does not run the main script again as spawned processes do (the vesselfmu
+    command imports torch, which a worker never needs); spawned elsewhere."""
+    import multiprocessing
+
+    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None):
+    import dask
     from distributed import Client, LocalCluster
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers or machine_workers(), threads_per_worker=1,
-                               processes=True, dashboard_address=None)
+        # No dashboard, and the scheduler's own HTTP endpoint on a free port: several
+        # campaigns (and test processes) may run side by side.
+        with dask.config.set({"distributed.worker.multiprocessing-method": _start_method()}):
+            cluster = LocalCluster(n_workers=workers or machine_workers(), threads_per_worker=1,
+                                   processes=True, dashboard_address=None,
+                                   scheduler_kwargs={"dashboard_address": ":0"})
     try:
         try:
             client = Client(cluster if cluster is not None else scheduler)

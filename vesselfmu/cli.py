@@ -18,6 +18,9 @@
   vesselfmu plants                                    list the plants
   vesselfmu make-trials -o trials [--seed 0] [--no-wind] [--no-noise] [--true-wind]
                                                       write synthetic recorded trials (KVLCC2)
+  vesselfmu campaign campaign.toml -o DIR [--workers N | --scheduler ADDRESS]
+                                                      fly a matrix of runs on a plant FMU
+                                                      against surrogate FMUs on Dask
   vesselfmu sweep sweep.toml -o DIR [--workers N | --scheduler ADDRESS]
                                                       train, build and validate every point of
                                                       a sweep; table, report, Pareto plot
@@ -46,6 +49,7 @@ from vesselfmu import plants
 from vesselfmu.fmu_build import host_env
 from vesselfmu.fmu_build.archive import FMU_OUTPUT, read_model_card
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu, runs_fmu_code
+from vesselfmu.pipelines import campaign_job
 from vesselfmu.pipelines import trial_validate_job, validate_job
 from vesselfmu.pipelines import sweep_job
 from vesselfmu.pipelines.main_job import (DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUTPUT,
@@ -124,6 +128,17 @@ def _step(text: str) -> float:
     value = _number(text)
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"communication step must be a number > 0 s, got '{text}'")
+    return value
+
+
+def _workers(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"the number of workers must be an integer >= 1 (1: in "
+                                         f"this process), got '{text}'")
     return value
 
 
@@ -271,6 +286,18 @@ def parser() -> argparse.ArgumentParser:
     trials.add_argument("--true-wind", action="store_true",
                         help="write the true wind (wind_speed, wind_direction) instead of the "
                              "apparent wind an on-board anemometer measures")
+    campaign = commands.add_parser(
+        "campaign", help="fly a campaign file's matrix of runs on a plant FMU against surrogate "
+                         "FMUs on Dask: one results table, heat maps, report (resumable)")
+    campaign.add_argument("spec", help="the campaign file, TOML (docs/campaigns.md)")
+    _output_options(campaign, "campaign folder (resumed when it holds an earlier run of the "
+                              "campaign)", campaign_job.DEFAULT_OUTPUT)
+    campaign.add_argument("--workers", type=_workers, metavar="N",
+                          help="local Dask worker processes, one thread each (1: in this "
+                               "process, without Dask; default: one per core)")
+    campaign.add_argument("--scheduler", metavar="ADDRESS",
+                          help="run on the existing Dask cluster at this address "
+                               "(tcp://host:8786) instead of local workers")
     sweep = commands.add_parser(
         "sweep", help="train, build and validate every point of a sweep spec (identifiers x "
                       "hyper-parameters x recipes x samples x seeds): table, report, Pareto plot")
@@ -548,6 +575,21 @@ def _sweep(arguments) -> None:
     print(f"written         {arguments.output}")
 
 
+def _campaign(arguments) -> int:
+    try:
+        document = campaign_job.run_campaign(arguments.spec, arguments.output,
+                                             workers=arguments.workers,
+                                             scheduler=arguments.scheduler, force=arguments.force)
+    except campaign_job.PlantRunsFailed as error:
+        print(f"vesselfmu: {error}", file=sys.stderr)
+        return 1
+    failed = len(document["failed_runs"])
+    print(f"campaign        {document['runs']} runs x {len(document['surrogates'])} surrogate "
+          f"FMUs: {document['rows']} rows, {failed} with a failure")
+    print(f"written         {arguments.output}")
+    return 0
+
+
 def _command(arguments) -> int:
     if arguments.command == "run":
         _run(arguments)
@@ -571,6 +613,8 @@ def _command(arguments) -> int:
         _make_trials(arguments)
     elif arguments.command == "sweep":
         _sweep(arguments)
+    elif arguments.command == "campaign":
+        return _campaign(arguments)
     else:
         for name, plant in sorted(plants.PLANTS.items()):
             print(f"{name:10s} {plant.title}")

@@ -121,12 +121,16 @@ def _flights(path, reuse: bool) -> tuple[list, int]:
         return runs, runner.file._instances
 
 
-@pytest.mark.parametrize("kind", ["plant", "python surrogate", "native surrogate"])
-def test_a_reset_instance_flies_bit_identically_to_fresh_ones(kind, tanker_fmu,
-                                                              python_surrogate_fmu,
-                                                              native_surrogate_fmu):
-    path = {"plant": tanker_fmu, "python surrogate": python_surrogate_fmu,
-            "native surrogate": native_surrogate_fmu}[kind]
+@pytest.mark.parametrize("kind", ["plant", "python surrogate", "onnxruntime surrogate",
+                                  "native surrogate"])
+def test_a_reset_instance_flies_bit_identically_to_fresh_ones(kind, request, tanker_fmu):
+    """Every kind of FMU: the pythonfmu plant, the pythonfmu surrogate with its compiled step
+    and on onnxruntime, the native surrogate."""
+    path = {"plant": tanker_fmu, "python surrogate": "python_surrogate_fmu",
+            "onnxruntime surrogate": "onnxruntime_surrogate_fmu",
+            "native surrogate": "native_surrogate_fmu"}[kind]
+    if isinstance(path, str):
+        path = request.getfixturevalue(path)
     reused, instances = _flights(path, reuse=True)
     fresh, fresh_instances = _flights(path, reuse=False)
     assert (instances, fresh_instances) == (1, 3)

@@ -1,48 +1,63 @@
-"""Step cost of the tanker plant and surrogate FMUs under fmpy, against an empty pythonfmu FMU,
-and the main job's wall time.
+"""Step cost of the plant and surrogate FMUs, side by side in one run, against FMUs whose step
+does nothing; the step graph's evaluators alone; and the main job's wall time.
 
-    python -m benchmarks.bench_foundation [--output benchmarks/results/foundation.json]
+    python -m benchmarks.bench_foundation [--skip-main-job] [--output ...]
 
-Per FMU: 36,000 communication steps of 0.1 s (one hour), five repetitions, median microseconds
-per step, in two masters: a low-level fmpy loop (setReal rudder, doStep, getReal of the nine
-surface-vessel outputs: what the validation harness does) and fmpy.simulate_fmu. The empty FMU is
-a pythonfmu slave with the same variables whose do_step does nothing: the floor that pythonfmu
-and fmpy impose. The surrogate FMU is an mlp-lm (24 sigmoid units) trained on 3000 samples of the
-random recipe (its accuracy is irrelevant here; its graph is that of every dynamic surrogate
-with a network of that size), with one onnxruntime call per 0.1 s step, and the same model as a
-native FMU (`build-surrogate --native`: the step graph compiled to C). The onnxruntime call alone
-is timed too: it is what the pythonfmu surrogate adds to the floor. Then the wall time of
-`vesselfmu run` (build, 18 manoeuvres, two surrogates trained and co-simulated, PMM).
+fmpy loop (what the validation harness does): setReal of the rudder, doStep of 0.1 s, getReal
+of the nine surface-vessel outputs, each step timed on its own; REPEATS runs of STEPS steps per
+FMU, interleaved over the FMUs so that a busy moment of the machine hits them all alike. Per
+FMU: mean, p50, p99 and max of the step latency, and the mean over the floor of its kind (the
+empty pythonfmu FMU, a pythonfmu slave with the same variables whose do_step returns at once;
+for native FMUs, a native surrogate FMU whose fmi2DoStep returns at once). Native FMUs also in
+the C master of the host tests (its own timing of SetReal, DoStep and GetReal). Then one call
+of the step graph by each evaluator: onnxruntime, the compiled C through ctypes (what the
+pythonfmu surrogate FMU runs), and numpy with one operation per node
+(:mod:`benchmarks.numpy_step_graph`), each checked against onnxruntime first. Models: the main
+job's default identifier (abkowitz), an mlp-lbfgs (64, 64) and an abkowitz ensemble of five,
+trained on small datasets (their accuracy is irrelevant here, their graphs are those of any
+model of their kind).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import platform
+import re
 import statistics
 import tempfile
 import textwrap
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
-from fmpy import simulate_fmu
+import onnx
 from pythonfmu import FmuBuilder
 
+from vesselfmu.fmu_build import native
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
+from vesselfmu.fmu_build.runtime.step_graph import CompiledStepGraph, OnnxStepGraph
 from vesselfmu.pipelines.main_job import run_main_job
 from vesselfmu.surrogates.datasets import make_dataset
-from vesselfmu.surrogates.fmu_runner import FmuFile, read_description
+from vesselfmu.surrogates.fmu_runner import FmuFile
 from vesselfmu.surrogates.training import save, train_surrogate
 from vesselfmu.validation.cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
 
-from benchmarks.bench_surrogates import onnx_microseconds
+from benchmarks.numpy_step_graph import numpy_step
 from benchmarks.results_file import record_output, write_results
+from tests.host_drivers import compile_master, run_c_master
 
-STEPS = 36_000
+STEPS = 12_000
 STEP = 0.1
-REPEATS = 5
+REPEATS = 3
+C_MASTER_STEPS = 36_000
+GRAPH_CALLS = 2000
+PYTHONFMU_FLOOR = "empty pythonfmu FMU (floor)"
+NATIVE_FLOOR = "empty native FMU (native floor)"
+GOALS = {"pythonfmu surrogate": 2.0, "plant": 3.0, "native in fmpy": 1.2,
+         "native in the C master [us]": 2.0, "p99 / p50": 3.0}
 
 EMPTY_SLAVE = textwrap.dedent('''
     """Empty pythonfmu slave with the surface-vessel variables: the per-step floor."""
@@ -76,6 +91,25 @@ def build_empty_fmu(folder: Path) -> Path:
     return Path(FmuBuilder.build_FMU(script, dest=folder))
 
 
+def build_empty_native_fmu(native_fmu: Path, target: Path) -> Path:
+    """``native_fmu`` recompiled from its own sources/ with fmi2DoStep returning at once."""
+    with zipfile.ZipFile(native_fmu) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    sources = {name.removeprefix("sources/"): data for name, data in members.items()
+               if name.startswith("sources/")}
+    slave = sources[native.SLAVE_SOURCE.name].decode()
+    slave, count = re.subn(r"(fmi2DoStep\([^)]*\) \{\n    \(void\)no_set_prior;)",
+                           r"\1\n    (void)c; (void)current_time; (void)step; return 0;", slave)
+    assert count == 1, "fmi2DoStep of the native slave not found"
+    sources[native.SLAVE_SOURCE.name] = slave.encode()
+    library = next(name for name in members if name.startswith("binaries/linux64/"))
+    members[library] = native.compile_library(sources, Path(library).name)
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return target
+
+
 def fixed_start(names) -> dict:
     """A fixed start at 7 m/s, whatever the model's equilibrium (an FMU with the variables)."""
     if "initial_surge_speed" not in names:
@@ -83,36 +117,103 @@ def fixed_start(names) -> dict:
     return {"initial_surge_speed": 7.0, "start_on_equilibrium": False}
 
 
-def loop_microseconds(fmu_path: Path, folder: Path) -> list[float]:
-    """Per-step cost of the harness-style loop, one fresh instance per repetition."""
+def step_latencies(fmus: dict, folder: Path) -> dict:
+    """Per FMU, every step's latency [us] (setReal, doStep, getReal), REPEATS runs each."""
     commands = 0.3 * np.sin(np.arange(STEPS) * STEP * 2 * math.pi / 600.0)
-    timings = []
-    with FmuFile(fmu_path, folder / f"{fmu_path.stem}-unzipped") as fmu_file:
-        outputs, rudder = fmu_file.refs(SURFACE_VESSEL_OUTPUTS), fmu_file.refs(["rudder_command"])
-        start = fixed_start(fmu_file.references)
+    latencies = {name: [] for name in fmus}
+    files = {name: FmuFile(path, folder / f"{Path(path).stem}-unzipped")
+             for name, path in fmus.items()}
+    try:
         for repeat in range(REPEATS):
-            with fmu_file.instance(f"bench{repeat}", logging=False) as instance:
-                instance.initialise(start)
-                fmu = instance.fmu
-                started = time.perf_counter()
-                for k in range(STEPS):
-                    fmu.setReal(rudder, [float(commands[k])])
-                    fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
-                    fmu.getReal(outputs)
-                timings.append((time.perf_counter() - started) / STEPS * 1e6)
-    return timings
+            for name, fmu_file in files.items():
+                outputs = fmu_file.refs(SURFACE_VESSEL_OUTPUTS)
+                rudder = fmu_file.refs(["rudder_command"])
+                timer = time.perf_counter_ns
+                times = np.empty(STEPS)
+                with fmu_file.instance(f"bench{repeat}", logging=False) as instance:
+                    instance.initialise(fixed_start(fmu_file.references))
+                    fmu = instance.fmu
+                    for k in range(STEPS):
+                        started = timer()
+                        fmu.setReal(rudder, [float(commands[k])])
+                        fmu.doStep(currentCommunicationPoint=k * STEP, communicationStepSize=STEP)
+                        fmu.getReal(outputs)
+                        times[k] = timer() - started
+                latencies[name].append(times / 1e3)
+    finally:
+        for fmu_file in files.values():
+            fmu_file.close()
+    return latencies
 
 
-def simulate_microseconds(fmu_path: Path) -> list[float]:
-    names = {v.name for v in read_description(fmu_path).modelVariables}
-    start = fixed_start(names)
+def c_master_microseconds(master: Path, fmu: Path, folder: Path) -> float:
+    """The C master's own timing of SetReal, DoStep and GetReal per step [us] (median of 3)."""
+    sequence = [(STEP, {"rudder_command": 0.3 * math.sin(k * STEP * 2 * math.pi / 600.0)})
+                for k in range(C_MASTER_STEPS)]
     timings = []
-    for _ in range(REPEATS):
-        started = time.perf_counter()
-        simulate_fmu(str(fmu_path), stop_time=STEPS * STEP, step_size=STEP, output_interval=STEP,
-                     output=list(SURFACE_VESSEL_OUTPUTS), start_values=start)
-        timings.append((time.perf_counter() - started) / STEPS * 1e6)
-    return timings
+    for repeat in range(3):
+        _, seconds = run_c_master(master, fmu, fixed_start({"initial_surge_speed"}), sequence,
+                                  ["u", "psi"], folder / f"master-{fmu.stem}-{repeat}")
+        timings.append(seconds / C_MASTER_STEPS * 1e6)
+    return statistics.median(timings)
+
+
+def graph_microseconds(model: bytes, folder: Path) -> dict:
+    """One call of the step graph [us, median] by each evaluator, after checking each against
+    onnxruntime on the same inputs."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "model.onnx").write_bytes(model)
+    members, entry = native.compiled_step_resources(model)
+    for name, data in members.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_bytes(data)
+    library = entry["libraries"][native.platform_folder()]["path"]
+    compiled = CompiledStepGraph(str(folder / library), entry["function"], entry["digest_symbol"],
+                                 hashlib.sha256(model).hexdigest(), entry["sizes"])
+    onnxruntime = OnnxStepGraph(str(folder), "model.onnx")
+    by_numpy = numpy_step(onnx.load_from_string(model))
+    state_size, command_size, _, actuator_size = entry["sizes"][:4]
+    state = np.tile([8.0, 0.1, 0.001, 0.0, 0.0, 0.0, 0.1, 80.0], state_size // 8)
+    command, actuator = np.array([0.2, 80.0, 100.0][:command_size]), np.ones(actuator_size)
+    reference = [np.array(a) for a in onnxruntime.run(state, command, 0.1, actuator)]
+    numpy_inputs = (state[None, :], command[None, :], np.array([[0.1]]), actuator[None, :])
+    evaluators = {"onnxruntime": lambda: onnxruntime.run(state, command, 0.1, actuator),
+                  "compiled C (ctypes)": lambda: compiled.run(state, command, 0.1, actuator),
+                  "numpy, one operation per node": lambda: by_numpy(*numpy_inputs)}
+    timings = {}
+    for name, evaluate in evaluators.items():
+        for got, expected in zip(evaluate(), reference):
+            np.testing.assert_allclose(np.ravel(got), expected, rtol=1e-12,
+                                       atol=1e-12 * np.max(np.abs(expected)))
+        samples = []
+        for _ in range(GRAPH_CALLS):
+            started = time.perf_counter_ns()
+            evaluate()
+            samples.append(time.perf_counter_ns() - started)
+        timings[name] = statistics.median(samples) / 1e3
+    return {"nodes": len(onnx.load_from_string(model).graph.node), "us": timings}
+
+
+def summary(samples: list) -> dict:
+    every = np.concatenate(samples)
+    return {"mean_us": float(every.mean()), "p50_us": float(np.percentile(every, 50)),
+            "p99_us": float(np.percentile(every, 99)), "max_us": float(every.max()),
+            "run_means_us": [float(s.mean()) for s in samples]}
+
+
+def train_models(folder: Path) -> dict:
+    """The benchmark's surrogates as ONNX bytes."""
+    data = make_dataset("random", samples=5000)
+    models = {}
+    for name, identifier, hyper, ensemble in (
+            ("abkowitz", "abkowitz", {}, 1), ("mlp-lbfgs (64, 64)", "mlp-lbfgs",
+                                               {"hidden": (64, 64), "max_epochs": 10}, 1),
+            ("abkowitz ensemble of 5", "abkowitz", {}, 5)):
+        trained = train_surrogate(identifier, data, hyper_parameters=hyper, ensemble=ensemble)
+        path = folder / f"{identifier}-{ensemble}.onnx"
+        save(trained, path)
+        models[name] = path.read_bytes()
+    return models
 
 
 def main(argv=None) -> dict:
@@ -122,41 +223,79 @@ def main(argv=None) -> dict:
     arguments.add_argument("--skip-main-job", action="store_true")
     options = arguments.parse_args(argv)
     results = {"machine": platform.platform(), "python": platform.python_version(),
-               "steps": STEPS, "step_s": STEP, "repeats": REPEATS, "fmus": {}}
+               "steps": STEPS, "repeats": REPEATS, "step_s": STEP, "goals": GOALS}
     with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as temporary:
         folder = Path(temporary)
-        trained = train_surrogate("mlp-lm", make_dataset("random", samples=3000),
-                                  hyper_parameters={"hidden": (24,), "max_epochs": 30})
-        save(trained, folder / "surrogate.onnx")
-        fmus = {"empty pythonfmu FMU (floor)": build_empty_fmu(folder),
-                "tanker plant FMU": build_plant_fmu("tanker", folder / "tanker.fmu"),
-                "tanker mlp-lm surrogate FMU": build_surrogate_fmu(folder / "surrogate.onnx",
-                                                                   folder / "surrogate.fmu"),
-                "tanker mlp-lm surrogate, native": build_surrogate_fmu(
-                    folder / "surrogate.onnx", folder / "native.fmu", native=True)}
-        for name, path in fmus.items():
-            loop = loop_microseconds(path, folder)
-            simulated = simulate_microseconds(path)
-            results["fmus"][name] = {"fmpy_loop_us_per_step": statistics.median(loop),
-                                     "simulate_fmu_us_per_step": statistics.median(simulated),
-                                     "fmpy_loop_runs": loop, "simulate_fmu_runs": simulated}
-        results["onnxruntime_call_us"] = onnx_microseconds(trained.onnx, trained.surrogate)
+        models = train_models(folder)
+        fmus = {PYTHONFMU_FLOOR: build_empty_fmu(folder),
+                "tanker plant (pythonfmu)": build_plant_fmu("tanker", folder / "tanker.fmu")}
+        natives = {}
+        for name, model in models.items():
+            stem = re.sub(r"\W+", "_", name)
+            fmus[f"{name} (pythonfmu, compiled step)"] = build_surrogate_fmu(
+                model, folder / f"{stem}.fmu")
+            if "ensemble" not in name:  # 2-3 ms a step: a minute per run; the ratio is known
+                fmus[f"{name} (pythonfmu, onnxruntime)"] = build_surrogate_fmu(
+                    model, folder / f"{stem}_ort.fmu", compiled_step=False)
+            natives[f"{name} (native)"] = build_surrogate_fmu(
+                model, folder / f"{stem}_native.fmu", native=True)
+        natives[NATIVE_FLOOR] = build_empty_native_fmu(natives["mlp-lbfgs (64, 64) (native)"],
+                                                       folder / "empty_native.fmu")
+        latencies = step_latencies({**fmus, **natives}, folder)
+        results["fmpy_loop"] = {name: summary(samples) for name, samples in latencies.items()}
+        master = compile_master(folder)
+        results["c_master_us_per_step"] = {name: c_master_microseconds(master, Path(path),
+                                                                       folder)
+                                           for name, path in natives.items()}
+        results["step_graph_call"] = {name: graph_microseconds(model, folder / re.sub(
+            r"\W+", "_", name)) for name, model in models.items()}
         if not options.skip_main_job:
             started = time.perf_counter()
             run_main_job(output=folder / "job", progress=lambda text: None)
             results["main_job_wall_time_s"] = time.perf_counter() - started
-    floor = results["fmus"]["empty pythonfmu FMU (floor)"]
-    print(f"{'FMU':32s} {'fmpy loop [us/step]':>20s} {'simulate_fmu [us/step]':>23s} "
-          f"{'loop / floor':>13s}")
-    for name, row in results["fmus"].items():
-        ratio = row["fmpy_loop_us_per_step"] / floor["fmpy_loop_us_per_step"]
-        print(f"{name:32s} {row['fmpy_loop_us_per_step']:20.1f} "
-              f"{row['simulate_fmu_us_per_step']:23.1f} {ratio:13.2f}")
-    print(f"one onnxruntime call of the step graph: {results['onnxruntime_call_us']:.1f} us")
-    if "main_job_wall_time_s" in results:
-        print(f"main job (vesselfmu run, tanker): {results['main_job_wall_time_s']:.1f} s wall")
+    report(results)
     write_results(results, options.output)
     return results
+
+
+def report(results: dict) -> None:
+    loop = results["fmpy_loop"]
+    print(f"fmpy loop, {REPEATS} x {STEPS} steps of {STEP:g} s per FMU, interleaved")
+    print(f"{'FMU':48s} {'mean':>7s} {'p50':>7s} {'p99':>7s} {'max':>8s} {'p99/p50':>8s} "
+          f"{'x floor':>8s}   [us]")
+    for name, row in loop.items():
+        floor = loop[NATIVE_FLOOR if "native" in name else PYTHONFMU_FLOOR]["mean_us"]
+        row["over_floor"] = row["mean_us"] / floor
+        print(f"{name:48s} {row['mean_us']:7.1f} {row['p50_us']:7.1f} {row['p99_us']:7.1f} "
+              f"{row['max_us']:8.0f} {row['p99_us'] / row['p50_us']:8.2f} "
+              f"{row['over_floor']:8.2f}")
+    print("\nnative FMUs in the C master (SetReal, DoStep, GetReal) [us per step]")
+    for name, value in results["c_master_us_per_step"].items():
+        print(f"  {name:46s} {value:7.2f}")
+    print("\none call of the step graph [us, median]")
+    for name, row in results["step_graph_call"].items():
+        figures = ", ".join(f"{k} {v:.1f}" for k, v in row["us"].items())
+        print(f"  {name} ({row['nodes']} nodes): {figures}")
+    default = "abkowitz (pythonfmu, compiled step)"
+    goals = {"main job's surrogate (abkowitz) over the pythonfmu floor":
+             (loop[default]["over_floor"], GOALS["pythonfmu surrogate"]),
+             "tanker plant over the pythonfmu floor":
+             (loop["tanker plant (pythonfmu)"]["over_floor"], GOALS["plant"]),
+             "native (64, 64) over the native floor in fmpy":
+             (loop["mlp-lbfgs (64, 64) (native)"]["over_floor"], GOALS["native in fmpy"]),
+             "native (64, 64) in the C master [us]":
+             (results["c_master_us_per_step"]["mlp-lbfgs (64, 64) (native)"],
+              GOALS["native in the C master [us]"]),
+             "worst p99 / p50 over the FMUs":
+             (max(r["p99_us"] / r["p50_us"] for r in loop.values()), GOALS["p99 / p50"])}
+    print("\ngoals (issue 21)")
+    for name, (value, goal) in goals.items():
+        print(f"  {name:58s} {value:7.2f}  goal <= {goal:g}: "
+              f"{'met' if value <= goal else 'not met'}")
+    results["goal_figures"] = {name: {"value": v, "goal": g, "met": v <= g}
+                               for name, (v, g) in goals.items()}
+    if "main_job_wall_time_s" in results:
+        print(f"\nmain job (vesselfmu run, tanker): {results['main_job_wall_time_s']:.1f} s wall")
 
 
 if __name__ == "__main__":

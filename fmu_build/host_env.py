@@ -4,7 +4,8 @@ A native surrogate FMU (``needsExecutionTool="false"``) needs libc and libm only
 embeds the host's Python: a C or C++ master must preload that Python's shared library
 (LD_PRELOAD; without it the FMU binary fails to load or crashes), point PYTHONHOME at its
 installation and PYTHONPATH at the site-packages holding numpy (and onnxruntime for a surrogate
-without a compiled step for this platform). Python hosts (fmpy, libcosimpy, ecospy run inside Python) need only the packages.
+without a compiled step for this platform). Python hosts (fmpy, libcosimpy, ecospy run inside
+Python) need only the packages.
 """
 
 from __future__ import annotations

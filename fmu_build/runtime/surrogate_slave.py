@@ -76,10 +76,17 @@ class SurrogateSlave(VesselSlave):
         self.members = int(self.config.get("members", 1))
         self.spread_of = [self.state_names.index(name) for name in self.vehicle.get("learned", ())]
         self.speed_of = [self.state_names.index(name) for name in self.vehicle["speed_of"]]
+        self.spread_names = [f"{self.state_names[index]}{SPREAD_SUFFIX}"
+                             for index in self.spread_of]
         # Learned velocities that are features too: (state index, their training range).
         self.watched = [(self.state_names.index(name),
                          self.config["envelope"][name]) for name in self.vehicle.get(
                              "learned", ()) if name in self.config["envelope"]]
+        self.watched_index = [index for index, _ in self.watched]
+        self.watched_low = np.array([low - DIVERGED_SLACK * (high - low)
+                                     for _, (low, high) in self.watched])
+        self.watched_high = np.array([high + DIVERGED_SLACK * (high - low)
+                                      for _, (low, high) in self.watched])
         self.envelope = [self.config["envelope"][name] for name in self.vehicle["features"]]
         # The envelope with its slack per feature of every member: the test of every step.
         self.inside_low = [low - envelope_slack(low, high)
@@ -132,12 +139,9 @@ class SurrogateSlave(VesselSlave):
     def _sound(self, blocks: np.ndarray) -> np.ndarray:
         """Per member (rows of ``blocks``): finite, and its learned velocities within
         DIVERGED_SLACK ranges of their training ranges."""
-        with np.errstate(invalid="ignore"):
-            sound = np.all(np.isfinite(blocks), axis=1)
-            for index, (low, high) in self.watched:
-                width = DIVERGED_SLACK * (high - low)
-                sound &= (blocks[:, index] >= low - width) & (blocks[:, index] <= high + width)
-        return sound
+        watched = blocks[:, self.watched_index]  # a NaN compares False: not sound
+        return np.isfinite(blocks).all(axis=1) & (
+            (watched >= self.watched_low) & (watched <= self.watched_high)).all(axis=1)
 
     def _member_blocks(self, vector: np.ndarray) -> np.ndarray:
         """A state-sized row per member (members x S) of an ensemble vector."""
@@ -258,16 +262,18 @@ class SurrogateSlave(VesselSlave):
             # A diverged member is left out, not the ensemble.
             blocks = self._member_blocks(next_state)
             diverged = alive & ~self._sound(blocks)
-            if diverged.sum() == alive.sum():
-                raise ValueError("every ensemble member diverged (a velocity far outside "
-                                 "its training range, or not finite)")
-            for member in np.flatnonzero(diverged):
-                self.report(f"at t = {self.time:g} s ensemble member {member + 1} of "
-                            f"{self.members} diverged (a velocity far outside its training "
-                            "range, or not finite): it is left out of the outputs from here "
-                            "on", Fmi2Status.warning)
-            alive &= ~diverged
-            blocks[~alive] = self._member_blocks(state)[~alive]  # frozen where it was
+            if diverged.any():
+                if diverged.sum() == alive.sum():
+                    raise ValueError("every ensemble member diverged (a velocity far outside "
+                                     "its training range, or not finite)")
+                for member in np.flatnonzero(diverged):
+                    self.report(f"at t = {self.time:g} s ensemble member {member + 1} of "
+                                f"{self.members} diverged (a velocity far outside its "
+                                "training range, or not finite): it is left out of the "
+                                "outputs from here on", Fmi2Status.warning)
+                alive &= ~diverged
+            if not alive.all():
+                blocks[~alive] = self._member_blocks(state)[~alive]  # frozen where it was
             state = next_state.copy()
         self.alive = alive
         self._check_envelope(features)
@@ -279,15 +285,17 @@ class SurrogateSlave(VesselSlave):
             mean = members.mean(axis=0)
         else:  # one member never diverges away (the step fails instead)
             mean = self.state
-        mean = mean.tolist()
-        self.outputs.update(zip(self.state_names, mean))
-        self.outputs["speed"] = math.hypot(*(mean[index] for index in self.speed_of))
+        values = mean.tolist()
+        self.outputs.update(zip(self.state_names, values))
+        self.outputs["speed"] = math.hypot(*(values[index] for index in self.speed_of))
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
         if self.members > 1:  # +inf once fewer than two members are left: it cannot say
-            spread = (members[:, self.spread_of].std(axis=0, ddof=1) if len(members) > 1
-                      else np.full(len(self.spread_of), math.inf))
-            for index, value in zip(self.spread_of, spread):
-                self.outputs[f"{self.state_names[index]}{SPREAD_SUFFIX}"] = float(value)
+            if len(members) > 1:  # the sample standard deviation
+                deviation = members[:, self.spread_of] - mean[self.spread_of]
+                spread = np.sqrt((deviation * deviation).sum(axis=0) / (len(members) - 1))
+            else:
+                spread = np.full(len(self.spread_of), math.inf)
+            self.outputs.update(zip(self.spread_names, spread.tolist()))
 
     def _extra_state(self):
         # The actuator settings in effect (set when initialisation ended), not the values set

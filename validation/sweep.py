@@ -53,6 +53,12 @@ DEFAULT_STEP = 0.1
 # Steps of the fmpy loop that measures an FMU's step cost, and the range allowed.
 DEFAULT_STEP_COST_STEPS = 2000
 STEP_COST_STEPS_RANGE = (10, 1_000_000)
+# Steps flown before the timed loops, so that one-off set-up inside the FMU (an inference
+# session's first run) is not counted as step cost; the loop is timed this many times and the
+# fastest kept: other processes on the cores only ever slow a loop down, so the fastest is the
+# one least disturbed.
+WARM_UP_STEPS = 10
+STEP_COST_REPEATS = 5
 # The accuracy measure of the Pareto sets: the score (mean over the motion channels of their
 # worst replay errors, as benchmarks/bench_choice.py ranks identifiers) or one channel's worst.
 SCORE = "score"
@@ -494,25 +500,35 @@ def replay_figures(comparisons, channels) -> dict:
     return figures
 
 
+def _timed_steps(fmu, outputs, first: int, count: int, step: float) -> float:
+    """Seconds taken by ``count`` steps of ``step`` s from step number ``first`` (each doStep,
+    then getReal of ``outputs``)."""
+    started = time.perf_counter()
+    for k in range(first, first + count):
+        fmu.doStep(currentCommunicationPoint=k * step, communicationStepSize=step)
+        fmu.getReal(outputs)
+    return time.perf_counter() - started
+
+
 def step_cost_us(fmu_path, steps: int, step: float) -> float:
     """Mean wall time of one step [microseconds] of an fmpy loop over ``steps`` steps of
     ``step`` s (doStep, then getReal of every output; inputs at their start values: the straight
-    run at the approach speed), in this process: what a host pays per communication step."""
+    run at the approach speed), in this process: what a host pays per communication step. One
+    instance flies :data:`WARM_UP_STEPS` untimed steps, then the loop :data:`STEP_COST_REPEATS`
+    times on; the lowest of the loops' means is returned."""
     with FmuFile(fmu_path) as file:
         with file.instance("step_cost", logging=True) as instance:
-            fmu = instance.fmu
             outputs = file.refs(file.outputs)
             try:
                 instance.initialise()
-                started = time.perf_counter()
-                for k in range(steps):
-                    fmu.doStep(currentCommunicationPoint=k * step, communicationStepSize=step)
-                    fmu.getReal(outputs)
-                elapsed = time.perf_counter() - started
+                _timed_steps(instance.fmu, outputs, 0, WARM_UP_STEPS, step)
+                means = [1e6 * _timed_steps(instance.fmu, outputs, WARM_UP_STEPS + i * steps,
+                                            steps, step) / steps
+                         for i in range(STEP_COST_REPEATS)]
             except FMICallException as error:
                 raise SimulationError(f"the step-cost loop on {Path(fmu_path).name} was "
                                       f"refused: {instance.why(error)}") from None
-    return 1e6 * elapsed / steps
+    return min(means)
 
 
 def pareto_optimal(costs, errors) -> list[bool]:

@@ -127,9 +127,16 @@ def markdown(report: dict, channels, plot_name: str) -> str:
     return "\n".join(lines)
 
 
+def _spans_decades(values) -> bool:
+    """True for positive values spanning more than a factor of ten: drawn on a log scale
+    (a narrower range reads better on a linear one)."""
+    return bool(values) and min(values) > 0 and max(values) > 10 * min(values)
+
+
 def pareto_png(rows, measure: str, channels, optimal: dict) -> bytes:
     """The Pareto plot as PNG bytes: accuracy against step cost (left) and training time
-    (right), log scales, the Pareto-optimal points marked, joined and labelled by name."""
+    (right), each on a log scale where it spans more than a decade, the Pareto-optimal points
+    marked, joined and labelled by name."""
     column = accuracy_column(measure)
     figure, axes = plt.subplots(1, len(COSTS), figsize=(13, 5.5))
     for axis, (name, (cost_column, label, unit)) in zip(axes, COSTS.items()):
@@ -158,9 +165,9 @@ def pareto_png(rows, measure: str, channels, optimal: dict) -> bytes:
             for i, c, e in best:
                 axis.annotate(rows[i]["name"], (c, e), textcoords="offset points",
                               xytext=(4, 4), fontsize=7)
-        if capped and all(p[1] > 0 for p in capped):
+        if _spans_decades([p[1] for p in capped]):
             axis.set_xscale("log")
-        if capped and all(p[2] > 0 for p in capped):
+        if _spans_decades([p[2] for p in capped]):
             axis.set_yscale("log")
         if not capped:
             axis.text(0.5, 0.5, "no validated point with a finite accuracy",

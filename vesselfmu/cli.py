@@ -303,10 +303,12 @@ def parser() -> argparse.ArgumentParser:
                       "hyper-parameters x recipes x samples x seeds): table, report, Pareto plot")
     sweep.add_argument("spec", help="the sweep spec, a TOML file (docs/sweeps.md)")
     _output_options(sweep, "sweep folder (resumed when it holds an earlier run of the sweep)")
-    sweep.add_argument("--workers", type=int, metavar="N",
-                       help="local worker processes (1: in this process; default: one per core)")
+    sweep.add_argument("--workers", type=_workers, metavar="N",
+                       help="local Dask worker processes, one thread each (1: in this process, "
+                            "without Dask; default: one per core)")
     sweep.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run on the Dask cluster at this address (tcp://host:8786) instead")
+                       help="run on the existing Dask cluster at this address "
+                            "(tcp://host:8786) instead of local workers")
     return main
 
 

@@ -162,9 +162,11 @@ def pareto_png(rows, measure: str, channels, optimal: dict) -> bytes:
         if best:
             axis.step([p[1] for p in best], [p[2] for p in best], where="post",
                       color="tab:red", linewidth=1.0, alpha=0.6)
-            for i, c, e in best:
+            for rank, (i, c, e) in enumerate(best):  # the costlier half labelled leftwards
+                leftwards = rank >= len(best) / 2 and len(best) > 1
                 axis.annotate(rows[i]["name"], (c, e), textcoords="offset points",
-                              xytext=(4, 4), fontsize=7)
+                              xytext=(-4 if leftwards else 4, 4), fontsize=7,
+                              ha="right" if leftwards else "left")
         if _spans_decades([p[1] for p in capped]):
             axis.set_xscale("log")
         if _spans_decades([p[2] for p in capped]):

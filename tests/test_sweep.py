@@ -286,3 +286,26 @@ def test_the_defaults_are_the_commands_own(tmp_path):
     assert settings_.manoeuvres == main_job.QUICK_MANOEUVRES
     assert settings_.depth_ratios == main_job.QUICK_DEPTH_RATIOS
     assert (settings_.plant, settings_.native, settings_.accuracy) == ("tanker", False, "score")
+
+
+def test_files_of_the_sweeps_names_that_vesselfmu_did_not_write_need_force(tmp_path):
+    """In a sweep folder of ours, an entry of a name the sweep writes that its manifest does not
+    list (a user's report.md) is refused before any work; --force writes over it."""
+    from vesselfmu.pipelines import sweep_job
+    from vesselfmu.plants import ConfigurationError
+
+    (tmp_path / "sweep.toml").write_text(BASE)
+    spec = sweep.read_spec(tmp_path / "sweep.toml")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / ".vesselfmu-output.json").write_text('{"kind": "sweep", "entries": ["tanker.fmu"]}')
+    (out / "report.md").write_text("mine")
+    (out / "notes.txt").write_text("mine too")
+    with pytest.raises(ConfigurationError, match="it holds report.md, which vesselfmu did not"):
+        sweep_job.check_folder(spec, out)
+    assert sweep_job.check_folder(spec, out, force=True) == out
+    (out / "report.md").unlink()
+    assert sweep_job.check_folder(spec, out) == out  # notes.txt is no name of the sweep's
+    assert set(sweep_job.planned_entries(spec)) >= {
+        "tanker.fmu", "sweep.parquet", ".sweep.parquet.parts", "report.md", "report.json",
+        "pareto.png", "linear_random_n1000_s0.onnx", "linear_random_n1000_s0.fmu"}

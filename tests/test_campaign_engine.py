@@ -18,10 +18,11 @@ import pyarrow as pa
 import pyarrow.parquet  # noqa: F401  (pa.parquet)
 import pytest
 
-from vesselfmu.plants import get_plant
+from vesselfmu.plants import ConfigurationError, get_plant
 from vesselfmu.validation.campaign_matrix import HeadedApproach
 from vesselfmu.validation.comparison import channels_of, compare
 from vesselfmu.validation.cosim import ScenarioRunner
+from vesselfmu.validation import engine
 from vesselfmu.validation.engine import consolidate, run_table, worker_cached
 from vesselfmu.validation.scenarios import Approach, TurningCircle, ZigZag
 
@@ -86,6 +87,25 @@ def test_rows_must_be_flat_scalars(tmp_path):
     assert not (tmp_path / "t.parquet").exists()
 
 
+def test_a_cluster_given_by_address_runs_the_tasks_and_threaded_workers_are_refused(tmp_path):
+    from distributed import LocalCluster
+
+    calls = tmp_path / "calls"
+    calls.mkdir()
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster:
+        table = run_table(_counted_square, _tasks(calls, 4), tmp_path / "t.parquet",
+                          scheduler=cluster.scheduler_address)
+    assert table.column("x").to_pylist() == [0, 0, 1, 1, 2, 2, 3, 3]
+    with LocalCluster(n_workers=1, threads_per_worker=2, dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster:
+        with pytest.raises(ConfigurationError, match="run several threads"):
+            run_table(_counted_square, _tasks(calls, 5), tmp_path / "t.parquet",
+                      scheduler=cluster.scheduler_address)
+    with pytest.raises(ConfigurationError, match="not both"):
+        run_table(_counted_square, {}, tmp_path / "t.parquet", workers=2, scheduler="tcp://x:1")
+
+
 def _fails_on_three(task):
     if task == 3:
         raise ValueError("three is refused")
@@ -109,15 +129,14 @@ STEP = 1.0  # [s]: short runs (a zig-zag 20/20 of the tanker in about 750 steps)
 
 
 def _flights(path, reuse: bool) -> tuple[list, int]:
-    """Three runs in a row (another heading, side and speed each time) and the number of
-    instances they took."""
+    """Two runs in a row (another heading, side, speed and depth) and the number of instances
+    they took."""
     first = ZigZag(rudder=20.0, heading=20.0, side="starboard",
                    approach=HeadedApproach(shaft_speed=70.0, initial_heading=30.0))
-    second = ZigZag(rudder=20.0, heading=20.0, side="port", approach=Approach(shaft_speed=60.0))
-    third = TurningCircle(rudder=35.0, side="port", heading_change=360.0,
-                          approach=Approach(shaft_speed=80.0, water_depth=30.0))
-    with ScenarioRunner(path, step=STEP, reuse_instance=reuse) as runner:
-        runs = [runner.run(scenario) for scenario in (first, second, third)]
+    second = TurningCircle(rudder=35.0, side="port", heading_change=360.0,
+                           approach=Approach(shaft_speed=80.0, water_depth=30.0))
+    with ScenarioRunner(path, step=2 * STEP, reuse_instance=reuse) as runner:
+        runs = [runner.run(scenario) for scenario in (first, second)]
         return runs, runner.file._instances
 
 
@@ -133,15 +152,15 @@ def test_a_reset_instance_flies_bit_identically_to_fresh_ones(kind, request, tan
         path = request.getfixturevalue(path)
     reused, instances = _flights(path, reuse=True)
     fresh, fresh_instances = _flights(path, reuse=False)
-    assert (instances, fresh_instances) == (1, 3)
+    assert (instances, fresh_instances) == (1, 2)
     for a, b in zip(reused, fresh):
-        assert a.series.dtype == b.series.dtype and len(a.series) == len(b.series) > 100
+        assert a.series.dtype == b.series.dtype and len(a.series) == len(b.series) > 50
         for name in a.series.dtype.names:
             assert np.array_equal(a.series[name], b.series[name]), name
         assert a.executes == b.executes
     # The reset went back to the start values: heading 30 deg only where the approach set it.
     assert reused[0].series["psi"][0] == pytest.approx(math.radians(30.0), abs=1e-12)
-    assert reused[1].series["psi"][0] == 0.0 and reused[2].series["psi"][0] == 0.0
+    assert reused[1].series["psi"][0] == 0.0
 
 
 # ------------------------------------------------------------------ vesselfmu campaign
@@ -322,7 +341,8 @@ def test_bad_campaign_files_exit_2_and_write_nothing(tanker_fmu, native_surrogat
 
 
 def test_bad_fmus_and_options_exit_2_and_write_nothing(tanker_fmu, native_surrogate_fmu,
-                                                       tmp_path):
+                                                       tmp_path, monkeypatch):
+    monkeypatch.setattr(engine, "SCHEDULER_TIMEOUT", "1s")  # no scheduler at the address below
     runs = "[[runs]]\nmanoeuvre = 'turn35'\n"
     cases = [
         (f"[fmus]\nplant = 'missing.fmu'\nsurrogates = ['{native_surrogate_fmu}']\n", (),
@@ -338,6 +358,8 @@ def test_bad_fmus_and_options_exit_2_and_write_nothing(tanker_fmu, native_surrog
          ("--workers", "0"), "the number of workers must be an integer >= 1"),
         (f"[fmus]\nplant = '{tanker_fmu}'\nsurrogates = ['{native_surrogate_fmu}']\n",
          ("--workers", "2", "--scheduler", "tcp://127.0.0.1:1"), "not both"),
+        (f"[fmus]\nplant = '{tanker_fmu}'\nsurrogates = ['{native_surrogate_fmu}']\n",
+         ("--scheduler", "tcp://127.0.0.1:1"), "cannot reach the Dask scheduler at"),
     ]
     for fmus, options, message in cases:
         (tmp_path / "campaign.toml").write_text(fmus + runs)

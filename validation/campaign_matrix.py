@@ -36,6 +36,10 @@ harness of `vesselfmu validate`: plant run, surrogate closed loop, surrogate rep
 communication step and the content hashes (SHA-256) of the plant and surrogate FMU files, so
 that a resumed campaign skips exactly the runs whose inputs are unchanged.
 
+:func:`fly_to_file` and :func:`compare_to_file` are tasks for reports that plot whole runs (the
+main job's): they pickle the whole Result or comparison to a file the task names, the row saying
+only how long it took.
+
 The initial heading is the FMUs' ``initial_heading`` parameter (plant and surrogate FMUs have
 it): :class:`HeadedApproach` adds it to the approach's start values, so that the plant run, the
 closed loop and the replay all start on it.
@@ -43,9 +47,12 @@ closed loop and the replay all start on it.
 
 from __future__ import annotations
 
+import copyreg
 import hashlib
 import itertools
 import math
+import os
+import pickle
 import time
 import tomllib
 from dataclasses import dataclass
@@ -58,7 +65,7 @@ from vesselfmu.plants import ConfigurationError
 from . import campaign, comparison
 from .cosim import ScenarioRunner, SimulationError
 from .engine import worker_cached
-from .scenarios import DEEP_WATER, SIDES, Approach
+from .scenarios import DEEP_WATER, SIDES, Approach, Replay
 
 DEFAULT_STEP = 0.1
 TOP_KEYS = ("step", "fmus", "matrix", "runs")
@@ -441,10 +448,12 @@ def _failure_text(row: dict) -> str | None:
 def fly_task(task: dict) -> list[dict]:
     """One run against one surrogate (a task of :func:`tasks`): the row of its comparison. A
     plant FMU that refuses a call is a result too (its text in ``plant_failure``, the
-    comparison's columns empty): one broken run does not end a campaign."""
-    started = time.perf_counter()
+    comparison's columns empty): one broken run does not end a campaign. ``wall_seconds`` is
+    the time of the flights and their measurement, without the worker's one-off opening of the
+    FMUs."""
     plant = _runner(task["plant_fmu"], task["plant_sha256"], task["step"])
     other = _runner(task["surrogate_fmu"], task["surrogate_sha256"], task["step"])
+    started = time.perf_counter()
     approach = HeadedApproach(shaft_speed=task["shaft_speed"], water_depth=task["water_depth"],
                               initial_heading=task["initial_heading"])
     scenario = campaign.manoeuvre(task["manoeuvre"], task["side"], approach)
@@ -468,3 +477,52 @@ def fly_task(task: dict) -> list[dict]:
     row["failure"] = _failure_text(row)
     row["wall_seconds"] = time.perf_counter() - started
     return [row]
+
+
+# ------------------------------------------------------------------ whole results, for reports
+def _reduce_replay(replay: Replay):
+    """Pickle a Replay by its fields (its attribute lookup falls through to the original
+    scenario, which plain pickling of the instance recurses into)."""
+    return Replay, (replay.original, replay.inputs, replay.step, replay.executes,
+                    replay.approach)
+
+
+copyreg.pickle(Replay, _reduce_replay)
+
+
+def _pickled(path: str, value) -> None:
+    temporary = f"{path}.partial"
+    with open(temporary, "wb") as handle:
+        pickle.dump(value, handle, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(temporary, path)
+
+
+def fly_to_file(task: dict) -> list[dict]:
+    """A task of a report that plots whole runs (the main job's campaign): fly ``scenario`` on
+    the FMU, measure it (:func:`campaign.measure`) and pickle the Result to ``file``; the row
+    says how many steps it took and how long [s]."""
+    runner = _runner(task["fmu"], task["sha256"], task["step"])
+    started = time.perf_counter()
+    result = campaign.measure(runner.run(task["scenario"]), task["length"], task["ratio"])
+    seconds = time.perf_counter() - started
+    _pickled(task["file"], result)
+    return [{"steps": len(result.series) - 1, "seconds": seconds}]
+
+
+def compare_to_file(task: dict) -> list[dict]:
+    """A task of a report that plots whole comparisons (the main job's surrogates): one
+    :func:`comparison.compare_scenario`, pickled to ``file``; the row says how long it took [s]."""
+    plant = _runner(task["plant_fmu"], task["plant_sha256"], task["step"])
+    other = _runner(task["surrogate_fmu"], task["surrogate_sha256"], task["step"])
+    started = time.perf_counter()
+    compared = comparison.compare_scenario(plant, other, task["ratio"], task["scenario"],
+                                           task["length"], tuple(task["channels"]))
+    seconds = time.perf_counter() - started
+    _pickled(task["file"], compared)
+    return [{"seconds": seconds}]
+
+
+def load_pickled(path) -> object:
+    """What :func:`fly_to_file` or :func:`compare_to_file` wrote to ``path``."""
+    with open(path, "rb") as handle:
+        return pickle.load(handle)

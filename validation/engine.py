@@ -25,8 +25,10 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import logging
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -94,6 +96,21 @@ def check_execution(workers: int | None, scheduler: str | None) -> None:
     if scheduler is not None and not (isinstance(scheduler, str) and scheduler.strip()):
         raise ConfigurationError(f"scheduler must be an address such as tcp://host:8786, got "
                                  f"{scheduler!r}")
+
+
+SCHEDULER_TIMEOUT = "10s"  # to reach a scheduler given by address
+
+
+def reach_scheduler(scheduler: str) -> None:
+    """ConfigurationError unless the Dask scheduler at ``scheduler`` answers (a check to make
+    before writing anything, so that a wrong address writes nothing)."""
+    from distributed import Client
+
+    try:
+        Client(scheduler, timeout=SCHEDULER_TIMEOUT).close()
+    except (OSError, ValueError, TypeError) as error:
+        raise ConfigurationError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                 f"{error}") from None
 
 
 # ------------------------------------------------------------------ the table on disk
@@ -263,6 +280,14 @@ def _cache_cleanup():
     return CacheCleanup()
 
 
+def dask_setup(worker) -> None:
+    """Run by Dask in each local worker process as it starts (this module is the workers'
+    preload): Ctrl-C reaches the whole process group, and the command stops its workers
+    itself; a worker that took the SIGINT would die with a traceback of its own."""
+    with contextlib.suppress(ValueError):  # not the main thread: nothing to do
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _start_method() -> str:
     """How local workers are started: forked from a fork server where the platform has one, so
     that a worker does not run the main script again as spawned processes do (the vesselfmu
@@ -280,15 +305,18 @@ def _client(workers: int | None, scheduler: str | None):
     cluster = None
     if scheduler is None:
         # No dashboard, and the scheduler's own HTTP endpoint on a free port: several
-        # campaigns (and test processes) may run side by side.
+        # campaigns (and test processes) may run side by side. Dask's warnings while workers
+        # are stopped mid-task (an interruption) are not ours to show.
         with dask.config.set({"distributed.worker.multiprocessing-method": _start_method()}):
             cluster = LocalCluster(n_workers=workers or machine_workers(), threads_per_worker=1,
                                    processes=True, dashboard_address=None,
-                                   scheduler_kwargs={"dashboard_address": ":0"})
+                                   scheduler_kwargs={"dashboard_address": ":0"},
+                                   silence_logs=logging.ERROR, preload=[__name__])
     try:
         try:
-            client = Client(cluster if cluster is not None else scheduler)
-        except OSError as error:
+            client = (Client(cluster) if cluster is not None
+                      else Client(scheduler, timeout=SCHEDULER_TIMEOUT))
+        except (OSError, ValueError, TypeError) as error:
             raise ConfigurationError(f"cannot reach the Dask scheduler at {scheduler}: "
                                      f"{error}") from None
         try:

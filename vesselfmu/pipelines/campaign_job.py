@@ -90,6 +90,8 @@ def run_campaign(spec_path, output=DEFAULT_OUTPUT, workers: int | None = None,
     engine.check_execution(workers, scheduler)
     output = Path(output)
     check_output(output, CAMPAIGN_OUTPUT, force)
+    if scheduler is not None:
+        engine.reach_scheduler(scheduler)
     work = tasks(spec)
     started = time.perf_counter()
     where = ("in this process" if workers == 1 and scheduler is None else

@@ -2,7 +2,11 @@
 default surrogates, build their FMUs and co-simulate each against the plant FMU.
 
 Output folder (written atomically, see :mod:`vesselfmu.plants.atomic`): the FMUs and ONNX files,
-report.md, report.json and PNGs, each report file written once at the end. ``quick`` runs the same
+report.md, report.json and PNGs, each report file written once at the end. The campaign's flights
+and the surrogates' comparisons run on the campaign engine (:func:`validation.engine.run_table`,
+a local Dask cluster of one worker per core), each task pickling its whole result (series and
+all, for the plots) into a scratch folder removed at the end; progress shows the engine's bar,
+then a line per run. ``quick`` runs the same
 pipeline on a reduced but real configuration (two manoeuvres, deep water and the shallowest standard
 depth, a fifth of the training samples, a smaller PMM matrix): for smoke tests and first looks.
 """
@@ -11,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,14 +26,15 @@ from vesselfmu.plants import SHIP, TWIN_THRUSTER, VECTORED_THRUST, Plant
 from vesselfmu.plants.atomic import OutputKind, atomic_directory
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
-from vesselfmu.validation import campaign, comparison
+from vesselfmu.validation import campaign, comparison, engine
+from vesselfmu.validation.accuracy import ahead_errors
+from vesselfmu.validation.campaign_matrix import (compare_to_file, file_sha256, fly_to_file,
+                                                  load_pickled)
 from vesselfmu.validation.pmm import seed001_matrix
 from vesselfmu.validation.report import common, pmm, ships, surrogate, vehicles
 from vesselfmu.validation.uncertainty import spread_error_correlation
 
 from .captive_job import run_captive_job
-from .validate_job import validate_surrogate
-
 
 
 @dataclass(frozen=True)
@@ -125,18 +131,19 @@ def run_main_job(plant: Plant | str = DEFAULT_PLANT, output: str | Path = DEFAUL
         surrogates = default_surrogates(plant, quick)
     started = time.perf_counter()
     output = Path(output)
-    with atomic_directory(output, RUN_OUTPUT, force) as folder:
+    with (atomic_directory(output, RUN_OUTPUT, force) as folder,
+          tempfile.TemporaryDirectory(prefix="vesselfmu-engine-") as scratch):
         fmu_name = f"{plant.name}.fmu"
         progress(f"building {fmu_name}")
         fmu_path = build_plant_fmu(plant, folder / fmu_name)
         progress(f"flying {len(pairs)} scenarios on {fmu_name} through fmpy")
-        results = campaign.fly(fmu_path, pairs, plant.default_parameters.length, step=step,
-                               progress=progress)
+        results = fly_on_engine(fmu_path, pairs, plant.default_parameters.length, step,
+                                progress, Path(scratch))
         header = {"title": plant.title, "plant": plant.name, "fmu": fmu_name,
                   "vesselfmu_version": version(), "communication_step_s": step, "quick": quick}
         document, markdown = CAMPAIGN_REPORTS[plant.kind](plant, results, folder, header)
         sections, documents = train_and_compare(plant, folder, fmu_path, pairs, surrogates,
-                                                step, progress)
+                                                step, progress, Path(scratch))
         if documents:
             document["surrogates"] = documents
         if pmm_job and plant.name in PMM_PLANTS:
@@ -154,10 +161,71 @@ def run_main_job(plant: Plant | str = DEFAULT_PLANT, output: str | Path = DEFAUL
             "wall_time_s": wall_time}
 
 
+def _depth_label(ratio) -> str:
+    return "deep" if ratio is None else f"h/T={ratio:g}"
+
+
+def fly_on_engine(fmu_path, pairs, length: float, step: float, progress,
+                  scratch: Path) -> list:
+    """:func:`campaign.fly` on the engine: the measured Results of (depth ratio, scenario)
+    ``pairs`` flown on the FMU, in order, then one progress line per run."""
+    sha256 = file_sha256(fmu_path)
+    tasks = {f"{index:04d} {scenario.name} {_depth_label(ratio)}": {
+        "fmu": str(fmu_path), "sha256": sha256, "step": step, "ratio": ratio,
+        "scenario": scenario, "length": length,
+        "file": str(scratch / f"flight_{index:04d}.pickle")}
+        for index, (ratio, scenario) in enumerate(pairs, start=1)}
+    table = engine.run_table(fly_to_file, tasks, scratch / "flights.parquet", label="flying")
+    results = [load_pickled(task["file"]) for task in tasks.values()]
+    for index, (result, row) in enumerate(zip(results, table.to_pylist()), start=1):
+        progress(f"[{index}/{len(pairs)}] {result.scenario.name:<26} {result.depth_label:<8} "
+                 f"{row['steps']:6d} steps of {step:g} s in {row['seconds']:5.1f} s")
+    return results
+
+
+def compare_on_engine(plant_fmu, surrogate_fmu, pairs, length: float, step: float, channels,
+                      progress, scratch: Path) -> list[dict]:
+    """:func:`comparison.compare` on the engine: the comparisons of ``pairs``, in order, then
+    one progress line per run."""
+    plant_sha256, surrogate_sha256 = file_sha256(plant_fmu), file_sha256(surrogate_fmu)
+    name = Path(surrogate_fmu).stem
+    tasks = {f"{index:04d} {scenario.name} {_depth_label(ratio)}": {
+        "plant_fmu": str(plant_fmu), "plant_sha256": plant_sha256,
+        "surrogate_fmu": str(surrogate_fmu), "surrogate_sha256": surrogate_sha256,
+        "step": step, "ratio": ratio, "scenario": scenario, "length": length,
+        "channels": list(channels), "file": str(scratch / f"{name}_{index:04d}.pickle")}
+        for index, (ratio, scenario) in enumerate(pairs, start=1)}
+    table = engine.run_table(compare_to_file, tasks, scratch / f"{name}.parquet",
+                             label="co-simulating")
+    comparisons = [load_pickled(task["file"]) for task in tasks.values()]
+    for index, (c, row) in enumerate(zip(comparisons, table.to_pylist()), start=1):
+        progress(f"[{index}/{len(pairs)}] {c['scenario']:<26} {c['depth_label']:<8} compared in "
+                 f"{row['seconds']:5.1f} s")
+    return comparisons
+
+
+def surrogate_section(name: str, comparisons, folder: Path, length: float, channels,
+                      title: str | None, intro: str, one_step=None) -> str:
+    """What `vesselfmu validate` reports of one surrogate (validate_job.validate_surrogate's
+    report, from comparisons made on the engine): its plots in ``folder`` and its Markdown
+    section; ``one_step`` = (the Python surrogate, horizon [s]) adds one-step-ahead errors to
+    each comparison."""
+    if one_step is not None:
+        model, horizon = one_step
+        for c in comparisons:
+            errors = ahead_errors(model, c["reference"], horizon)
+            c["one_step_ahead"] = {"horizon_s": horizon,
+                                   "errors": {ch: errors[ch] for ch in channels if ch in errors}}
+    plots = surrogate.plots(name, comparisons, folder, length)
+    section = surrogate.markdown(name, comparisons, title=title, intro=intro)
+    return section + "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
+
+
 def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, step: float,
-                      progress) -> tuple[list, dict]:
+                      progress, scratch: Path) -> tuple[list, dict]:
     """Train each surrogate, write its ONNX file and FMU into ``folder``, co-simulate it against
-    the plant FMU on ``pairs``: (report sections, JSON documents by surrogate name)."""
+    the plant FMU on ``pairs`` (on the engine, its whole results in ``scratch``): (report
+    sections, JSON documents by surrogate name)."""
     sections, documents = [], {}
     channels = comparison.channels_of(plant)
     for job in surrogates:
@@ -180,9 +248,11 @@ def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, s
             title = None
             intro = f"Chosen for this job: `{identifier}`, by {job.why}."
             one_step = None
-        comparisons, section = validate_surrogate(
-            fmu_path, surrogate_fmu, name, pairs, plant.default_parameters.length, folder, step,
-            progress, channels, title=title, intro=intro, one_step=one_step)
+        length = plant.default_parameters.length
+        comparisons = compare_on_engine(fmu_path, surrogate_fmu, pairs, length, step, channels,
+                                        progress, scratch)
+        section = surrogate_section(name, comparisons, folder, length, channels, title, intro,
+                                    one_step)
         sections.append(section)
         documents[name] = {"identifier": identifier, "recipe": trained.dataset.recipe["name"],
                            "role": job.role, "why": job.why,

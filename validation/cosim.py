@@ -3,9 +3,10 @@
 
 :class:`ScenarioRunner` reads and extracts an FMU once and flies each scenario on a fresh
 instance, or with ``reuse_instance`` on one instance reset (fmi2Reset) between runs, which spares
-a long campaign an instantiation per run (a pythonfmu FMU loads its Python slave each time, and
-one process cannot instantiate FMUs without end); after a refused call that instance is freed
-and the next run gets a new one. Each run: set the approach
+a long campaign an instantiation per run (a pythonfmu FMU loads its Python slave each time, a
+surrogate on onnxruntime its inference session too); after a refused call that instance is freed
+and the next run gets a new one. The FMU is extracted and its library loaded once either way
+(fmpy's simulate_fmu does both anew on every call). Each run: set the approach
 (``scenario.approach.start_values()``: parameters and inputs) during initialisation, then step
 with a fixed communication step, the scenario's controller choosing the inputs between steps
 from the FMU's outputs (``controller.inputs(time, outputs)``). A scenario names the variables it

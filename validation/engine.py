@@ -283,36 +283,99 @@ def _cache_cleanup():
 def dask_setup(worker) -> None:
     """Run by Dask in each local worker process as it starts (this module is the workers'
     preload): Ctrl-C reaches the whole process group, and the command stops its workers
-    itself; a worker that took the SIGINT would die with a traceback of its own."""
+    itself, so a worker ignores SIGINT (it would die with a traceback of its own)."""
     with contextlib.suppress(ValueError):  # not the main thread: nothing to do
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _signals_deferred():
+    """SIGINT and SIGTERM that arrive inside the block are delivered when it ends (to the
+    handlers in place before it), so that the block is never cut short: blocking them in this
+    thread would not do, another thread of the process would take them."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[int] = []
+    wanted = (signal.SIGINT, signal.SIGTERM)
+    previous = {signum: signal.signal(signum, lambda number, _frame: received.append(number))
+                for signum in wanted}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        for signum in dict.fromkeys(received):
+            signal.raise_signal(signum)
+
+
 def _start_method() -> str:
-    """How local workers are started: forked from a fork server where the platform has one, so
-    that a worker does not run the main script again as spawned processes do (the vesselfmu
-    command imports torch, which a worker never needs); spawned elsewhere."""
+    """How local workers are started: forked from a fork server where the platform has one
+    (Dask preloads its own imports there, which makes a worker quick to start), else spawned."""
     import multiprocessing
 
     return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
 
 
 @contextlib.contextmanager
-def _client(workers: int | None, scheduler: str | None):
+def _main_script_not_rerun():
+    """While local workers start, the main module reads as if it had been run as a module named
+    __main__, which multiprocessing does not run again in a new process: otherwise each worker
+    would run the main script itself (the vesselfmu command imports torch, which no task needs;
+    a script without a __main__ guard would start its work again). Tasks need nothing of the
+    main module: functions defined there travel pickled by value."""
+    import importlib.machinery
+
+    main = sys.modules.get("__main__")
+    if main is None or getattr(getattr(main, "__spec__", None), "name", None) is not None:
+        yield
+        return
+    saved = main.__spec__
+    main.__spec__ = importlib.machinery.ModuleSpec("__main__", None)
+    try:
+        yield
+    finally:
+        main.__spec__ = saved
+
+
+@contextlib.contextmanager
+def _local_cluster(workers: int | None):
+    """A LocalCluster of ``workers`` single-threaded process workers (None: one per core).
+
+    No dashboard, and the scheduler's own HTTP endpoint on a free port: several campaigns (and
+    test processes) may run side by side. Dask's warnings while workers are stopped mid-task
+    (an interruption) are not ours to show. SIGINT and SIGTERM wait until the cluster has
+    started and until it has stopped (a few seconds): interrupted half way, its worker processes
+    would be left to die with their resources unreleased."""
     import dask
-    from distributed import Client, LocalCluster
+    from distributed import LocalCluster
 
     cluster = None
-    if scheduler is None:
-        # No dashboard, and the scheduler's own HTTP endpoint on a free port: several
-        # campaigns (and test processes) may run side by side. Dask's warnings while workers
-        # are stopped mid-task (an interruption) are not ours to show.
-        with dask.config.set({"distributed.worker.multiprocessing-method": _start_method()}):
-            cluster = LocalCluster(n_workers=workers or machine_workers(), threads_per_worker=1,
-                                   processes=True, dashboard_address=None,
-                                   scheduler_kwargs={"dashboard_address": ":0"},
-                                   silence_logs=logging.ERROR, preload=[__name__])
-    try:
+    with _main_script_not_rerun():  # for workers restarted later too
+        try:
+            with (dask.config.set({"distributed.worker.multiprocessing-method":
+                                   _start_method()}),
+                  _signals_deferred()):  # a signal held here arrives once ``cluster`` is set
+                cluster = LocalCluster(n_workers=workers or machine_workers(),
+                                       threads_per_worker=1, processes=True,
+                                       dashboard_address=None,
+                                       scheduler_kwargs={"dashboard_address": ":0"},
+                                       silence_logs=logging.ERROR, preload=[__name__])
+            yield cluster
+        finally:
+            if cluster is not None:
+                with _signals_deferred():
+                    cluster.close()
+
+
+@contextlib.contextmanager
+def _client(workers: int | None, scheduler: str | None):
+    """A Dask client of a local cluster (``scheduler`` None) or of the cluster at
+    ``scheduler``, with the workers' caches closed when it is done."""
+    from distributed import Client
+
+    with contextlib.ExitStack() as stack:
+        cluster = stack.enter_context(_local_cluster(workers)) if scheduler is None else None
         try:
             client = (Client(cluster) if cluster is not None
                       else Client(scheduler, timeout=SCHEDULER_TIMEOUT))
@@ -330,13 +393,11 @@ def _client(workers: int | None, scheduler: str | None):
             client.register_plugin(_cache_cleanup(), name=PLUGIN_NAME)
             yield client
         finally:
-            with contextlib.suppress(Exception):
-                if cluster is None:
-                    client.unregister_worker_plugin(PLUGIN_NAME)  # closes the caches
-            client.close()
-    finally:
-        if cluster is not None:
-            cluster.close()
+            with _signals_deferred():
+                with contextlib.suppress(Exception):
+                    if cluster is None:
+                        client.unregister_worker_plugin(PLUGIN_NAME)  # closes the caches
+                client.close()
 
 
 def _apply(pickled_function: bytes, task):

@@ -261,21 +261,24 @@ def main(argv=None) -> dict:
 def report(results: dict) -> None:
     loop = results["fmpy_loop"]
     print(f"fmpy loop, {REPEATS} x {STEPS} steps of {STEP:g} s per FMU, interleaved")
-    print(f"{'FMU':48s} {'mean':>7s} {'p50':>7s} {'p99':>7s} {'max':>8s} {'p99/p50':>8s} "
-          f"{'x floor':>8s}   [us]")
+    print(f"{'FMU':50s} {'mean':>7s} {'p50':>7s} {'p99':>7s} {'max':>8s} {'p99/p50':>8s} "
+          f"{'x floor':>8s} {'(p50)':>6s}   [us]")
     for name, row in loop.items():
-        floor = loop[NATIVE_FLOOR if "native" in name else PYTHONFMU_FLOOR]["mean_us"]
-        row["over_floor"] = row["mean_us"] / floor
-        print(f"{name:48s} {row['mean_us']:7.1f} {row['p50_us']:7.1f} {row['p99_us']:7.1f} "
+        floor = loop[NATIVE_FLOOR if "native" in name else PYTHONFMU_FLOOR]
+        row["over_floor"] = row["mean_us"] / floor["mean_us"]
+        row["p50_over_floor_p50"] = row["p50_us"] / floor["p50_us"]
+        print(f"{name:50s} {row['mean_us']:7.1f} {row['p50_us']:7.1f} {row['p99_us']:7.1f} "
               f"{row['max_us']:8.0f} {row['p99_us'] / row['p50_us']:8.2f} "
-              f"{row['over_floor']:8.2f}")
+              f"{row['over_floor']:8.2f} {row['p50_over_floor_p50']:6.2f}")
     print("\nnative FMUs in the C master (SetReal, DoStep, GetReal) [us per step]")
     for name, value in results["c_master_us_per_step"].items():
         print(f"  {name:46s} {value:7.2f}")
-    print("\none call of the step graph [us, median]")
+    print("\none call of the step graph [us, median]; onnxruntime per node of the graph")
     for name, row in results["step_graph_call"].items():
         figures = ", ".join(f"{k} {v:.1f}" for k, v in row["us"].items())
-        print(f"  {name} ({row['nodes']} nodes): {figures}")
+        row["onnxruntime_us_per_node"] = row["us"]["onnxruntime"] / row["nodes"]
+        print(f"  {name} ({row['nodes']} nodes): {figures}; "
+              f"{row['onnxruntime_us_per_node']:.2f} us per node")
     default = "abkowitz (pythonfmu, compiled step)"
     goals = {"main job's surrogate (abkowitz) over the pythonfmu floor":
              (loop[default]["over_floor"], GOALS["pythonfmu surrogate"]),

@@ -25,6 +25,7 @@ class PlantSlave(VesselSlave):
         super().__init__(**kwargs)
         plants = self.plant_package
         self.plant = plants.get_plant(self.config["plant"])
+        self.state_names = self.plant.state_names
         self.base_parameters = plants.base.replace_parameters(self.plant.default_parameters,
                                                               self.config["parameters"])
         self.params = self.base_parameters
@@ -46,7 +47,7 @@ class PlantSlave(VesselSlave):
                                                       self.values[MAX_STEP_NAME])
 
     def _publish(self):
-        self.outputs.update(zip(self.plant.state_names, self.state.tolist()))
+        self.outputs.update(zip(self.state_names, self.state.tolist()))
         self.outputs.update(self.plant.derived_outputs(self.state, self.params))
 
     def _extra_state(self):

@@ -75,6 +75,7 @@ class CompiledStepGraph:
         views = [self.buffer[low:high] for low, high in zip(bounds[:-1], bounds[1:])]
         self.state, self.command, self.dt, self.actuator = views[:len(INPUTS)]
         self.outputs = tuple(views[len(INPUTS):])
+        self.actuator_set = None  # the actuator settings last copied into the buffer
 
     def run(self, state, command, dt: float, actuator):
         """(next_state, state_derivative, next_features): views of the buffer, valid until the
@@ -82,7 +83,9 @@ class CompiledStepGraph:
         self.state[:] = state
         self.command[:] = command
         self.dt[0] = dt
-        self.actuator[:] = actuator
+        if actuator is not self.actuator_set:  # the settings change only between runs
+            self.actuator[:] = actuator
+            self.actuator_set = actuator
         self.function(self.address)
         return self.outputs
 

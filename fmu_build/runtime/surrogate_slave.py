@@ -76,6 +76,7 @@ class SurrogateSlave(VesselSlave):
         self.members = int(self.config.get("members", 1))
         self.spread_of = [self.state_names.index(name) for name in self.vehicle.get("learned", ())]
         self.speed_of = [self.state_names.index(name) for name in self.vehicle["speed_of"]]
+        self.speed_components = operator.itemgetter(*self.speed_of)
         self.spread_names = [f"{self.state_names[index]}{SPREAD_SUFFIX}"
                              for index in self.spread_of]
         # Learned velocities that are features too: (state index, their training range).
@@ -287,7 +288,7 @@ class SurrogateSlave(VesselSlave):
             mean = self.state
         values = mean.tolist()
         self.outputs.update(zip(self.state_names, values))
-        self.outputs["speed"] = math.hypot(*(values[index] for index in self.speed_of))
+        self.outputs["speed"] = math.hypot(*self.speed_components(values))
         self.outputs["in_envelope"] = 1.0 if self.inside else 0.0
         if self.members > 1:  # +inf once fewer than two members are left: it cannot say
             if len(members) > 1:  # the sample standard deviation

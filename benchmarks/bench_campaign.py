@@ -1,6 +1,7 @@
 """Throughput of `vesselfmu campaign` on the engine: a 500-run matrix with 1 and 2 workers.
 
-    python -m benchmarks.bench_campaign [--workers 1 2] [--step 1.0] [--samples 3000]
+    python -m benchmarks.bench_campaign [--workers 1 2] [--repeats 2] [--step 1.0]
+                                        [--samples 3000]
                                         [--output benchmarks/results/campaign.json]
 
 The matrix: zig-zags 10/10 and 20/20 x 5 approach shaft speeds (50-80 rpm) x 5 depths (deep,
@@ -16,8 +17,9 @@ speed-up against 1 worker, and the per-run overhead: the worker-seconds the engi
 beyond the flight itself, (workers x engine wall time - sum of the runs' own wall_seconds) / runs,
 which holds the cluster's start and stop, shipping tasks and rows, and persisting the table.
 The cluster start is also timed alone. The tables of every worker count are checked to be the
-same row for row (but for wall_seconds). The load average of the machine is recorded before and
-after: other processes on the machine slow the workers down.
+same row for row (but for wall_seconds). The worker counts take turns, ``--repeats`` times, and
+the table shows each one's fastest campaign: other processes on the machine only ever slow a
+campaign down (the load average before each campaign is recorded with it).
 """
 
 from __future__ import annotations
@@ -59,8 +61,9 @@ def cluster_start_seconds(workers: int) -> float:
     return time.perf_counter() - started
 
 
-def fly(spec: Path, workers: int) -> dict:
-    output = spec.parent / f"out_{workers}"
+def fly(spec: Path, workers: int, repeat: int) -> dict:
+    output = spec.parent / f"out_{workers}_{repeat}"
+    load = os.getloadavg()[0]
     started = time.perf_counter()
     document = run_campaign(spec, output, workers=workers, progress=lambda text: None)
     total = time.perf_counter() - started
@@ -73,13 +76,15 @@ def fly(spec: Path, workers: int) -> dict:
             "runs_per_s": runs / elapsed,
             "overhead_per_run_s": (workers * elapsed - flights) / runs,
             "flight_per_run_s": flights / runs,
-            "failures": len(document["failed_runs"]), "table": output / TABLE}
+            "failures": len(document["failed_runs"]), "load_average_before": load,
+            "repeat": repeat, "table": output / TABLE}
 
 
 def main(argv=None) -> int:
     record_output()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--step", type=float, default=1.0)
     parser.add_argument("--samples", type=int, default=3000)
     parser.add_argument("--output", default="benchmarks/results/campaign.json")
@@ -95,34 +100,42 @@ def main(argv=None) -> int:
         spec = folder / "campaign.toml"
         spec.write_text(campaign_text(args.step))
         starts = {w: cluster_start_seconds(w) for w in args.workers if w > 1}
-        rows = []
-        for workers in args.workers:
-            print(f"  {workers} worker{'s' if workers > 1 else ''}: flying the campaign ...",
-                  flush=True)
-            rows.append(fly(spec, workers))
-        tables = [pq.read_table(r.pop("table")).drop_columns(["wall_seconds"]) for r in rows]
+        flown = []
+        for repeat in range(1, args.repeats + 1):
+            for workers in args.workers:
+                print(f"  {workers} worker{'s' if workers > 1 else ''}, campaign {repeat} of "
+                      f"{args.repeats} ...", flush=True)
+                flown.append(fly(spec, workers, repeat))
+        tables = [pq.read_table(r.pop("table")).drop_columns(["wall_seconds"]) for r in flown]
         identical = all(t.equals(tables[0]) for t in tables[1:])
     load_after = os.getloadavg()
+    rows = [max((r for r in flown if r["workers"] == w), key=lambda r: r["runs_per_s"])
+            for w in args.workers]
     base = rows[0]["runs_per_s"]
     print(f"\n{rows[0]['runs']} runs (tanker plant FMU against a native abkowitz surrogate, "
           f"step {args.step:g} s) on {platform.processor() or platform.machine()}, "
           f"{engine.machine_workers()} cores; load average before {load_before[0]:.2f}, "
           f"after {load_after[0]:.2f}\n")
+    print(f"fastest of {args.repeats} campaigns per worker count:\n")
     print("| workers | engine wall [s] | runs/s | speed-up | flight per run [s] | "
-          "overhead per run [s] | cluster start [s] | report [s] | failures |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "overhead per run [s] | cluster start [s] | report [s] | failures | load before |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         start = starts.get(r["workers"])
         print(f"| {r['workers']} | {r['engine_wall_s']:.1f} | {r['runs_per_s']:.3f} | "
               f"{r['runs_per_s'] / base:.2f} | {r['flight_per_run_s']:.3f} | "
               f"{r['overhead_per_run_s']:.4f} | {'n/a' if start is None else f'{start:.1f}'} | "
-              f"{r['report_s']:.1f} | {r['failures']} |")
+              f"{r['report_s']:.1f} | {r['failures']} | {r['load_average_before']:.2f} |")
+    print("\nevery campaign: " + ", ".join(
+        f"{r['workers']} w #{r['repeat']} {r['runs_per_s']:.3f} runs/s (load "
+        f"{r['load_average_before']:.2f})" for r in flown))
     print(f"\ntables identical row for row (wall_seconds aside): {identical}")
     write_results({"step_s": args.step, "samples": args.samples, "matrix": MATRIX,
                    "cores": engine.machine_workers(), "load_average_before": load_before,
                    "load_average_after": load_after, "cluster_start_s": starts,
                    "tables_identical": identical,
-                   "results": [{**r, "speed_up": r["runs_per_s"] / base} for r in rows]},
+                   "results": [{**r, "speed_up": r["runs_per_s"] / base} for r in rows],
+                   "campaigns": flown},
                   args.output)
     return 0 if identical else 1
 

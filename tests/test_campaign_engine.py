@@ -373,3 +373,11 @@ def test_bad_fmus_and_options_exit_2_and_write_nothing(tanker_fmu, native_surrog
     done = cli("campaign", "campaign.toml", "-o", "mine", cwd=tmp_path)
     assert done.returncode == 2 and "is not a vesselfmu campaign output folder" in done.stderr
     assert [p.name for p in (tmp_path / "mine").iterdir()] == ["notes.txt"]
+    # A campaign folder whose table was damaged: refused, the damaged table left as it was.
+    (tmp_path / "ours").mkdir()
+    (tmp_path / "ours" / ".vesselfmu-output.json").write_text(
+        json.dumps({"kind": "campaign", "entries": ["results.parquet"]}))
+    (tmp_path / "ours" / "results.parquet").write_bytes(b"not parquet")
+    done = cli("campaign", "campaign.toml", "-o", "ours", "--workers", "1", cwd=tmp_path)
+    assert done.returncode == 2 and "cannot read the results table" in done.stderr
+    assert (tmp_path / "ours" / "results.parquet").read_bytes() == b"not parquet"

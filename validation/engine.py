@@ -146,13 +146,24 @@ def _concatenated(tables: list[pa.Table]) -> pa.Table | None:
     return pa.concat_tables(kept, promote_options="permissive")
 
 
+def _read(path: Path) -> pa.Table:
+    try:
+        data = pq.read_table(path)
+    except (pa.ArrowException, OSError) as error:
+        raise ConfigurationError(f"cannot read the results table {path} ({error}); move it "
+                                 "away to start afresh") from None
+    if KEY not in data.column_names:
+        raise ConfigurationError(f"{path} is not a results table of this engine (it has no "
+                                 f"{KEY!r} column); move it away to start afresh")
+    return data
+
+
 def consolidate(table: Path) -> pa.Table | None:
     """The table at ``table`` with its waiting part files merged in (written back, parts
     removed); None when there is neither."""
     table = Path(table)
     parts = sorted(parts_folder(table).glob("part-*.parquet"))
-    sources = ([pq.read_table(table)] if table.exists() else []) + [pq.read_table(p)
-                                                                     for p in parts]
+    sources = ([_read(table)] if table.exists() else []) + [_read(p) for p in parts]
     merged = _concatenated(sources)
     if parts:
         _write_atomically(merged, table)

@@ -2,13 +2,14 @@
 default surrogates, build their FMUs and co-simulate each against the plant FMU.
 
 Output folder (written atomically, see :mod:`vesselfmu.plants.atomic`): the FMUs and ONNX files,
-report.md, report.json and PNGs, each report file written once at the end. The campaign's flights
-and the surrogates' comparisons run on the campaign engine (:func:`validation.engine.run_table`,
-a local Dask cluster of one worker per core), each task pickling its whole result (series and
-all, for the plots) into a scratch folder removed at the end; progress shows the engine's bar,
-then a line per run. ``quick`` runs the same
+report.md, report.json and PNGs, each report file written once at the end. ``quick`` runs the same
 pipeline on a reduced but real configuration (two manoeuvres, deep water and the shallowest standard
 depth, a fifth of the training samples, a smaller PMM matrix): for smoke tests and first looks.
+
+The campaign's flights and the surrogates' comparisons run on the campaign engine
+(:func:`validation.engine.run_table`, a local Dask cluster of one worker per core), each task
+pickling its whole result (series and all, for the plots) into a scratch folder removed at the
+end; progress shows the engine's bar, then a line per run.
 """
 
 from __future__ import annotations

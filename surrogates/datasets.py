@@ -153,6 +153,8 @@ class Dataset:
 SPLIT_SEGMENTS, SPLIT_GAP = 20, 10
 # The fewest samples split_segments takes with its defaults.
 MINIMUM_SAMPLES = SPLIT_SEGMENTS * (2 * SPLIT_GAP + 2)
+# The most samples a recipe may be asked for (about 5 GB of float64 training arrays).
+MAXIMUM_SAMPLES = 10_000_000
 
 
 def split_segments(count: int, segments: int = SPLIT_SEGMENTS, gap: int = SPLIT_GAP):

@@ -24,6 +24,8 @@ from vesselfmu.plants import ConfigurationError
 from .datasets import Dataset
 from .dynamics import DynamicSurrogate, training_arrays, training_envelope
 
+# The most members an ensemble may have.
+MAXIMUM_MEMBERS = 50
 BOOTSTRAP_BLOCKS = 200
 MIN_BLOCK = 20  # samples
 

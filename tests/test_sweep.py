@@ -15,7 +15,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vesselfmu import cli as cli_module
 from vesselfmu.pipelines import main_job
 from vesselfmu.surrogates.model_metadata import SurrogateMetadata
 from vesselfmu.validation import sweep
@@ -278,9 +277,7 @@ def test_keys_are_stable_and_say_what_a_point_is_measured_on(tmp_path):
 
 
 def test_the_defaults_are_the_commands_own(tmp_path):
-    """The sweep takes train's limits and, by default, the quick job's campaign."""
-    assert (sweep.MAXIMUM_SAMPLES, sweep.MAXIMUM_MEMBERS) == (cli_module.MAXIMUM_SAMPLES,
-                                                              cli_module.MAXIMUM_MEMBERS)
+    """A spec that names no campaign flies the quick job's, on the tanker, pythonfmu FMUs."""
     (tmp_path / "sweep.toml").write_text(BASE)
     settings_ = sweep.read_spec(tmp_path / "sweep.toml").settings
     assert settings_.manoeuvres == main_job.QUICK_MANOEUVRES

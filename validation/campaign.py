@@ -66,6 +66,10 @@ class Result:
 
 
 STANDARD_MANOEUVRES = ("turn35", "zigzag10_10", "zigzag20_20")
+# The reduced campaign (vesselfmu run --quick, a sweep's default): each to both sides, in deep
+# water and at h/T 1.2 where the plant accepts it.
+QUICK_MANOEUVRES = ("turn35", "zigzag10_10")
+QUICK_DEPTH_RATIOS = (None, 1.2)
 _MANOEUVRE_PATTERN = re.compile(r"^(?:turn(?P<turn>\d+(?:\.\d+)?)|"
                                 r"zigzag(?P<rudder>\d+(?:\.\d+)?)_(?P<heading>\d+(?:\.\d+)?))$")
 

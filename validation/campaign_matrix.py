@@ -47,7 +47,6 @@ closed loop and the replay all start on it.
 
 from __future__ import annotations
 
-import copyreg
 import hashlib
 import itertools
 import math
@@ -65,7 +64,7 @@ from vesselfmu.plants import ConfigurationError
 from . import campaign, comparison
 from .cosim import ScenarioRunner, SimulationError
 from .engine import worker_cached
-from .scenarios import DEEP_WATER, SIDES, Approach, Replay
+from .scenarios import DEEP_WATER, SIDES, Approach
 
 DEFAULT_STEP = 0.1
 TOP_KEYS = ("step", "fmus", "matrix", "runs")
@@ -480,16 +479,6 @@ def fly_task(task: dict) -> list[dict]:
 
 
 # ------------------------------------------------------------------ whole results, for reports
-def _reduce_replay(replay: Replay):
-    """Pickle a Replay by its fields (its attribute lookup falls through to the original
-    scenario, which plain pickling of the instance recurses into)."""
-    return Replay, (replay.original, replay.inputs, replay.step, replay.executes,
-                    replay.approach)
-
-
-copyreg.pickle(Replay, _reduce_replay)
-
-
 def _pickled(path: str, value) -> None:
     temporary = f"{path}.partial"
     with open(temporary, "wb") as handle:

@@ -335,6 +335,8 @@ class Replay:
         return (len(next(iter(self.inputs.values()))) - 1) * self.step
 
     def __getattr__(self, attribute):  # rudder, heading, side, side_sign of the original
+        if attribute == "original" or attribute.startswith("__"):  # not set yet (unpickling)
+            raise AttributeError(attribute)
         return getattr(self.original, attribute)
 
     def controller(self) -> Controller:

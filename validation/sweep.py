@@ -34,21 +34,18 @@ from vesselfmu import plants
 from vesselfmu.fmu_build.archive import read_model_card
 from vesselfmu.fmu_build.native import compiler
 from vesselfmu.plants import ConfigurationError
-from vesselfmu.surrogates.datasets import MINIMUM_SAMPLES, RECIPES, recipe_for
+from vesselfmu.surrogates.datasets import (MAXIMUM_SAMPLES, MINIMUM_SAMPLES, RECIPES,
+                                           recipe_for)
+from vesselfmu.surrogates.ensemble import MAXIMUM_MEMBERS
 from vesselfmu.surrogates.fmu_runner import FMICallException, FmuFile
 from vesselfmu.surrogates.identifiers import IDENTIFIERS, make_identifier
 
 from . import campaign, comparison
 from .cosim import SimulationError
 
-# The limits of `vesselfmu train` (vesselfmu/cli.py, MAXIMUM_SAMPLES and MAXIMUM_MEMBERS; the
-# tests check that they agree).
-MAXIMUM_SAMPLES = 10_000_000
-MAXIMUM_MEMBERS = 50
-# The campaign a spec flies when it names none: the quick job's manoeuvres and depths
-# (vesselfmu run --quick; those the plant accepts), each manoeuvre to both sides.
-DEFAULT_MANOEUVRES = ("turn35", "zigzag10_10")
-DEFAULT_DEPTH_RATIOS = (None, 1.2)
+# The campaign a spec flies when it names none: the quick job's (vesselfmu run --quick).
+DEFAULT_MANOEUVRES = campaign.QUICK_MANOEUVRES
+DEFAULT_DEPTH_RATIOS = campaign.QUICK_DEPTH_RATIOS
 DEFAULT_STEP = 0.1
 # Steps of the fmpy loop that measures an FMU's step cost, and the range allowed.
 DEFAULT_STEP_COST_STEPS = 2000

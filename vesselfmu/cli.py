@@ -55,7 +55,9 @@ from vesselfmu.pipelines import sweep_job
 from vesselfmu.pipelines.main_job import (DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUTPUT,
                                           job_campaign, run_main_job)
 from vesselfmu.plants.atomic import check_output
-from vesselfmu.surrogates.datasets import MINIMUM_SAMPLES, default_recipe, recipe_for
+from vesselfmu.surrogates.datasets import (MAXIMUM_SAMPLES, MINIMUM_SAMPLES, default_recipe,
+                                           recipe_for)
+from vesselfmu.surrogates.ensemble import MAXIMUM_MEMBERS
 from vesselfmu.surrogates.identifiers import IDENTIFIERS, make_identifier
 from vesselfmu.surrogates import synthetic_trials
 from vesselfmu.surrogates.training import (ONNX_OUTPUT, UnfitModelError, load_data, save,
@@ -68,8 +70,6 @@ from vesselfmu.validation.cosim import SimulationError
 from vesselfmu.validation.sweep import read_spec
 
 USAGE_ERROR = 2
-# The most samples a recipe may be asked for (about 5 GB of float64 training arrays).
-MAXIMUM_SAMPLES = 10_000_000
 
 
 class Interrupted(BaseException):
@@ -140,9 +140,6 @@ def _workers(text: str) -> int:
         raise argparse.ArgumentTypeError(f"the number of workers must be an integer >= 1 (1: in "
                                          f"this process), got '{text}'")
     return value
-
-
-MAXIMUM_MEMBERS = 50
 
 
 def _members(text: str) -> int:

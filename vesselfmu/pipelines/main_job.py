@@ -28,7 +28,6 @@ from vesselfmu.plants.atomic import OutputKind, atomic_directory
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
 from vesselfmu.validation import campaign, comparison, engine
-from vesselfmu.validation.accuracy import ahead_errors
 from vesselfmu.validation.campaign_matrix import (compare_to_file, file_sha256, fly_to_file,
                                                   load_pickled)
 from vesselfmu.validation.pmm import seed001_matrix
@@ -36,6 +35,7 @@ from vesselfmu.validation.report import common, pmm, ships, surrogate, vehicles
 from vesselfmu.validation.uncertainty import spread_error_correlation
 
 from .captive_job import run_captive_job
+from .validate_job import surrogate_section
 
 
 @dataclass(frozen=True)
@@ -79,8 +79,8 @@ CAMPAIGN_REPORTS = {SHIP: ships.campaign_report, TWIN_THRUSTER: vehicles.campaig
                     VECTORED_THRUST: vehicles.campaign_report}
 # The quick job: these manoeuvres and depths (those the plant accepts), a fifth of the samples
 # of the random recipes, seed 001's matrix at two speeds in the shallower water.
-QUICK_MANOEUVRES = ("turn35", "zigzag10_10")
-QUICK_DEPTH_RATIOS = (None, 1.2)
+QUICK_MANOEUVRES = campaign.QUICK_MANOEUVRES
+QUICK_DEPTH_RATIOS = campaign.QUICK_DEPTH_RATIOS
 QUICK_SAMPLE_FRACTION = 0.2
 QUICK_PMM_MATRIX = {"speeds_kn": (11.0, 16.0), "depth_ratios": (1.2,)}
 
@@ -203,23 +203,6 @@ def compare_on_engine(plant_fmu, surrogate_fmu, pairs, length: float, step: floa
         progress(f"[{index}/{len(pairs)}] {c['scenario']:<26} {c['depth_label']:<8} compared in "
                  f"{row['seconds']:5.1f} s")
     return comparisons
-
-
-def surrogate_section(name: str, comparisons, folder: Path, length: float, channels,
-                      title: str | None, intro: str, one_step=None) -> str:
-    """What `vesselfmu validate` reports of one surrogate (validate_job.validate_surrogate's
-    report, from comparisons made on the engine): its plots in ``folder`` and its Markdown
-    section; ``one_step`` = (the Python surrogate, horizon [s]) adds one-step-ahead errors to
-    each comparison."""
-    if one_step is not None:
-        model, horizon = one_step
-        for c in comparisons:
-            errors = ahead_errors(model, c["reference"], horizon)
-            c["one_step_ahead"] = {"horizon_s": horizon,
-                                   "errors": {ch: errors[ch] for ch in channels if ch in errors}}
-    plots = surrogate.plots(name, comparisons, folder, length)
-    section = surrogate.markdown(name, comparisons, title=title, intro=intro)
-    return section + "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
 
 
 def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, step: float,

@@ -107,19 +107,13 @@ def check_pair(plant_fmu, surrogate_fmu) -> ValidationPair:
                           comparison.channels_of(plant))
 
 
-def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
-                       step: float = 0.1, progress=None, channels=comparison.CHANNELS,
-                       title: str | None = None, intro: str = "",
-                       one_step=None) -> tuple[list, str]:
-    """Compare one surrogate FMU with the plant FMU; write its plots into ``folder``.
-
-    ``one_step`` = (the Python surrogate, horizon [s]) adds to each comparison its
-    one-step-ahead errors over the plant's run (:func:`validation.accuracy.ahead_errors`).
-    Returns (comparisons, Markdown section titled ``title``, opening with ``intro``, linking
-    the plots).
-    """
-    comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
-                                     progress=progress, channels=channels)
+def surrogate_section(name: str, comparisons, folder: Path, length: float, channels,
+                      title: str | None = None, intro: str = "", one_step=None) -> str:
+    """What `vesselfmu validate` reports of one surrogate's comparisons with the plant: its
+    plots written into ``folder`` and its Markdown section titled ``title``, opening with
+    ``intro``, linking the plots. ``one_step`` = (the Python surrogate, horizon [s]) adds to each
+    comparison its one-step-ahead errors over the plant's run
+    (:func:`validation.accuracy.ahead_errors`)."""
     if one_step is not None:
         model, horizon = one_step
         for c in comparisons:
@@ -128,8 +122,18 @@ def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float
                                    "errors": {ch: errors[ch] for ch in channels if ch in errors}}
     plots = surrogate.plots(name, comparisons, folder, length)
     section = surrogate.markdown(name, comparisons, title=title, intro=intro)
-    section += "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
-    return comparisons, section
+    return section + "\n" + "\n".join(f"![{p}]({p})" for p in plots) + "\n"
+
+
+def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
+                       step: float = 0.1, progress=None, channels=comparison.CHANNELS,
+                       title: str | None = None, intro: str = "",
+                       one_step=None) -> tuple[list, str]:
+    """Compare one surrogate FMU with the plant FMU; (comparisons, :func:`surrogate_section`)."""
+    comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
+                                     progress=progress, channels=channels)
+    return comparisons, surrogate_section(name, comparisons, folder, length, channels, title,
+                                          intro, one_step)
 
 
 def run_validation(pair: ValidationPair, output, limits: dict, manoeuvres=None,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import statistics
+import textwrap
 from pathlib import Path
 
 from .common import fmt, plt
@@ -114,7 +115,10 @@ def heat_map(rows: list[dict], column: str, title: str, path: Path) -> str:
         bar = figure.colorbar(image, ax=axes[:, j].tolist(), location="bottom", shrink=0.8,
                               aspect=30)
         bar.ax.tick_params(labelsize=7)
-    figure.suptitle(f"{title}\nworst over sides and initial headings", fontsize=9)
+    # Wrapped to the figure's width (about 12 characters of 9-point text per inch).
+    columns = max(30, int(12 * width * len(manoeuvres)))
+    figure.suptitle(textwrap.fill(f"{title}, worst over sides and initial headings", columns),
+                    fontsize=9)
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return path.name

@@ -179,17 +179,19 @@ def test_quick_job_physics(main_job):
 
 
 def test_fmus_run_on_a_python_without_vesselfmu(main_job, tmp_path):
-    """Plant FMU: numpy only; surrogate FMU: numpy and onnxruntime (fmpy is the host)."""
+    """Plant FMU and surrogate FMU on numpy alone (fmpy is the host): the surrogate runs its
+    compiled step, so the host needs no onnxruntime."""
     environment = tmp_path / "venv"
     venv.EnvBuilder(with_pip=True).create(environment)
     python = environment / "bin" / "python"
-    subprocess.run([python, "-m", "pip", "install", "-q", "numpy", "fmpy", "onnxruntime"],
-                   check=True, timeout=600)
+    subprocess.run([python, "-m", "pip", "install", "-q", "numpy", "fmpy"], check=True,
+                   timeout=600)
     script = textwrap.dedent("""
         import importlib.util, json, os, sys
         import fmpy, numpy as np
         assert importlib.util.find_spec("vesselfmu") is None, "vesselfmu must not be importable"
         assert importlib.util.find_spec("plants") is None
+        assert importlib.util.find_spec("onnxruntime") is None
         inputs = np.array([(0.0, 0.3, 80.0, 50.0)], dtype=[("time", float),
             ("rudder_command", float), ("shaft_speed_command", float), ("water_depth", float)])
         result = fmpy.simulate_fmu(sys.argv[1], stop_time=100.0, output_interval=1.0,

@@ -125,4 +125,7 @@ def open_step_graph(resources: str, config: dict):
     evaluator, why = _compiled(resources, config, model_path)
     if evaluator is not None:
         return evaluator, None
-    return OnnxStepGraph(resources, config["model"]), why
+    try:
+        return OnnxStepGraph(resources, config["model"]), why
+    except ModelResourceError as error:  # say both: why not compiled, why not onnxruntime
+        raise ModelResourceError(f"{error} ({why})") from None

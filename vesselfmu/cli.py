@@ -174,6 +174,16 @@ def _output_options(command, help_text: str, default: str | None = None) -> None
                               "(a file is replaced; in a folder, entries of other names are kept)")
 
 
+def _engine_options(command) -> None:
+    """Where a command's runs go (validation.engine): local workers or an existing cluster."""
+    command.add_argument("--workers", type=_workers, metavar="N",
+                         help="local Dask worker processes, one thread each (1: in this "
+                              "process, without Dask; default: one per core)")
+    command.add_argument("--scheduler", metavar="ADDRESS",
+                         help="run on the existing Dask cluster at this address "
+                              "(tcp://host:8786) instead of local workers")
+
+
 def _campaign_options(command) -> None:
     command.add_argument("--manoeuvre", dest="manoeuvres", action="append", metavar="NAME",
                          help="turn<rudder deg> or zigzag<rudder>_<heading>, each flown to both "
@@ -289,23 +299,13 @@ def parser() -> argparse.ArgumentParser:
     campaign.add_argument("spec", help="the campaign file, TOML (docs/campaigns.md)")
     _output_options(campaign, "campaign folder (resumed when it holds an earlier run of the "
                               "campaign)", campaign_job.DEFAULT_OUTPUT)
-    campaign.add_argument("--workers", type=_workers, metavar="N",
-                          help="local Dask worker processes, one thread each (1: in this "
-                               "process, without Dask; default: one per core)")
-    campaign.add_argument("--scheduler", metavar="ADDRESS",
-                          help="run on the existing Dask cluster at this address "
-                               "(tcp://host:8786) instead of local workers")
+    _engine_options(campaign)
     sweep = commands.add_parser(
         "sweep", help="train, build and validate every point of a sweep spec (identifiers x "
                       "hyper-parameters x recipes x samples x seeds): table, report, Pareto plot")
     sweep.add_argument("spec", help="the sweep spec, a TOML file (docs/sweeps.md)")
     _output_options(sweep, "sweep folder (resumed when it holds an earlier run of the sweep)")
-    sweep.add_argument("--workers", type=_workers, metavar="N",
-                       help="local Dask worker processes, one thread each (1: in this process, "
-                            "without Dask; default: one per core)")
-    sweep.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run on the existing Dask cluster at this address "
-                            "(tcp://host:8786) instead of local workers")
+    _engine_options(sweep)
     return main
 
 

@@ -158,6 +158,18 @@ def _read(path: Path) -> pa.Table:
     return data
 
 
+def finished_keys(table: Path) -> set[str]:
+    """The task keys already in the table at ``table`` and its waiting part files (read without
+    merging them: what a run started now would skip)."""
+    table = Path(table)
+    sources = ([table] if table.exists() else []) + sorted(
+        parts_folder(table).glob("part-*.parquet"))
+    keys: set[str] = set()
+    for source in sources:
+        keys.update(pq.read_table(source, columns=[KEY]).column(KEY).to_pylist())
+    return keys
+
+
 def consolidate(table: Path) -> pa.Table | None:
     """The table at ``table`` with its waiting part files merged in (written back, parts
     removed); None when there is neither."""

@@ -27,8 +27,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import pyarrow.parquet as pq
-
 from vesselfmu import plants, version
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from vesselfmu.plants import ConfigurationError
@@ -37,7 +35,8 @@ from vesselfmu.plants.atomic import (MANIFEST, OutputKind, check_output, read_ma
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import UnfitModelError, save, train_surrogate
 from vesselfmu.validation import campaign, comparison
-from vesselfmu.validation.engine import check_execution, parts_folder, run_table, worker_cached
+from vesselfmu.validation.engine import (check_execution, finished_keys, parts_folder, run_table,
+                                         worker_cached)
 from vesselfmu.validation.report import common
 from vesselfmu.validation.report import sweep as report
 from vesselfmu.validation.sweep import (SweepPoint, SweepSettings, SweepSpec, replay_figures,
@@ -241,16 +240,6 @@ def run_point(task: PointTask) -> list[dict]:
 
 
 # ------------------------------------------------------------------ the sweep
-def _finished_keys(table: Path) -> set[str]:
-    """Keys already in the table (and its waiting parts)."""
-    sources = ([table] if table.exists() else []) + sorted(
-        parts_folder(table).glob("part-*.parquet"))
-    keys: set[str] = set()
-    for source in sources:
-        keys.update(pq.read_table(source, columns=["key"]).column("key").to_pylist())
-    return keys
-
-
 def run_sweep(spec: SweepSpec, output, workers: int | None = None,
               scheduler: str | None = None, force: bool = False, progress=None) -> dict:
     """Run every point of ``spec`` not yet in the table of ``output`` (on Dask: ``workers``
@@ -266,7 +255,7 @@ def run_sweep(spec: SweepSpec, output, workers: int | None = None,
     tasks = {point.key: PointTask(settings, point, str(folder), str(plant_fmu), force)
              for point in spec.points}
     table = folder / TABLE
-    done = len(_finished_keys(table) & set(tasks))
+    done = len(finished_keys(table) & set(tasks))
     progress(f"{len(tasks)} points, {done} already in {TABLE}; running {len(tasks) - done}")
     rows = run_table(run_point, tasks, table, workers=workers, scheduler=scheduler,
                      label="sweep points").to_pylist()

@@ -26,8 +26,6 @@ import platform
 import uuid
 from pathlib import Path
 
-import onnx
-
 from vesselfmu import version
 from vesselfmu.plants import ConfigurationError, compiled
 from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
@@ -36,7 +34,6 @@ from . import cards
 from .archive import write_fmu
 from .model_description import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, FMI_VERSIONS,
                                 model_description_xml)
-from .onnx_to_c import LIBRARY_DIGEST, LIBRARY_FUNCTION, library_source, translate
 from .runtime import interface
 from .toolchains import (BUILD_DESCRIPTION, DEFAULT_PLATFORMS, build_description,
                          compile_library, platform_binaries, platform_folder)
@@ -92,6 +89,10 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str,
                  fmi_version: str = "2.0") -> str:
     """model.h: the variable table, the vehicle layout, surrogate constants and the translated
     step graph; the shell for ``fmi_version``."""
+    import onnx  # onnx and .onnx_to_c here: building a plant FMU imports no onnx (~1 s)
+
+    from .onnx_to_c import translate
+
     index = {v.name: i for i, v in enumerate(variables)}
     inputs = [v.name for v in variables if v.role == "input"]
     vehicle = meta.vehicle
@@ -183,6 +184,8 @@ def compiled_step_resources(model: bytes) -> tuple[dict[str, bytes], dict]:
     ctypes (:mod:`vesselfmu.fmu_build.runtime.step_graph`): (resources/ members: the C source and
     the library, the config entry). ConfigurationError when there is no C compiler or this is not
     64-bit Linux."""
+    from .onnx_to_c import LIBRARY_DIGEST, LIBRARY_FUNCTION, library_source  # (onnx)
+
     folder = platform_folder()
     digest = hashlib.sha256(model).hexdigest()
     source, sizes = library_source(model, digest)

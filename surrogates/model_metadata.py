@@ -17,16 +17,18 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import onnx
-from google.protobuf.message import DecodeError
 
 from vesselfmu import plants
 from vesselfmu.plants import ConfigurationError
 from vesselfmu.plants.base import exposed_parameters, replace_parameters
 
 from .vessel import VesselDescription, vessel_interface, with_wind_inputs
+
+if TYPE_CHECKING:  # onnx (~1 s to import) only where a model is read or written
+    import onnx
 
 PREFIX = "vesselfmu."
 DYNAMIC, CAPTIVE = "dynamic", "captive"
@@ -131,6 +133,9 @@ class SurrogateMetadata:
     @classmethod
     def read(cls, model: bytes, source: str = "the model") -> "SurrogateMetadata":
         """The metadata of serialised ONNX ``model`` (ConfigurationError if it has none)."""
+        import onnx
+        from google.protobuf.message import DecodeError
+
         try:
             props = {p.key: p.value for p in onnx.load_from_string(model).metadata_props}
         except (DecodeError, ValueError) as error:
@@ -139,6 +144,8 @@ class SurrogateMetadata:
 
     def attach(self, model: onnx.ModelProto) -> None:
         """Write these metadata into ``model``'s metadata_props."""
+        import onnx
+
         onnx.helper.set_model_props(model, self.props())
 
     def imitated_plant(self) -> plants.Plant:

@@ -48,7 +48,6 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-from scipy.signal import lfilter
 
 from vesselfmu import version
 from vesselfmu.plants import ConfigurationError, PlantDomainError, get_plant
@@ -145,6 +144,8 @@ def gusty_wind(rng: np.random.Generator, mean_speed: float, mean_direction: floa
     """(steps, 2): true wind speed [m/s] and direction [rad, from, clockwise from north] at
     each of ``steps`` integration steps of ``step`` seconds: the means plus stationary
     first-order noise (exact discretisation, started in its stationary distribution)."""
+    from scipy.signal import lfilter  # here: scipy.signal takes ~1 s to import
+
     decay = math.exp(-step / gusts.time_constant)
     innovation = math.sqrt(1.0 - decay * decay)
     shocks = rng.standard_normal((steps, 2))

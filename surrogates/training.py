@@ -20,6 +20,7 @@ from vesselfmu.plants.atomic import OutputKind, write_bytes
 from . import datasets
 from .dynamics import DynamicSurrogate, free_run_error, training_arrays
 from .ensemble import EnsembleSurrogate, fit_ensemble
+from .errors import UnfitModelError
 from .identifiers import hyper_parameter_names, make_identifier
 from .model_metadata import SurrogateMetadata
 from .onnx_export import export_model
@@ -37,10 +38,6 @@ def is_surrogate_model(path) -> bool:
 
 
 ONNX_OUTPUT = OutputKind("ONNX model", ".onnx", is_surrogate_model)
-
-
-class UnfitModelError(RuntimeError):
-    """A trained model refused for export: its free run diverged or a metric is not finite."""
 
 
 def check_fit(identifier: str, metrics: dict) -> None:

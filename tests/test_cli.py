@@ -9,6 +9,7 @@ import signal
 import socket
 import stat
 import subprocess
+import sys
 import time
 
 import onnx
@@ -210,6 +211,32 @@ def test_force_replaces_a_foreign_file_and_a_previous_fmu_is_replaced_without_it
 def test_plants_lists_the_tanker(tmp_path):
     done = vesselfmu("plants", cwd=tmp_path)
     assert done.returncode == 0 and "tanker" in done.stdout
+
+
+# The heavy dependencies (seconds to import, together): only the commands that use them load them.
+HEAVY = ("torch", "onnx", "onnxruntime", "matplotlib", "scipy.signal", "dask")
+
+
+@pytest.mark.parametrize("arguments, code", [
+    (("plants",), 0),
+    (("--help",), 0),
+    (("plants", "--bogus"), 2),
+    (("check", "x.fmu", "--tolerance", "abc"), 2),
+    (("build-plant", "tanker", "-o", "t.fmu"), 0),  # with its reference experiments
+])
+def test_a_command_imports_none_of_the_heavy_dependencies_it_does_not_use(tmp_path, arguments,
+                                                                          code):
+    """Listing the plants, the help, a refused command line and building a plant FMU import
+    none of torch, onnx, onnxruntime, matplotlib, scipy.signal and Dask (python -X importtime
+    on the installed executable)."""
+    done = subprocess.run([sys.executable, "-X", "importtime", str(VESSELFMU), *arguments],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == code, done.stderr[-2000:]
+    imported = {line.rpartition("|")[2].strip() for line in done.stderr.splitlines()
+                if line.startswith("import time:")}
+    assert "vesselfmu.cli" in imported
+    heavy = sorted(m for m in imported if any(m == h or m.startswith(f"{h}.") for h in HEAVY))
+    assert heavy == []
 
 
 @pytest.mark.parametrize("arguments, message", [

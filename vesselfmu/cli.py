@@ -51,30 +51,28 @@ import sys
 import threading
 from pathlib import Path
 
+# Here only what the parser and the checks made before any work need, all of it quick to import;
+# each command imports its machinery (the jobs, and with them torch, onnx, scipy.signal,
+# matplotlib, Dask) in its own function, so that `vesselfmu --help`, `vesselfmu plants` and a
+# refused command line start in a fraction of a second. tests/test_cli.py checks it.
 from vesselfmu import plants
-from vesselfmu.fmu_build import host_env, native, toolchains
+from vesselfmu.fmu_build import toolchains
 from vesselfmu.fmu_build.archive import FMU_OUTPUT, read_model_card
-from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu, runs_fmu_code
-from vesselfmu.fmu_build.system import write_system
-from vesselfmu.pipelines import campaign_job
-from vesselfmu.pipelines import trial_validate_job, validate_job
-from vesselfmu.pipelines import reference_job, sweep_job
-from vesselfmu.pipelines.main_job import (DEFAULT_OUTPUT, DEFAULT_PLANT, RUN_OUTPUT,
-                                          job_campaign, run_main_job)
+from vesselfmu.fmu_build.builder import runs_fmu_code
+from vesselfmu.pipelines.defaults import (CAMPAIGN_DEFAULT_OUTPUT, DEFAULT_PLANT,
+                                          RUN_DEFAULT_OUTPUT, VALIDATE_DEFAULT_OUTPUT)
 from vesselfmu.plants.atomic import check_output
 from vesselfmu.surrogates.datasets import (MAXIMUM_SAMPLES, MINIMUM_SAMPLES, default_recipe,
                                            recipe_for)
 from vesselfmu.surrogates.ensemble import MAXIMUM_MEMBERS
+from vesselfmu.surrogates.errors import UnfitModelError
 from vesselfmu.surrogates.identifiers import IDENTIFIERS, make_identifier
 from vesselfmu.surrogates import synthetic_trials
-from vesselfmu.surrogates.training import (ONNX_OUTPUT, UnfitModelError, load_data, save,
-                                           train_surrogate)
-from vesselfmu.surrogates.trials import expand_trial_paths, load_trials
 from vesselfmu.surrogates.vessel import VesselDescription
 from vesselfmu.validation import thresholds
 from vesselfmu.validation.campaign import STANDARD_MANOEUVRES, plant_campaign
 from vesselfmu.validation.cosim import SimulationError
-from vesselfmu.validation.sweep import read_spec
+from vesselfmu.validation.reference import DEFAULT_TOLERANCE
 
 USAGE_ERROR = 2
 
@@ -231,7 +229,7 @@ def parser() -> argparse.ArgumentParser:
     commands = main.add_subparsers(dest="command", required=True)
     run = commands.add_parser("run", help="build the plant FMU, fly the standard campaign, report")
     run.add_argument("--plant", default=DEFAULT_PLANT, help=f"plant (default {DEFAULT_PLANT})")
-    _output_options(run, "output folder", DEFAULT_OUTPUT)
+    _output_options(run, "output folder", RUN_DEFAULT_OUTPUT)
     run.add_argument("--quick", action="store_true",
                      help="the reduced job: turn35 and zigzag10_10, deep and h/T 1.2, a fifth of "
                           "the training samples, a smaller PMM matrix")
@@ -267,7 +265,7 @@ def parser() -> argparse.ArgumentParser:
                           help="worst replay max|e|/max|y| allowed for a channel (the "
                                "surrogate's motion outputs and speed); repeatable")
     validate.add_argument("--thresholds", help="TOML file with a [max_error] table")
-    _output_options(validate, "report folder", validate_job.DEFAULT_OUTPUT)
+    _output_options(validate, "report folder", VALIDATE_DEFAULT_OUTPUT)
     _campaign_options(validate)
     train = commands.add_parser("train", help="identify a surrogate and export it to ONNX")
     train.add_argument("--plant", help="plant simulated by the recipe, or whose trials --trial "
@@ -307,7 +305,7 @@ def parser() -> argparse.ArgumentParser:
         "check", help="replay the reference experiments an FMU carries (FMI-LS-REF) and report "
                       "pass or fail against its stored results; exit 1 when one fails")
     check.add_argument("fmu", metavar="FMU", help="an FMU built by vesselfmu")
-    check.add_argument("--tolerance", type=float, default=reference_job.DEFAULT_TOLERANCE,
+    check.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                        help="largest difference allowed, relative to each output's largest "
                             "magnitude in the reference (default %(default)g)")
     system = commands.add_parser(
@@ -353,7 +351,7 @@ def parser() -> argparse.ArgumentParser:
                          "FMUs on Dask: one results table, heat maps, report (resumable)")
     campaign.add_argument("spec", help="the campaign file, TOML (docs/campaigns.md)")
     _output_options(campaign, "campaign folder (resumed when it holds an earlier run of the "
-                              "campaign)", campaign_job.DEFAULT_OUTPUT)
+                              "campaign)", CAMPAIGN_DEFAULT_OUTPUT)
     _engine_options(campaign)
     sweep = commands.add_parser(
         "sweep", help="train, build and validate every point of a sweep spec (identifiers x "
@@ -402,6 +400,8 @@ def _csv_header(path) -> list[str]:
 def _trial_source(arguments) -> tuple[plants.Plant | None, VesselDescription | None, str]:
     """Check the trial options of ``train``; (plant or None, vessel or None, what the data
     are)."""
+    from vesselfmu.surrogates.trials import expand_trial_paths
+
     given = [option for option, value in (("--fmu", arguments.fmu),
                                           ("--recipe", arguments.recipe),
                                           ("--samples", arguments.samples),
@@ -475,6 +475,8 @@ def _training_source(arguments) -> tuple[plants.Plant, str]:
 
 
 def _train(arguments) -> None:
+    from vesselfmu.surrogates.training import ONNX_OUTPUT, load_data, save, train_surrogate
+
     make_identifier(arguments.identifier, **dict(arguments.hyper_parameters))  # fail fast
     vessel = parts = None
     if arguments.trials:
@@ -484,6 +486,8 @@ def _train(arguments) -> None:
     check_output(arguments.output, ONNX_OUTPUT, arguments.force)
     print(what, file=sys.stderr, flush=True)
     if arguments.trials:
+        from vesselfmu.surrogates.trials import load_trials  # (scipy.signal)
+
         trials = load_trials(arguments.trials, arguments.validation_trials,
                              water_depth=arguments.water_depth,
                              sample_time=arguments.sample_time)
@@ -547,6 +551,8 @@ def _summary_item(name: str, value) -> str:
 
 
 def _run(arguments) -> None:
+    from vesselfmu.pipelines.main_job import RUN_OUTPUT, job_campaign, run_main_job
+
     plant = plants.get_plant(arguments.plant)
     job_campaign(plant, arguments.manoeuvres, arguments.depth_ratios, arguments.quick)
     check_output(arguments.output, RUN_OUTPUT, arguments.force)
@@ -556,6 +562,9 @@ def _run(arguments) -> None:
 
 
 def _validate_trials(arguments) -> int:
+    from vesselfmu.pipelines import trial_validate_job, validate_job
+    from vesselfmu.surrogates.trials import expand_trial_paths
+
     if len(arguments.fmus) != 1:
         _refuse(f"--trial replays recorded trials on one surrogate FMU; got {len(arguments.fmus)}"
                 f" FMUs ({' '.join(arguments.fmus)})")
@@ -579,6 +588,8 @@ def _validate_trials(arguments) -> int:
 
 
 def _validate(arguments) -> int:
+    from vesselfmu.pipelines import validate_job
+
     if arguments.trials:
         return _validate_trials(arguments)
     if arguments.water_depth is not None:
@@ -616,6 +627,9 @@ def _make_trials(arguments) -> None:
 
 
 def _sweep(arguments) -> None:
+    from vesselfmu.pipelines import sweep_job
+    from vesselfmu.validation.sweep import read_spec
+
     spec = read_spec(arguments.spec)
     sweep_job.check_sweep(spec, arguments.output, arguments.workers, arguments.scheduler,
                           arguments.force)
@@ -630,6 +644,8 @@ def _sweep(arguments) -> None:
 
 
 def _campaign(arguments) -> int:
+    from vesselfmu.pipelines import campaign_job
+
     try:
         document = campaign_job.run_campaign(arguments.spec, arguments.output,
                                              workers=arguments.workers,
@@ -644,6 +660,66 @@ def _campaign(arguments) -> int:
     return 0
 
 
+def _build_surrogate(arguments) -> None:
+    from vesselfmu.fmu_build import native
+    from vesselfmu.fmu_build.builder import build_surrogate_fmu
+    from vesselfmu.pipelines import reference_job
+
+    check_output(arguments.output, FMU_OUTPUT, arguments.force)
+    built = build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native,
+                                force=arguments.force,
+                                platforms=toolchains.parse_platforms(arguments.platforms),
+                                fmi_version=native.parse_fmi_version(arguments.fmi_version))
+    if not arguments.no_references:
+        reference_job.with_references(built, model=arguments.model, progress=_note)
+    print(built)
+
+
+def _build_plant(arguments) -> None:
+    from vesselfmu.fmu_build import native
+    from vesselfmu.fmu_build.builder import build_plant_fmu
+    from vesselfmu.pipelines import reference_job
+
+    plant = plants.get_plant(arguments.plant)
+    built = build_plant_fmu(plant, arguments.output, dict(arguments.parameters),
+                            captive=arguments.captive, native=arguments.native,
+                            force=arguments.force,
+                            platforms=toolchains.parse_platforms(arguments.platforms),
+                            fmi_version=native.parse_fmi_version(arguments.fmi_version))
+    if not (arguments.no_references or arguments.captive):
+        reference_job.with_references(built, progress=_note)
+    print(built)
+
+
+def _host_env(arguments) -> int:
+    from vesselfmu.fmu_build import host_env
+
+    environment = host_env.inspect(arguments.fmu)
+    print("\n".join(environment.lines()))
+    return 1 if environment.missing else 0
+
+
+def _system(arguments) -> None:
+    from vesselfmu.fmu_build.system import write_system
+
+    if len(arguments.fmus) > 2:
+        raise plants.ConfigurationError(
+            f"system takes a vessel FMU and at most one surrogate FMU, got "
+            f"{len(arguments.fmus)} FMUs")
+    print(write_system(arguments.fmus[0], arguments.output,
+                       arguments.fmus[1] if len(arguments.fmus) > 1 else None,
+                       arguments.autopilot, arguments.step, arguments.force,
+                       heading_setpoint=math.radians(arguments.heading),
+                       shaft_speed_setpoint=arguments.shaft_speed,
+                       stop_time=arguments.stop_time, progress=_note))
+
+
+def _check(arguments) -> int:
+    from vesselfmu.pipelines import reference_job
+
+    return 0 if reference_job.check(arguments.fmu, arguments.tolerance) else 1
+
+
 def _command(arguments) -> int:
     if arguments.command == "run":
         _run(arguments)
@@ -652,41 +728,15 @@ def _command(arguments) -> int:
     elif arguments.command == "validate":
         return _validate(arguments)
     elif arguments.command == "build-surrogate":
-        check_output(arguments.output, FMU_OUTPUT, arguments.force)
-        built = build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native,
-                                    force=arguments.force,
-                                    platforms=toolchains.parse_platforms(arguments.platforms),
-                                    fmi_version=native.parse_fmi_version(arguments.fmi_version))
-        if not arguments.no_references:
-            reference_job.with_references(built, model=arguments.model, progress=_note)
-        print(built)
+        _build_surrogate(arguments)
     elif arguments.command == "host-env":
-        environment = host_env.inspect(arguments.fmu)
-        print("\n".join(environment.lines()))
-        return 1 if environment.missing else 0
+        return _host_env(arguments)
     elif arguments.command == "build-plant":
-        plant = plants.get_plant(arguments.plant)
-        built = build_plant_fmu(plant, arguments.output, dict(arguments.parameters),
-                                captive=arguments.captive, native=arguments.native,
-                                force=arguments.force,
-                                platforms=toolchains.parse_platforms(arguments.platforms),
-                                fmi_version=native.parse_fmi_version(arguments.fmi_version))
-        if not (arguments.no_references or arguments.captive):
-            reference_job.with_references(built, progress=_note)
-        print(built)
+        _build_plant(arguments)
     elif arguments.command == "system":
-        if len(arguments.fmus) > 2:
-            raise plants.ConfigurationError(
-                f"system takes a vessel FMU and at most one surrogate FMU, got "
-                f"{len(arguments.fmus)} FMUs")
-        print(write_system(arguments.fmus[0], arguments.output,
-                           arguments.fmus[1] if len(arguments.fmus) > 1 else None,
-                           arguments.autopilot, arguments.step, arguments.force,
-                           heading_setpoint=math.radians(arguments.heading),
-                           shaft_speed_setpoint=arguments.shaft_speed,
-                           stop_time=arguments.stop_time, progress=_note))
+        _system(arguments)
     elif arguments.command == "check":
-        return 0 if reference_job.check(arguments.fmu, arguments.tolerance) else 1
+        return _check(arguments)
     elif arguments.command == "make-trials":
         _make_trials(arguments)
     elif arguments.command == "sweep":

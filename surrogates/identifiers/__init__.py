@@ -3,37 +3,59 @@
 ``make_identifier("mlp-lm", hidden=(10, 8, 5))`` returns an unfitted estimator; unknown names and
 unknown hyper-parameters raise :class:`plants.ConfigurationError` listing what is allowed, and
 impossible values one naming the value and what is allowed.
+
+:data:`IDENTIFIERS` names every identifier without importing any: its class (and the module's
+dependencies, torch for the networks) is imported on the first look-up of its name, so that
+listing or checking names costs nothing.
 """
 
 from __future__ import annotations
 
+import importlib
 import inspect
+from collections.abc import Iterator, Mapping
 
 from vesselfmu.plants import ConfigurationError
 
-from .abkowitz import Abkowitz
 from .base import Identifier
-from .hybrid import Hybrid
-from .lbfgs import MLPLBFGS
-from .linear import LinearStateSpace
-from .lm import MLPLevenbergMarquardt
-from .mdrbfn import MDRBFN
-from .momentum import MLPBackprop, MLPMomentum
-from .relu import ReluMLP
-from .rprop import MLPRprop
 
-IDENTIFIERS: dict[str, type[Identifier]] = {
-    "mdrbfn": MDRBFN,
-    "mlp-lm": MLPLevenbergMarquardt,
-    "mlp-rprop": MLPRprop,
-    "mlp-lbfgs": MLPLBFGS,
-    "mlp-momentum": MLPMomentum,
-    "mlp-bp": MLPBackprop,
-    "mlp-relu": ReluMLP,
-    "linear": LinearStateSpace,
-    "abkowitz": Abkowitz,
-    "hybrid": Hybrid,
-}
+
+class _LazyClasses(Mapping):
+    """A read-only mapping of name -> class from name -> "module:ClassName" (modules of this
+    package), importing each module when its name is first looked up."""
+
+    def __init__(self, locations: dict[str, str]):
+        self._locations = locations
+
+    def __getitem__(self, name: str) -> type[Identifier]:
+        module, _, cls = self._locations[name].partition(":")
+        return getattr(importlib.import_module(f".{module}", __name__), cls)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._locations)
+
+    def __len__(self) -> int:
+        return len(self._locations)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._locations
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self._locations!r})"
+
+
+IDENTIFIERS: Mapping[str, type[Identifier]] = _LazyClasses({
+    "mdrbfn": "mdrbfn:MDRBFN",
+    "mlp-lm": "lm:MLPLevenbergMarquardt",
+    "mlp-rprop": "rprop:MLPRprop",
+    "mlp-lbfgs": "lbfgs:MLPLBFGS",
+    "mlp-momentum": "momentum:MLPMomentum",
+    "mlp-bp": "momentum:MLPBackprop",
+    "mlp-relu": "relu:ReluMLP",
+    "linear": "linear:LinearStateSpace",
+    "abkowitz": "abkowitz:Abkowitz",
+    "hybrid": "hybrid:Hybrid",
+})
 
 
 def hyper_parameter_names(name: str) -> list[str]:

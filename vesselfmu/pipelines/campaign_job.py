@@ -30,8 +30,9 @@ from vesselfmu.validation.campaign_matrix import CampaignSpec, fly_task, read_sp
 from vesselfmu.validation.report import campaign as report
 from vesselfmu.validation.report import common
 
+from .defaults import CAMPAIGN_DEFAULT_OUTPUT as DEFAULT_OUTPUT
+
 CAMPAIGN_OUTPUT = OutputKind("campaign output folder", folder="campaign")
-DEFAULT_OUTPUT = "vesselfmu-campaign"
 TABLE = "results.parquet"
 
 

@@ -36,6 +36,7 @@ from vesselfmu.validation.report import common, pmm, ships, surrogate, vehicles
 from vesselfmu.validation.uncertainty import spread_error_correlation
 
 from .captive_job import run_captive_job
+from .defaults import DEFAULT_PLANT, RUN_DEFAULT_OUTPUT as DEFAULT_OUTPUT
 from .validate_job import surrogate_section
 
 
@@ -85,8 +86,6 @@ QUICK_DEPTH_RATIOS = campaign.QUICK_DEPTH_RATIOS
 QUICK_SAMPLE_FRACTION = 0.2
 QUICK_PMM_MATRIX = {"speeds_kn": (11.0, 16.0), "depth_ratios": (1.2,)}
 
-DEFAULT_PLANT = "tanker"
-DEFAULT_OUTPUT = "vesselfmu-out"
 RUN_OUTPUT = OutputKind("main-job output folder", folder="run")
 
 

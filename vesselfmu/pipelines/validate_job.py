@@ -27,7 +27,6 @@ from vesselfmu.validation.report import common, surrogate
 from vesselfmu.validation.uncertainty import spread_error_correlation
 
 VALIDATION_OUTPUT = OutputKind("validation report folder", folder="validate")
-DEFAULT_OUTPUT = "vesselfmu-validate"
 
 
 @dataclass(frozen=True)

@@ -69,7 +69,12 @@ class Dataset:
     imitated plant's states; the surface-vessel ones by default); ``water_depth`` is the depth
     history of a surface ship (None for craft without a depth input), ``commands`` the plant's
     inputs (None for recorded trials), ``wind`` the true wind (N, 2): speed [m/s] and the
-    direction it comes from [rad, clockwise from north] (None without wind).
+    direction it comes from [rad, clockwise from north] (None without wind). ``state_rates``
+    (N, n_states) is the plant's state rate at each sample under the commands held from it
+    (units of ``states`` per second): a recipe run on the Python plant records it, because the
+    simulation knows it exactly, and training then needs no difference quotients (which err by
+    up to a few per cent where an actuator's rate limit or lag bends its path within a sample);
+    None for recorded trials and for recipes run on an FMU.
     """
 
     time: np.ndarray
@@ -82,6 +87,7 @@ class Dataset:
     state_names: tuple[str, ...] = STATE_NAMES
     run_starts: tuple[int, ...] = (0,)
     wind: np.ndarray | None = None
+    state_rates: np.ndarray | None = None
 
     def __post_init__(self):
         n = len(self.time)
@@ -99,6 +105,9 @@ class Dataset:
             raise ConfigurationError(f"water_depth must have shape ({n},)")
         if self.wind is not None and self.wind.shape != (n, 2):
             raise ConfigurationError(f"wind must have shape ({n}, 2): speed and direction")
+        if self.state_rates is not None and self.state_rates.shape != self.states.shape:
+            raise ConfigurationError(f"state_rates must have the shape of states "
+                                     f"{self.states.shape}, got {self.state_rates.shape}")
         if self.commands is not None and len(self.commands) != n:
             raise ConfigurationError(f"commands must have {n} rows, got {len(self.commands)}")
         for name, values in self._arrays():
@@ -113,6 +122,8 @@ class Dataset:
             arrays.append(("water_depth", self.water_depth))
         if self.wind is not None:
             arrays.append(("wind", self.wind))
+        if self.state_rates is not None:
+            arrays.append(("state_rates", self.state_rates))
         return arrays
 
     def __len__(self) -> int:
@@ -124,7 +135,8 @@ class Dataset:
         return self.states[:, self.state_names.index(name)]
 
     def sha256(self) -> str:
-        """Hash of the samples (time, states, depth if any) and the sample time."""
+        """Hash of the samples (time, states, depth, wind and state rates where given) and the
+        sample time."""
         digest = hashlib.sha256()
         for _, array in self._arrays():
             digest.update(np.ascontiguousarray(array, dtype="<f8").tobytes())
@@ -142,7 +154,8 @@ class Dataset:
                        recipe=self.recipe, commands=rows(self.commands),
                        alignment=self.alignment, state_names=self.state_names,
                        run_starts=(0,) + tuple(r - start for r in self.run_starts
-                                               if start < r < stop), wind=rows(self.wind))
+                                               if start < r < stop), wind=rows(self.wind),
+                       state_rates=rows(self.state_rates))
 
     def runs(self) -> list["Dataset"]:
         """The independent runs, each a dataset of its own."""
@@ -473,21 +486,24 @@ def recipe_commands(name: str, plant: Plant | str = "tanker", **settings) -> np.
 # --------------------------------------------------------------------------- executors
 def run_on_plant(plant: Plant, levels: np.ndarray, sample_time: float, feedback=None,
                  max_step: float = 0.1, parameters: dict | None = None):
-    """(states (samples, n_states), applied inputs (samples, n_inputs)) of the Python plant;
-    row 0 is the start. ``feedback`` turns each row of levels into the inputs applied."""
+    """(states (samples, n_states), applied inputs (samples, n_inputs), state rates (samples,
+    n_states)) of the Python plant; row 0 is the start, the rate of row k is the plant's under
+    the inputs applied from it. ``feedback`` turns each row of levels into the inputs applied."""
     params = plants.base.replace_parameters(plant.default_parameters, parameters or {})
     names = plant.state_names
     applied = np.array(levels, dtype=float)
     state = plant.initial_state(applied[0], params, {})
     if feedback is None:
-        return simulate(plant, params, state, applied[:-1], sample_time, max_step), applied
-    states = np.empty((len(levels), len(names)))
-    for k in range(len(levels)):
-        states[k] = state
-        applied[k] = feedback(levels[k], dict(zip(names, state)))
-        if k + 1 < len(levels):
-            state = advance(plant, params, state, applied[k], sample_time, max_step)
-    return states, applied
+        states = simulate(plant, params, state, applied[:-1], sample_time, max_step)
+    else:
+        states = np.empty((len(levels), len(names)))
+        for k in range(len(levels)):
+            states[k] = state
+            applied[k] = feedback(levels[k], dict(zip(names, state)))
+            if k + 1 < len(levels):
+                state = advance(plant, params, state, applied[k], sample_time, max_step)
+    rates = np.array([plant.derivatives(x, u, params) for x, u in zip(states, applied)])
+    return states, applied, rates
 
 
 def run_on_fmu(fmu_path, levels: np.ndarray, sample_time: float, plant: Plant, feedback=None):
@@ -539,10 +555,12 @@ def make_dataset(recipe: str, plant: Plant | str = "tanker", fmu=None,
     source = {"fmu": Path(fmu).name} if fmu is not None else {"plant": plant.name}
     states = np.concatenate([p[0] for p in parts])
     applied = np.concatenate([p[1] for p in parts])
+    rates = np.concatenate([p[2] for p in parts]) if fmu is None else None
     run_starts = tuple(int(v) for v in np.cumsum([0] + [len(r) for r in runs[:-1]]))
     names = plant.input_names
     return Dataset(time=np.arange(len(states)) * sample_time, states=states,
                    water_depth=applied[:, names.index("water_depth")].copy()
                    if "water_depth" in names else None, sample_time=sample_time,
                    recipe={"name": name, **settings, **source},
-                   commands=applied, state_names=plant.state_names, run_starts=run_starts)
+                   commands=applied, state_names=plant.state_names, run_starts=run_starts,
+                   state_rates=rates)

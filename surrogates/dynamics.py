@@ -8,8 +8,11 @@ kinematics, the actuators with the plant's limits and, for the USV, the current 
 state is part of the state, the surrogate knows what the actuators do within a step; any
 integration step works (fixed-step RK4, as for the plants).
 
-Training targets: mean accelerations between successive samples of each contiguous segment,
-attached to the midpoint state (:func:`midpoint_pairs`); no pair crosses a segment boundary.
+Training targets: where the dataset records the plant's state rates (a recipe run on the Python
+plant), the accelerations at the samples themselves (:func:`rate_pairs`); otherwise (recorded
+trials, a plant FMU) the mean accelerations between successive samples of each contiguous
+segment, attached to the midpoint state (:func:`midpoint_pairs`); no pair crosses a segment
+boundary.
 """
 
 from __future__ import annotations
@@ -51,6 +54,25 @@ def midpoint_pairs(segment: Dataset, vehicle: Vehicle) -> tuple[np.ndarray, np.n
     return vehicle.features(NUMPY, states, environment), targets
 
 
+def rate_pairs(segment: Dataset, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """Features at every sample and the learned accelerations the dataset records there (its
+    ``state_rates``), less the known (kinematic) acceleration."""
+    environment = vehicle.dataset_environment(segment)
+    targets = segment.state_rates[:, :len(vehicle.learned)]
+    known = vehicle.known_acceleration(NUMPY, segment.states, environment)
+    if known is not None:
+        targets = targets - known
+    return vehicle.features(NUMPY, segment.states, environment), targets
+
+
+def training_pairs(segment: Dataset, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """The segment's training pairs: :func:`rate_pairs` where it records state rates, else
+    :func:`midpoint_pairs`."""
+    if segment.state_rates is not None:
+        return rate_pairs(segment, vehicle)
+    return midpoint_pairs(segment, vehicle)
+
+
 def training_arrays(segments, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
     """Features and acceleration targets of a list of segments, concatenated."""
     segments = list(segments)
@@ -61,7 +83,7 @@ def training_arrays(segments, vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]
             raise ConfigurationError(f"the dataset has the states {', '.join(segment.state_names)}"
                                      f"; a {vehicle.plant_name} surrogate needs "
                                      f"{', '.join(vehicle.state_names)}")
-    pairs = [midpoint_pairs(s, vehicle) for s in segments]
+    pairs = [training_pairs(s, vehicle) for s in segments]
     return np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs])
 
 

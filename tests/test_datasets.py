@@ -82,6 +82,26 @@ def test_random_recipe_midpoint_targets_are_the_plants_accelerations():
     assert np.all(worst < 0.01), worst
 
 
+def test_random_recipe_records_the_plants_state_rates_at_the_samples():
+    """Row k of the recorded state rates is the plant's rate at sample k: against the samples'
+    own central differences, where the commands stay constant over both intervals and no run
+    starts, the median error is below 1e-3 of each channel's largest rate (rows shifted by one
+    sample err by ten times that on the velocities)."""
+    data = make_dataset("random", samples=3000, seed=3)
+    rates, states, dt = data.state_rates, data.states, data.sample_time
+    assert rates.shape == states.shape
+    k = np.arange(1, len(states) - 1)
+    steady = (np.all(data.commands[k - 1] == data.commands[k], axis=1)
+              & np.all(data.commands[k + 1] == data.commands[k], axis=1)
+              & ~np.isin(k, data.run_starts) & ~np.isin(k + 1, data.run_starts))
+    central = (states[k + 1] - states[k - 1]) / (2 * dt)
+    scale = np.max(np.abs(rates), axis=0) + 1e-300
+    error = np.median(np.abs(central - rates[k])[steady] / scale, axis=0)
+    shifted = np.median(np.abs(central - rates[k + 1])[steady] / scale, axis=0)
+    assert np.all(error < 1e-3), error
+    assert np.all(shifted[:3] > 10 * error[:3]), (shifted, error)
+
+
 def test_prbs_rudder_is_binary():
     data = make_dataset("prbs", samples=1000)
     assert set(np.round(np.abs(data.commands[:, 0]) / DEG, 9)) == {20.0}

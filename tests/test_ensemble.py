@@ -4,6 +4,7 @@ state and outputs their mean with the spread of u, v and r beside ``in_envelope`
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import onnx
@@ -34,6 +35,20 @@ def ensemble(tmp_path_factory):
     save(trained, model)
     return {"trained": trained, "model": model,
             "python": build_surrogate_fmu(model, folder / "python.fmu"),
+            "native": build_surrogate_fmu(model, folder / "native.fmu", native=True,
+                                          platforms=("linux64",))}
+
+
+@pytest.fixture(scope="module")
+def small_ensemble(tmp_path_factory):
+    """abkowitz members on the quick main job's 6,000 samples, whose depths stop short of
+    h/T = 1.2: there the members extrapolate, each its own way."""
+    folder = tmp_path_factory.mktemp("small_ensemble")
+    trained = train_surrogate("abkowitz", make_dataset("random", samples=6000),
+                              ensemble=MEMBERS)
+    model = folder / "small.onnx"
+    save(trained, model)
+    return {"python": build_surrogate_fmu(model, folder / "python.fmu"),
             "native": build_surrogate_fmu(model, folder / "native.fmu", native=True,
                                           platforms=("linux64",))}
 
@@ -162,17 +177,17 @@ def test_validate_reports_the_spread_beside_the_error_and_their_rank_correlation
         tmp_path / "report" / "report.md").read_text()
 
 
-def test_a_member_that_diverges_is_left_out_and_the_fmu_says_so(ensemble):
-    """The 35 deg turn to port at h/T = 1.2 from 7 m/s: near the turn's lowest speed at the
-    shallow end of the data a member leaves the others (its sway speed runs away). The FMU
+def test_a_member_that_diverges_is_left_out_and_the_fmu_says_so(small_ensemble):
+    """The 35 deg turn to port at h/T = 1.2 from 7 m/s, shallower than the small ensemble's
+    data: a member leaves the others (its sway speed runs away). The FMU
     (pythonfmu and native alike) flies on with the remaining members: every step succeeds, a
-    warning names the member, in_envelope drops to 0 and stays there, and every output stays
-    finite and within the range a ship can have."""
+    warning names the member, in_envelope is 0 from then on (outside the data's depths it is 0
+    from the start), and every output stays finite and within the range a ship can have."""
     depth = 1.2 * 18.46
     names = STATES + ("u_spread", "v_spread", "r_spread", "in_envelope")
     flown = {}
     for kind in ("python", "native"):
-        with FmuFile(ensemble[kind]) as file, file.instance("turn") as fmu:
+        with FmuFile(small_ensemble[kind]) as file, file.instance("turn") as fmu:
             fmu.set({"rudder_command": -np.radians(35.0), "water_depth": depth})
             fmu.initialise({"start_on_equilibrium": False, "initial_surge_speed": APPROACH})
             rows = []
@@ -184,7 +199,9 @@ def test_a_member_that_diverges_is_left_out_and_the_fmu_says_so(ensemble):
         assert len(warnings) >= 1 and "diverged" in warnings[0], kind
         assert np.all(np.isfinite(rows)), kind
         assert np.max(np.abs(rows[:, 1])) < 5.0 and np.max(rows[:, 0]) < 10.0, kind
-        dropped = int(np.argmax(rows[:, -1] == 0.0))
-        assert dropped > 0 and np.all(rows[dropped:, -1] == 0.0), kind
+        # in_envelope 0 from the divergence on (rows[k] is at t = (k + 1) STEP)
+        diverged_at = float(re.search(r"at t = ([0-9.]+) s", warnings[0]).group(1))
+        assert 0 < diverged_at < 1300 * STEP, kind
+        assert np.all(rows[int(round(diverged_at / STEP)) - 1:, -1] == 0.0), kind
         flown[kind] = rows
     assert np.max(np.abs(flown["python"] - flown["native"])) < 1e-9

@@ -67,6 +67,41 @@ def test_abkowitz_recovers_a_known_sparse_model_with_its_standard_errors():
     assert np.std(residual) == pytest.approx(noise, rel=0.05)
 
 
+def test_abkowitz_finds_shallow_water_added_mass_and_a_depth_breakpoint():
+    """A shallow-water model written by hand: each equation's generalised mass grows as
+    1 + mu z, and the hull's sway damping u'v' grows by the hinge max(z - 0.9, 0) below h/T =
+    2.1 (as in van Berlekom and Goddard's tanker); the rudder sees the drift angle. The fit finds
+    the breakpoint within 1 %, the sway equation's mass growth (the large one; the small ones of
+    X and N the depth polynomials may absorb) within 3 %, the drift-angle rudder terms within
+    3 %, and leaves only the noise; with the breakpoint and the added mass switched off the same
+    data leave a residual ten times the noise."""
+    rng = np.random.default_rng(5)
+    x = _prime_inputs(rng, 30000)
+    v, r, d, n, z = (x[:, i] for i in range(5))
+    u, beta = np.sqrt(1.0 - v ** 2), np.arcsin(v)
+    hinge = np.maximum(z - 0.9, 0.0)
+    x_force = -0.02 + 0.3 * v * v + 0.015 * n * n - 0.04 * d * d
+    y_force = (-0.5 * u * v + 0.25 * u * r + 0.08 * n * n * d - 1.1 * np.abs(v) * v
+               - 0.3 * u * v * hinge - 0.2 * n * n * beta * d)
+    n_force = -0.15 * u * v - 0.07 * u * r - 0.04 * n * n * d + 0.1 * n * n * beta * d
+    noise = 1e-5
+    y = np.column_stack([x_force / (1 + 0.05 * z), y_force / (1 + 0.2 * z),
+                         n_force / (1 + 0.04 * z)])
+    y = y + rng.normal(0.0, noise, y.shape)
+    model = make_identifier("abkowitz").fit(x, y, input_names=NAMES)
+    breakpoint = model.summary_["depth_breakpoint"]
+    assert breakpoint is not None and breakpoint["z"] == pytest.approx(0.9, rel=0.01)
+    found = model.coefficients()
+    for name, value in {"Y_vdot_z": 0.2, "Y_nn_betadelta": -0.2, "N_nn_betadelta": 0.1}.items():
+        assert name in found, sorted(found)
+        assert found[name][0] == pytest.approx(value, rel=0.03), (name, found[name])
+    assert any(name.endswith("_s") for name in found if name.startswith("Y_"))
+    assert np.std(y - model.predict(x)) < 1.5 * noise
+    plain = make_identifier("abkowitz", added_mass_depth=False, depth_breakpoint=None).fit(
+        x, y, input_names=NAMES)
+    assert np.std(y - plain.predict(x)) > 10 * noise
+
+
 def test_abkowitz_refuses_a_vehicle_that_is_not_a_ship():
     rng = np.random.default_rng(0)
     with pytest.raises(ConfigurationError, match="prime-system inputs"):
@@ -121,6 +156,23 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
         rates.append(rate[0, :3])
     slope = rates[0] - rates[1]  # (the propeller's side force acts at zero rudder too)
     assert slope[2] > 0 > slope[1]
+    # The linear manoeuvring derivatives at the approach (what a course-unstable ship's zig-zag
+    # hangs on): the model's acceleration slopes in rudder angle, sway speed and yaw rate
+    # against the tanker's own equations at the same states, within 0.5 %.
+    for name, step in (("rudder_angle", np.radians(1.0)), ("v", 0.05), ("r", 2e-4)):
+        index = plant.state_names.index(name)
+        model_slope, plant_slope = [], []
+        for sign in (1.0, -1.0):
+            state = straight.copy()
+            state[index] += sign * step
+            command = np.array([state[plant.state_names.index("rudder_angle")], 80.0, 1000.0])
+            _, rate, _ = session.run(None, {"state": state[None, :], "command": command[None, :],
+                                            "dt": np.zeros((1, 1)), "actuator": actuators})
+            model_slope.append(rate[0, 1:3])
+            plant_slope.append(plant.derivatives(state, command, plant.default_parameters)[1:3])
+        model_slope = model_slope[0] - model_slope[1]
+        plant_slope = plant_slope[0] - plant_slope[1]
+        np.testing.assert_allclose(model_slope, plant_slope, rtol=5e-3, err_msg=name)
 
     native = vesselfmu("build-surrogate", model, "-o", tmp_path / "abk.fmu", "--native",
                        cwd=tmp_path)
@@ -128,15 +180,14 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
 
 
 def test_a_model_whose_free_run_diverges_is_refused_and_nothing_is_written(tmp_path):
-    """abkowitz with every library term kept (no selection: threshold 0) and the powers of z as
-    its only depth factors, on a fifth of the main job's samples, extrapolates out of the
-    envelope in the validation free run: the CLI refuses the model with exit 1 and a message,
-    and writes no file."""
+    """Seed 000's growing RBF network (``mdrbfn``) on a fifth of the main job's samples of
+    ``random`` (hard-over turns, depths to h/T 1.15: far more than seed 000's sine at one depth)
+    leaves the envelope in the test free run: the CLI refuses the model with exit 1 and a
+    message, and writes no file."""
     from tests.command import vesselfmu
     model = tmp_path / "small.onnx"
-    done = vesselfmu("train", "--identifier", "abkowitz", "--recipe", "random", "--samples",
-                     "6000", "--set", "thresholds=[0.0]", "--set", 'depth_terms=["z","zz"]',
-                     "-o", model, cwd=tmp_path)
+    done = vesselfmu("train", "--identifier", "mdrbfn", "--recipe", "random", "--samples",
+                     "6000", "-o", model, cwd=tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "refused" in done.stderr and "diverged" in done.stderr
     assert "Traceback" not in done.stderr

@@ -123,8 +123,15 @@ def test_python_and_native_fmus_equal_the_numpy_free_run(vehicles, plant):
     states = len(get_plant(plant).states)
     reference = free_run(trained.surrogate, python[0, :states], commands, 0.1)
     assert np.max(np.abs(python[:, :states] - reference) / scale[:states]) < 1e-9
-    # The start: actuators at their saturated commands, the surrogate's own steady speed.
-    assert python[0, 0] > 0.3 and np.all(python[:, -1] == 1.0)
+    # The start: actuators at their saturated commands, the surrogate's own steady speed, near
+    # the plant's own; in_envelope says 0 while the surge speed is above the fastest the
+    # training data reached (the recipe's levels seldom last long enough to reach steady speed).
+    craft = get_plant(plant)
+    steady = craft.initial_state(commands[0], craft.default_parameters, {})[0]
+    assert python[0, 0] == pytest.approx(steady, rel=0.05)
+    low, high = trained.surrogate.envelope_[trained.surrogate.vehicle.feature_names[0]]
+    above = python[:, 0] > high + 0.02 * (high - low)  # the FMU's slack on the envelope
+    assert np.all(python[above, -1] == 0.0) and np.any(python[:, -1] == 1.0)
 
 
 @pytest.mark.parametrize("kind", ["python", "native"])

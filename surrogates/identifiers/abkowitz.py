@@ -4,44 +4,67 @@ The surge, sway and yaw accelerations of a rudder- and shaft-driven ship, in the
 the ship layout gives (:class:`surrogates.vehicles.SurfaceShip`: v' = v/U, r' = rL/U, rudder
 angle delta, n' = nL/(60 U), z = T/(h - T); targets u_dot L/U^2, v_dot L/U^2, r_dot L^2/U^2), as
 polynomials in the style of Abkowitz (1964): every monomial up to third order in v', r' and
-delta; the propeller-loading terms n', n'^2, u'n' (thrust) and their products with delta; the
-slipstream terms n'^2 and u'n' times delta^2, delta^3, v' delta and r' delta (the rudder sees
-the propeller race); astern thrust n'|n'| (alone and times delta); the second-order modulus
-(cross-flow drag) terms |v'|v', |v'|r', v'|r'|, |r'|r', alone, times delta, and times n'^2 or
-u'n' and |delta| (the rudder in the race at a drift angle; Norrbin 1970, Fedyaevsky and Sobolev
-1964); each term also times the depth factors ``depth_terms``, products of z and of t = T/h =
-z/(1 + z) (default z, z^2, t, t^2: z grows without bound as the keel nears the bottom, t stays
-in [0, 1) and spans the rational depth dependence of the added masses, 1/(a + b z), that powers
-of z cannot); with wind inputs, the quasi-steady wind features (U_A/U)^2 cos gamma_A, sin
-gamma_A and sin 2 gamma_A (wc1, ws1, ws2; gamma_A the apparent wind angle) in every equation.
-One library for every ship: nothing in it belongs to one plant. u' = u/U = sqrt(1 - v'^2)
-appears only in u'n': alone (and times delta) it is a function of v' that the v' polynomial
-already spans, and keeping it would only split coefficients between aliases.
+delta; the hull's lift at the surge speed u'v', u'r' (u' = u/U = sqrt(1 - v'^2): with the
+U-based prime system the classical Y_uv u v and Y_ur u r are not polynomials in v'); the
+propeller-loading terms n', n'^2, u'n' (thrust) and their products with delta; the slipstream
+terms n'^2 and u'n' times delta^2, delta^3, v' delta and r' delta (the rudder sees the propeller
+race), and times beta delta and |beta| beta |delta| with the drift angle beta = asin(v') (the
+rudder's inflow angle; Inoue et al. 1981, the MMG standard's beta_R); astern thrust n'|n'| (alone
+and times delta); the second-order modulus (cross-flow drag) terms |v'|v', |v'|r', v'|r'|,
+|r'|r', alone, times delta, and times n'^2 or u'n' and |delta| (the rudder in the race at a drift
+angle; Norrbin 1970, Fedyaevsky and Sobolev 1964); each term also times the depth factors
+``depth_terms``, products of z and of t = T/h = z/(1 + z) (default z, z^2, t, t^2: z grows
+without bound as the keel nears the bottom, t stays in [0, 1)); with wind inputs, the
+quasi-steady wind features (U_A/U)^2 cos gamma_A, sin gamma_A and sin 2 gamma_A (wc1, ws1, ws2;
+gamma_A the apparent wind angle) in every equation. One library for every ship: nothing in it
+belongs to one plant. u' alone (and times delta) is left out: a function of v' that the v'
+polynomial already spans.
+
+Shallow water, where the data span depths (z varying by ``DEPTH_SPREAD`` or more):
+- added mass: each equation is m_j(z) a_j = F_j with m_j(z) = 1 + mu_j z (the generalised mass
+  grows as the keel nears the bottom; Clarke 1983, Vantorre 2003): fitted as the regression
+  a_j = F_j - mu_j z a_j, linear in the unknowns, and the model predicts a_j = F_j/(1 + mu_j z).
+  A fitted mu_j < 0 (a mass that falls in shallow water) is refused and the equation refitted
+  without it. Polynomials in z and t cannot span 1/(1 + mu z) for an unknown mu.
+- a depth breakpoint: shallow-water derivatives that set in below a depth (the hull's sway and
+  yaw damping growing once h/T falls below 2 to 3) make the forces a kinked function of depth;
+  the hinge s = max(z - z_s, 0) times the hull's first-order and modulus terms, with z_s where
+  the library with the hinge fits best by least squares (a grid of the data's depths, refined),
+  kept only when it lowers the cross-validated error (``depth_breakpoint``: "auto", a fixed z_s,
+  or None).
+
+The large-drift terms (u'v', u'r' and the drift-angle rudder terms differ from the polynomial's
+at third order in v') and the breakpoint are each kept only where they lower the summed
+cross-validated error of the three equations by ``PARSIMONY`` (10 %): exact accelerations of a
+simulated plant resolve them, noisy trial recordings do not, and there they only add variance.
 
 Term selection: sequentially thresholded least squares (STLSQ, Brunton et al. 2016; the wind
-terms always kept: small in one-step error beside the hull's, but a steady force that a free run
-integrates) per equation on columns scaled to unit RMS, with a small ridge for near-collinear
-columns (u'n' and n'); the threshold per equation is the one of a grid with the lowest mean
-squared error over contiguous blocks of the data held out in turn (cross-validation on segments:
-the rows are the training segments in order). The normal equations are formed once per block, so
-the whole search takes seconds; a general package (pysindy) re-forms them at every iteration and
-reports no standard errors.
+and added-mass terms always kept: small in one-step error beside the hull's, but a steady force
+or a factor on every force that a free run integrates) per equation on columns scaled to unit
+RMS, with a small ridge for near-collinear columns (u'n' and n'); the threshold per equation is
+the one of a grid with the lowest mean squared error over contiguous blocks of the data held out
+in turn (cross-validation on segments: the rows are the training segments in order). The normal
+equations are formed once per block, so the whole search takes seconds; a general package
+(pysindy) re-forms them at every iteration and reports no standard errors.
 
 The coefficients are accelerations per unit term (force coefficients divided by the generalised
 mass, coupled through it), named as in naval architecture: equation X, Y or N, then the term's
-factors (v, r, delta, u, n, |v|, |r|, |delta|), then the depth factor (_z, _zz, _t, _tt), e.g.
-Y_v, N_r, Y_delta, Y_vvr, X_vv, N_nn_delta, Y_v_z, Y_|v|v, N_nn_|v|v|delta|_t. Standard errors
-are ordinary least-squares ones on the selected terms; successive samples are correlated, so
-they are lower bounds.
+factors (v, r, delta, beta, u, n, |v|, |r|, |delta|, |beta|), then the depth factor (_z, _zz,
+_t, _tt, _s), e.g. Y_v, N_r, Y_delta, Y_vvr, X_vv, Y_uv, N_nn_delta, Y_v_z, Y_|v|v, Y_uv_s,
+N_nn_|beta|beta|delta|; the added-mass growth mu_j as X_udot_z, Y_vdot_z, N_rdot_z. Standard
+errors are ordinary least-squares ones on the selected terms; successive samples are correlated,
+so they are lower bounds.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import solve_triangular
+from scipy.optimize import minimize_scalar
 
 from vesselfmu.plants import ConfigurationError
 
@@ -57,23 +80,40 @@ WIND_INPUTS = {"wc1": "wind_cos1_over_U2", "ws1": "wind_sin1_over_U2", "ws2": "w
 EQUATIONS = ("X", "Y", "N")
 MOTION = ("v", "r", "delta")
 MODULUS = ("|v|", "|r|", "|delta|")  # |v'|, |r'|, |delta|
-
+DRIFT = ("beta", "|beta|")  # the drift angle asin(v') and its modulus
+# The generalised mass each equation's added-mass growth belongs to.
+ACCELERATIONS = {"X": "udot", "Y": "vdot", "N": "rdot"}
 
 DEPTH_FACTORS = ("z", "t")  # z = T/(h - T); t = T/h = z/(1 + z), bounded in [0, 1)
+BREAKPOINT = "s"  # the hinge s = max(z - z_s, 0) below the depth breakpoint z_s
+# The hull terms the breakpoint's hinge multiplies: first order and cross-flow drag.
+HULL = (("v",), ("r",), ("u", "v"), ("u", "r"), ("|v|", "v"), ("|v|", "r"), ("|r|", "v"),
+        ("|r|", "r"))
+# Depth-dependent terms need data over a range of depths: z varying by at least this much (the
+# tanker's z is 0.02 at 1000 m, 1 at h/T 2; a mass growth mu z below 0.1 mu is not resolvable).
+DEPTH_SPREAD = 0.1
+BREAKPOINT_CANDIDATES = 40
+# A family of terms (large drift, the breakpoint's hinge) is kept only where it lowers the
+# summed cross-validated error to this fraction of the library's without it.
+PARSIMONY = 0.9
 
 
-def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False
-                 ) -> tuple[tuple[str, ...], ...]:
+def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
+                 breakpoint: bool = False, drift: bool = True) -> tuple[tuple[str, ...], ...]:
     """The terms as tuples of factors (the empty tuple is the constant), depth factor last;
     with ``wind`` the three wind features, alone (the wind acts above the water: no depth
-    factor)."""
+    factor); with ``breakpoint`` the hull terms times the hinge s; with ``drift`` the
+    large-drift terms (u'v', u'r' and the drift-angle rudder terms), which differ from the
+    polynomial's at third order in v' only."""
     motion = [combo for order in range(4)
               for combo in itertools.combinations_with_replacement(MOTION, order)]
+    hull_speed = [("u", "v"), ("u", "r")] if drift else []
     loading = [("n",), ("n", "n"), ("u", "n")]
     propulsion = loading + [p + ("delta",) for p in loading]
-    slipstream = [p + extra for p in (("n", "n"), ("u", "n"))
-                  for extra in (("delta", "delta"), ("delta", "delta", "delta"), ("v", "delta"),
-                                ("r", "delta"))]
+    rudder = [("delta", "delta"), ("delta", "delta", "delta"), ("v", "delta"), ("r", "delta")]
+    if drift:
+        rudder += [("beta", "delta"), ("|beta|", "beta", "|delta|")]
+    slipstream = [p + extra for p in (("n", "n"), ("u", "n")) for extra in rudder]
     # Second-order modulus terms (cross-flow drag: |v|v, |v|r, v|r|, |r|r), alone, with the
     # rudder, and with the propeller loading and |delta| (the rudder in the slipstream at drift).
     modulus = [("|v|", "v"), ("|v|", "r"), ("|r|", "v"), ("|r|", "r")]
@@ -82,36 +122,61 @@ def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False
     # Astern: thrust goes as n|n| (with delta: the rudder in the reversed race); identical to
     # n^2 where the shaft never reverses, and then left out as aliased.
     astern = [("|n|", "n"), ("|n|", "n", "delta")]
-    base = motion + propulsion + slipstream + modulus_terms + astern
+    base = motion + hull_speed + propulsion + slipstream + modulus_terms + astern
     terms = tuple(term + depth for depth in [()] + [tuple(d) for d in depth_terms]
                   for term in base)
+    if breakpoint:
+        terms += tuple(term + (BREAKPOINT,) for term in HULL)
     return terms + (tuple((name,) for name in WIND_INPUTS) if wind else ())
 
 
 def term_name(equation: str, term: tuple[str, ...]) -> str:
-    """Y_vvr, N_delta, X_0 (the constant), Y_v_z, X_nn_delta_zz ..."""
-    depth = [f for f in term if f in DEPTH_FACTORS]
-    factors = [f for f in term if f not in DEPTH_FACTORS]
-    motion = "".join(f for f in factors if f in MOTION + MODULUS)
-    loading = "".join(f for f in factors if f not in MOTION + MODULUS)
-    body = "_".join(p for p in (loading, motion) if p) or "0"
+    """Y_vvr, N_delta, X_0 (the constant), Y_v_z, Y_uv, X_nn_delta_zz, Y_uv_s ..."""
+    depth = [f for f in term if f in DEPTH_FACTORS + (BREAKPOINT,)]
+    factors = [f for f in term if f not in DEPTH_FACTORS + (BREAKPOINT,)]
+    kinematic = MOTION + MODULUS + DRIFT
+    motion = "".join(f for f in factors if f in kinematic)
+    loading = "".join(f for f in factors if f not in kinematic)
+    body = (loading + motion if loading == "u"
+            else "_".join(p for p in (loading, motion) if p) or "0")
     return f"{equation}_{body}" + (f"_{''.join(depth)}" if depth else "")
 
 
-def _base_columns(ops, x, columns: dict):
-    """The library's base variables from the inputs ``x`` (ops backend: numpy or ONNX)."""
+ATAN_TERMS = 12  # of the arctangent's series at |t| <= tan(pi/16): the last is below 1e-17
+
+
+def drift_angle(ops, v):
+    """The drift angle asin(v') [rad] in arithmetic and square roots, the same on every backend
+    (ONNX runtimes have no double-precision Asin): asin x = 2 atan(x / (1 + sqrt(1 - x^2))),
+    the angle halved twice more by atan t = 2 atan(t / (1 + sqrt(1 + t^2))), then the
+    arctangent's series at |t| <= tan(pi/16); accurate to a few units in the last place."""
+    t = v / (ops.sqrt(ops.maximum(1.0 - v * v, 0.0)) + 1.0)
+    for _ in range(2):
+        t = t / (ops.sqrt(t * t + 1.0) + 1.0)
+    square = t * t
+    series = square * 0.0 + (-1.0) ** (ATAN_TERMS - 1) / (2 * ATAN_TERMS - 1)
+    for k in range(ATAN_TERMS - 2, -1, -1):
+        series = series * square + (-1.0) ** k / (2 * k + 1)
+    return t * series * 8.0
+
+
+def _base_columns(ops, x, columns: dict, breakpoint: float | None = None):
+    """The library's base variables from the inputs ``x`` (ops backend: numpy, ONNX, torch)."""
     values = {name: ops.columns(x, index, index + 1) for name, index in columns.items()}
     v = values["v"]
     values["u"] = ops.sqrt(ops.maximum(1.0 - v * v, 0.0))
-    for name in MOTION + ("n",):  # |x| = max(x, -x): an operator every backend has
+    values["beta"] = drift_angle(ops, ops.minimum(ops.maximum(v, -1.0), 1.0))
+    for name in MOTION + ("n", "beta"):  # |x| = max(x, -x): an operator every backend has
         values[f"|{name}|"] = ops.maximum(values[name], -values[name])
     values["t"] = values["z"] / (values["z"] + 1.0)
+    if breakpoint is not None:
+        values[BREAKPOINT] = ops.maximum(values["z"] - breakpoint, 0.0)
     return values
 
 
-def library_columns(ops, x, columns: dict, terms) -> list:
+def library_columns(ops, x, columns: dict, terms, breakpoint: float | None = None) -> list:
     """One (N, 1) column per term, products built once per prefix."""
-    base = _base_columns(ops, x, columns)
+    base = _base_columns(ops, x, columns, breakpoint)
     products = {}
     out = []
     for term in terms:
@@ -151,6 +216,23 @@ def independent_columns(gram: np.ndarray, tolerance: float = 1e-7) -> np.ndarray
     return np.array(kept, dtype=int)
 
 
+@dataclass
+class LibraryFit:
+    """One fit of a library: coefficients (terms, 3) and added-mass growth mu (3,) in physical
+    units, the support, each equation's threshold and cross-validated normalised MSE."""
+
+    terms: tuple
+    breakpoint: float | None
+    coef: np.ndarray
+    added_mass: np.ndarray
+    added_mass_error: np.ndarray
+    support: np.ndarray
+    standard_errors: np.ndarray
+    thresholds: list
+    cv_mse: list
+    aliased: int
+
+
 class Abkowitz(Identifier):
     """Sparse Abkowitz-style polynomial regression of a ship's prime-system accelerations."""
 
@@ -162,10 +244,12 @@ class Abkowitz(Identifier):
     def __init__(self, folds: int = 5, thresholds=(0.0, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3,
                                                    1e-2, 3e-2, 1e-1),
                  ridge: float = 1e-9, iterations: int = 10,
-                 depth_terms=("z", "zz", "t", "tt")):
+                 depth_terms=("z", "zz", "t", "tt"), added_mass_depth: bool = True,
+                 depth_breakpoint="auto"):
         self.folds, self.thresholds, self.ridge, self.iterations = (folds, thresholds, ridge,
                                                                     iterations)
         self.depth_terms = depth_terms
+        self.added_mass_depth, self.depth_breakpoint = added_mass_depth, depth_breakpoint
 
     def _check_hyper_parameters(self):
         check_positive("folds", self.folds, integer=True)
@@ -188,10 +272,18 @@ class Abkowitz(Identifier):
                                for t in grid):
             raise ConfigurationError("thresholds must be a non-empty list of numbers >= 0, got "
                                      f"{self.thresholds!r}")
+        if not isinstance(self.added_mass_depth, bool):
+            raise ConfigurationError("added_mass_depth must be true or false, got "
+                                     f"{self.added_mass_depth!r}")
+        point = self.depth_breakpoint
+        if not (point is None or point == "auto" or (
+                isinstance(point, (int, float)) and not isinstance(point, bool)
+                and math.isfinite(point) and point > 0)):
+            raise ConfigurationError(
+                "depth_breakpoint must be \"auto\" (searched), null (none) or the depth "
+                f"parameter z = T/(h - T) > 0 where the hinge starts, got {point!r}")
 
-    def _design(self, ops, x):
-        return library_columns(ops, x, self.columns_, self.terms_)
-
+    # ------------------------------------------------------------------ fitting
     def _solve(self, gram, moment, support):
         """Ridge solution on the columns in ``support`` (normalised units)."""
         coef = np.zeros(len(moment))
@@ -213,6 +305,163 @@ class Abkowitz(Identifier):
             coef = self._solve(gram, moment, support)
         return coef
 
+    def _select(self, normal, target, kept_always, blocks):
+        """STLSQ of one equation with the threshold chosen by cross-validation on ``blocks``:
+        (coefficients, threshold, CV MSE), all in normalised units."""
+        grams = [(normal[b].T @ normal[b], normal[b].T @ target[b]) for b in blocks]
+        total_gram = sum(g for g, _ in grams)
+        total_moment = sum(m for _, m in grams)
+        scores = []
+        for threshold in self.thresholds:
+            error = 0.0
+            for block, (gram, moment) in zip(blocks, grams):
+                fitted = self._stlsq(total_gram - gram, total_moment - moment, threshold,
+                                     kept_always)
+                error += float(np.sum((normal[block] @ fitted - target[block]) ** 2))
+            scores.append(error / len(target))
+        best = int(np.argmin(scores))
+        return (self._stlsq(total_gram, total_moment, self.thresholds[best], kept_always),
+                float(self.thresholds[best]), scores[best])
+
+    def _fit_library(self, x, y, terms, breakpoint, added_mass, progress=None) -> LibraryFit:
+        """Select and fit ``terms`` (with the hinge at ``breakpoint``; with each equation's
+        added-mass growth where ``added_mass``) on inputs ``x`` and accelerations ``y``."""
+        design = np.hstack(library_columns(NUMPY, x, self.columns_, terms, breakpoint))
+        rms = np.sqrt(np.mean(design ** 2, axis=0))
+        rms = np.where(rms > 0, rms, 1.0)
+        target_rms = np.sqrt(np.mean(y ** 2, axis=0))
+        target_rms = np.where(target_rms > 0, target_rms, 1.0)
+        normal, targets = design / rms, y / target_rms
+        # Terms the data cannot tell from earlier ones (z and z^2 in deep water only, say) are
+        # left out, so that the remaining normal equations are well posed.
+        active = independent_columns(normal.T @ normal)
+        normal = normal[:, active]
+        # The wind terms are never thresholded away: beside the hull's forces they are small in
+        # one-step error, but steady, and a steady yaw moment is what a free run integrates.
+        wind = np.array([terms[i][:1] in [(w,) for w in WIND_INPUTS] for i in active],
+                        dtype=bool)
+        blocks = np.array_split(np.arange(len(x)), self.folds)
+        z = x[:, self.columns_["z"]]
+        coef = np.zeros((len(terms), len(EQUATIONS)))
+        mass, mass_error = np.zeros(len(EQUATIONS)), np.zeros(len(EQUATIONS))
+        errors = np.zeros_like(coef)
+        chosen, cv_mse = [], []
+        for j, equation in enumerate(EQUATIONS):
+            for with_mass in ((True, False) if added_mass else (False,)):
+                columns, kept = normal, wind
+                if with_mass:  # a_j = F_j - mu_j z a_j: the column -z a_j, always kept
+                    extra = -z * y[:, j]
+                    extra_rms = float(np.sqrt(np.mean(extra ** 2)))
+                    columns = np.hstack([normal, (extra / extra_rms)[:, None]])
+                    kept = np.append(wind, True)
+                fitted, threshold, score = self._select(columns, targets[:, j], kept, blocks)
+                if not with_mass:
+                    break
+                mu = fitted[-1] * target_rms[j] / extra_rms
+                if mu >= 0:  # the mass grows in shallow water; else refit without it
+                    mass[j] = mu
+                    fitted = fitted[:-1]
+                    break
+            coef[active, j] = fitted * target_rms[j] / rms[active]
+            chosen.append(threshold)
+            cv_mse.append(score)
+            index = active[fitted != 0]
+            errors[index, j], mass_error[j] = self._standard_errors(
+                design[:, index], y[:, j], coef[index, j], z if mass[j] else None, mass[j])
+            if progress:
+                progress((j + 1) / len(EQUATIONS), f"{equation}: threshold {threshold:g}, "
+                         f"{index.size} terms")
+        return LibraryFit(terms, breakpoint, coef, mass, mass_error, coef != 0, errors, chosen,
+                          cv_mse, len(terms) - len(active))
+
+    def _standard_errors(self, columns, y, coef, z, mu):
+        """OLS standard errors of one equation's coefficients (and of mu where z is given)."""
+        if z is not None:
+            columns = np.hstack([columns, (-z * y)[:, None]])
+            coef = np.append(coef, mu)
+        if not coef.size:
+            return np.zeros(0), 0.0
+        residual = y - columns @ coef
+        variance = float(residual @ residual) / max(len(y) - coef.size, 1)
+        scale = np.sqrt(np.mean(columns ** 2, axis=0))
+        scale = np.where(scale > 0, scale, 1.0)
+        inverse = np.linalg.inv((columns / scale).T @ (columns / scale)
+                                + self.ridge * len(y) * np.eye(coef.size))
+        errors = np.sqrt(np.maximum(np.diag(inverse) * variance, 0.0)) / scale
+        return (errors[:-1], float(errors[-1])) if z is not None else (errors, 0.0)
+
+    def _breakpoint_candidates(self, z):
+        """Depths where a hinge could start: quantiles of the shallow data's z."""
+        shallow = z[z > z.min() + 0.5 * DEPTH_SPREAD]
+        if shallow.size < 10 * len(HULL):
+            return np.zeros(0)
+        return np.unique(np.quantile(shallow, np.linspace(0.02, 0.9, BREAKPOINT_CANDIDATES)))
+
+    def _search_breakpoint(self, x, y, terms, added_mass):
+        """The hinge start z_s at which the library, the added-mass columns and the hinge terms
+        fit ``y`` best by least squares (summed over the equations in normalised units): a grid
+        of the data's depths, refined between the best point's neighbours; None when no depth is
+        a candidate. The normal equations of the library are formed once; each candidate only
+        borders them with its hinge columns."""
+        z = x[:, self.columns_["z"]]
+        candidates = self._breakpoint_candidates(z)
+        if not candidates.size:
+            return None
+        design = np.hstack(library_columns(NUMPY, x, self.columns_, terms))
+        design = design / np.sqrt(np.mean(design ** 2, axis=0)).clip(1e-300)
+        design = design[:, independent_columns(design.T @ design)]
+        targets = y / np.sqrt(np.mean(y ** 2, axis=0)).clip(1e-300)
+        bases = []
+        for j in range(len(EQUATIONS)):
+            base = design
+            if added_mass:
+                extra = -z * targets[:, j]
+                base = np.hstack([design, (extra / np.sqrt(np.mean(extra ** 2)))[:, None]])
+            bases.append((base, base.T @ base, base.T @ targets[:, j]))
+        hull = [term + (BREAKPOINT,) for term in HULL]
+
+        def sse(point: float) -> float:
+            hinge = np.hstack(library_columns(NUMPY, x, self.columns_, hull, point))
+            hinge = hinge / np.sqrt(np.mean(hinge ** 2, axis=0)).clip(1e-300)
+            total = 0.0
+            for j, (base, gram, moment) in enumerate(bases):
+                cross = base.T @ hinge
+                full = np.block([[gram, cross], [cross.T, hinge.T @ hinge]])
+                rhs = np.concatenate([moment, hinge.T @ targets[:, j]])
+                full = full + self.ridge * np.trace(full) / len(full) * np.eye(len(full))
+                total += float(targets[:, j] @ targets[:, j] - rhs @ np.linalg.solve(full, rhs))
+            return total
+
+        scores = [sse(float(point)) for point in candidates]
+        best = int(np.argmin(scores))
+        lower = candidates[max(best - 1, 0)]
+        upper = candidates[min(best + 1, len(candidates) - 1)]
+        if upper > lower:
+            refined = minimize_scalar(sse, bounds=(float(lower), float(upper)), method="bounded",
+                                      options={"xatol": 1e-4 * float(upper)})
+            if refined.fun < scores[best]:
+                return float(refined.x)
+        return float(candidates[best])
+
+    def _per_equation(self, full: LibraryFit, base: LibraryFit, keep) -> LibraryFit:
+        """``full``'s fit of the equations where ``keep``, ``base``'s (a sub-library of it)
+        elsewhere, on ``full``'s terms."""
+        self.large_drift_ = tuple(bool(k) for k in keep)
+        rows = [full.terms.index(term) for term in base.terms]
+        arrays = {name: getattr(full, name).copy() for name in
+                  ("coef", "support", "standard_errors", "added_mass", "added_mass_error")}
+        thresholds, cv_mse = list(full.thresholds), list(full.cv_mse)
+        for j in np.flatnonzero(~np.asarray(keep, dtype=bool)):
+            for name in ("coef", "support", "standard_errors"):
+                arrays[name][:, j] = 0
+                arrays[name][rows, j] = getattr(base, name)[:, j]
+            for name in ("added_mass", "added_mass_error"):
+                arrays[name][j] = getattr(base, name)[j]
+            thresholds[j], cv_mse[j] = base.thresholds[j], base.cv_mse[j]
+        return LibraryFit(full.terms, full.breakpoint, arrays["coef"], arrays["added_mass"],
+                          arrays["added_mass_error"], arrays["support"],
+                          arrays["standard_errors"], thresholds, cv_mse, full.aliased)
+
     def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None):
         self._check_hyper_parameters()
         x, y = self._check_training_data(x, y)
@@ -227,96 +476,92 @@ class Abkowitz(Identifier):
         wind = all(column in names for column in WIND_INPUTS.values())
         self.columns_ = {short: names.index(column) for short, column in
                          {**INPUTS, **(WIND_INPUTS if wind else {})}.items()}
-        self.terms_ = term_library(self.depth_terms, wind)
-        design = np.hstack(self._design(NUMPY, x))
-        rms = np.sqrt(np.mean(design ** 2, axis=0))
-        rms = np.where(rms > 0, rms, 1.0)
-        target_rms = np.sqrt(np.mean(y ** 2, axis=0))
-        target_rms = np.where(target_rms > 0, target_rms, 1.0)
-        normal, targets = design / rms, y / target_rms
-        # Terms the data cannot tell from earlier ones (z and z^2 in deep water only, say) are
-        # left out, so that the remaining normal equations are well posed.
-        active = independent_columns(normal.T @ normal)
-        normal = normal[:, active]
-        # The wind terms are never thresholded away: beside the hull's forces they are small in
-        # one-step error, but steady, and a steady yaw moment is what a free run integrates.
-        kept_always = np.array([self.terms_[i][:1] in [(w,) for w in WIND_INPUTS]
-                                for i in active], dtype=bool)
-        blocks = np.array_split(np.arange(len(x)), self.folds)
-        grams = [(normal[b].T @ normal[b], normal[b].T @ targets[b]) for b in blocks]
-        total_gram = sum(g for g, _ in grams)
-        total_moment = sum(m for _, m in grams)
-        chosen, cv_mse = [], []
-        coef = np.zeros((len(self.terms_), len(EQUATIONS)))
-        for j in range(len(EQUATIONS)):
-            scores = []
-            for threshold in self.thresholds:
-                error = 0.0
-                for block, (gram, moment) in zip(blocks, grams):
-                    fitted = self._stlsq(total_gram - gram, total_moment[:, j] - moment[:, j],
-                                         threshold, kept_always)
-                    error += float(np.sum((normal[block] @ fitted - targets[block, j]) ** 2))
-                scores.append(error / len(x))
-            best = int(np.argmin(scores))
-            chosen.append(float(self.thresholds[best]))
-            cv_mse.append(scores[best])
-            coef[active, j] = self._stlsq(total_gram, total_moment[:, j], self.thresholds[best],
-                                          kept_always)
-            if progress:
-                progress((j + 1) / len(EQUATIONS), f"{EQUATIONS[j]}: threshold "
-                         f"{chosen[-1]:g}, {int(np.count_nonzero(coef[:, j]))} terms")
-        self.coef_ = coef / rms[:, None] * target_rms[None, :]
-        self.support_ = coef != 0
-        self.standard_errors_ = self._standard_errors(design, y)
-        residual = y - design @ self.coef_
+        z = x[:, self.columns_["z"]]
+        depths = float(z.max() - z.min()) >= DEPTH_SPREAD
+        added_mass = self.added_mass_depth and depths
+        report = progress or (lambda fraction, message: None)
+        point = self.depth_breakpoint
+        searched = point == "auto" and depths
+        fixed = None if point in ("auto", None) or not depths else float(point)
+        stages = 3 if searched else 2
+        self.large_drift_ = ()
+
+        def stage(index, label):
+            return lambda f, m: report((index + f) / stages, f"{label}{m}")
+
+        def library(drift, hinge):
+            return term_library(self.depth_terms, wind, hinge, drift)
+
+        # The breakpoint is kept where it lowers the cross-validated error by PARSIMONY; each
+        # equation keeps the large-drift terms only where they lower its own by as much: on
+        # noisy data (recorded trials) they resolve nothing and only add variance to a free run.
+        fit = self._fit_library(x, y, library(True, fixed is not None), fixed, added_mass,
+                                stage(0, ""))
+        if searched:
+            point = self._search_breakpoint(x, y, fit.terms, added_mass)
+            if point is not None:
+                hinged = self._fit_library(x, y, library(True, True), point, added_mass,
+                                           stage(1, "breakpoint, "))
+                if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
+                    fit = hinged
+        base = self._fit_library(x, y, library(False, fit.breakpoint is not None),
+                                 fit.breakpoint, added_mass, stage(stages - 1, "small drift, "))
+        fit = self._per_equation(fit, base, [a < PARSIMONY * b
+                                             for a, b in zip(fit.cv_mse, base.cv_mse)])
+        self.fit_ = fit
+        self.terms_, self.breakpoint_ = fit.terms, fit.breakpoint
+        self.coef_, self.support_, self.standard_errors_ = (fit.coef, fit.support,
+                                                            fit.standard_errors)
+        self.added_mass_ = fit.added_mass
+        residual = y - self._evaluate(NUMPY, x, fit)
         self.summary_ = {
-            "library_terms": len(self.terms_),
-            "aliased_terms": len(self.terms_) - len(active),
-            "selected_terms": {e: int(self.support_[:, j].sum()) for j, e in enumerate(EQUATIONS)},
-            "thresholds": dict(zip(EQUATIONS, chosen)),
-            "cv_mse_normalised": dict(zip(EQUATIONS, cv_mse)),
+            "library_terms": len(fit.terms),
+            "aliased_terms": fit.aliased,
+            "selected_terms": {e: int(fit.support[:, j].sum()) for j, e in enumerate(EQUATIONS)},
+            "thresholds": dict(zip(EQUATIONS, fit.thresholds)),
+            "cv_mse_normalised": dict(zip(EQUATIONS, fit.cv_mse)),
             "train_mse": float(np.mean(residual ** 2)),
+            "large_drift_terms": dict(zip(EQUATIONS, self.large_drift_)),
+            "depth_breakpoint": (None if fit.breakpoint is None else
+                                 {"z": fit.breakpoint, "h_over_T": 1.0 + 1.0 / fit.breakpoint}),
             "coefficients": self.coefficients()}
         return self
 
-    def _standard_errors(self, design, y):
-        errors = np.zeros_like(self.coef_)
-        for j in range(len(EQUATIONS)):
-            index = np.flatnonzero(self.support_[:, j])
-            if not index.size:
-                continue
-            columns = design[:, index]
-            residual = y[:, j] - columns @ self.coef_[index, j]
-            variance = float(residual @ residual) / max(len(y) - index.size, 1)
-            scale = np.sqrt(np.mean(columns ** 2, axis=0))
-            scale = np.where(scale > 0, scale, 1.0)
-            inverse = np.linalg.inv((columns / scale).T @ (columns / scale)
-                                    + self.ridge * len(y) * np.eye(index.size))
-            errors[index, j] = np.sqrt(np.maximum(np.diag(inverse) * variance, 0.0)) / scale
-        return errors
-
     def coefficients(self) -> dict:
-        """Selected coefficient name -> [value, standard error] (prime-system accelerations)."""
+        """Selected coefficient name -> [value, standard error] (prime-system accelerations;
+        the added-mass growth mu_j as X_udot_z, Y_vdot_z, N_rdot_z)."""
         out = {}
         for j, equation in enumerate(EQUATIONS):
             for i in np.flatnonzero(self.support_[:, j]):
                 out[term_name(equation, self.terms_[i])] = [float(self.coef_[i, j]),
                                                             float(self.standard_errors_[i, j])]
+            if self.added_mass_[j]:
+                out[f"{equation}_{ACCELERATIONS[equation]}_z"] = [
+                    float(self.added_mass_[j]), float(self.fit_.added_mass_error[j])]
         return out
 
-    def _selected(self, ops, x):
-        """The selected terms' contribution (N, 3), or None when no term was selected; the
-        same formula for numpy and for the ONNX graph."""
-        used = np.flatnonzero(self.support_.any(axis=1))
+    # ------------------------------------------------------------------ evaluation
+    def _evaluate(self, ops, x, fit: LibraryFit):
+        """The accelerations (N, 3) of ``fit``, or None when it selected no term: the selected
+        terms' forces, divided by each equation's generalised mass 1 + mu_j z; the same formula
+        for numpy, torch and the ONNX graph."""
+        used = np.flatnonzero(fit.support.any(axis=1))
         if not used.size:
-            return None
-        parts = library_columns(ops, x, self.columns_, [self.terms_[i] for i in used])
-        return ops.matmul(ops.concat(*parts) if len(parts) > 1 else parts[0], self.coef_[used])
+            return None if ops is not NUMPY else np.zeros((len(x), len(EQUATIONS)))
+        parts = library_columns(ops, x, self.columns_, [fit.terms[i] for i in used],
+                                fit.breakpoint)
+        forces = ops.matmul(ops.concat(*parts) if len(parts) > 1 else parts[0], fit.coef[used])
+        if not fit.added_mass.any():
+            return forces
+        z = ops.columns(x, self.columns_["z"], self.columns_["z"] + 1)
+        return forces / (z * ops.const(fit.added_mass[None, :]) + 1.0)
+
+    def _selected(self, ops, x):
+        """The fitted model's accelerations on the ``ops`` backend (None: no term selected)."""
+        return self._evaluate(ops, x, self.fit_)
 
     def predict(self, x):
-        x = self._check_predict_input(x)
-        selected = self._selected(NUMPY, x)
-        return np.zeros((len(x), len(EQUATIONS))) if selected is None else selected
+        return self._evaluate(NUMPY, self._check_predict_input(x), self.fit_)
 
     def onnx_forward(self, graph, x: str) -> str:
         from vesselfmu.surrogates.onnx_export import Symbol, SymbolOps

@@ -22,13 +22,12 @@ from vesselfmu.validation import sweep
 from .command import VESSELFMU, cli, vesselfmu
 
 CAMPAIGN = '[campaign]\nmanoeuvres = ["turn35"]\ndepth_ratios = ["deep"]\n'
-# abkowitz with every term kept and the powers of z as its only depth factors trains on 1000
-# samples; on 6000 its validation free run diverges and the model is refused (as `vesselfmu
-# train` refuses it, tests/test_structured.py).
-SPEC = ('identifiers = ["linear", "abkowitz"]\nnative = true\nstep_cost_steps = 500\n'
-        '[hyper_parameters.abkowitz]\nthresholds = [[0.0]]\ndepth_terms = [["z", "zz"]]\n'
-        + CAMPAIGN)
-ABKOWITZ = "abkowitz_depth_terms-z-zz_thresholds-0.0_random"
+# Seed 000's growing RBF network (its default unit budget given, to be recorded) trains on 1000
+# samples; on 6000 its test free run diverges and the model is refused (as `vesselfmu train`
+# refuses it, tests/test_structured.py).
+SPEC = ('identifiers = ["linear", "mdrbfn"]\nnative = true\nstep_cost_steps = 500\n'
+        '[hyper_parameters.mdrbfn]\nmax_units = [100]\n' + CAMPAIGN)
+GROWN = "mdrbfn_max_units-100_random"
 CHANNELS = ("u", "v", "r", "x", "y", "psi", "speed")
 
 
@@ -67,12 +66,11 @@ def swept(tmp_path_factory):
 def test_the_table_has_one_row_per_point_with_its_parameters(swept):
     out = swept.folder / "out"
     rows = {r["name"]: r for r in swept.rows}
-    assert sorted(rows) == [f"{ABKOWITZ}_n1000_s0", f"{ABKOWITZ}_n6000_s0",
-                            "linear_random_n1000_s0", "linear_random_n6000_s0"]
+    assert sorted(rows) == sorted([f"{GROWN}_n1000_s0", f"{GROWN}_n6000_s0",
+                                   "linear_random_n1000_s0", "linear_random_n6000_s0"])
     assert len({r["key"] for r in swept.rows}) == 4
     for row in swept.rows:
-        hyper = ({"depth_terms": ["z", "zz"], "thresholds": [0.0]}
-                 if row["identifier"] == "abkowitz" else {})
+        hyper = {"max_units": 100} if row["identifier"] == "mdrbfn" else {}
         assert json.loads(row["hyper_parameters"]) == hyper
         assert (row["recipe"], row["seed"], row["ensemble"], row["native"]) == \
             ("random", 0, 1, True)
@@ -101,15 +99,15 @@ def test_the_table_has_one_row_per_point_with_its_parameters(swept):
 
 def test_a_refused_training_is_a_row_with_its_reason(swept):
     refused = next(r for r in swept.rows if r["samples"] == 6000 and
-                   r["identifier"] == "abkowitz")
+                   r["identifier"] == "mdrbfn")
     assert refused["status"] == "refused"
     assert "refused" in refused["failure"] and "diverged" in refused["failure"]
     assert refused["onnx"] == refused["fmu"] == "" and refused["runs"] == 0
     assert math.isnan(refused["score_percent"]) and math.isnan(refused["step_cost_us"])
     out = swept.folder / "out"
-    assert not list(out.glob(f"{ABKOWITZ}_n6000*"))
+    assert not list(out.glob(f"{GROWN}_n6000*"))
     report = (out / "report.md").read_text()
-    assert f"`{refused['name']}` (refused): the trained abkowitz model is refused" in report
+    assert f"`{refused['name']}` (refused): the trained mdrbfn model is refused" in report
     assert "1 refused" in swept.resumed.stdout
 
 
@@ -125,7 +123,7 @@ def test_a_resumed_sweep_skips_finished_points(swept):
     assert {r["fmu"] for r in swept.rows if r["fmu"]} <= set(manifest["entries"])
 
 
-VALIDATED = (f"{ABKOWITZ}_n1000_s0", "linear_random_n6000_s0")
+VALIDATED = (f"{GROWN}_n1000_s0", "linear_random_n6000_s0")
 
 
 @pytest.fixture(scope="module")

@@ -294,9 +294,10 @@ class Abkowitz(Identifier):
             coef[index] = np.linalg.solve(block, moment[index])
         return coef
 
-    def _stlsq(self, gram, moment, threshold, kept_always):
+    def _stlsq(self, gram, moment, threshold, kept_always, start):
+        """STLSQ from ``start``, the solution on every column (the same for every threshold)."""
         support = np.ones(len(moment), dtype=bool)
-        coef = self._solve(gram, moment, support)
+        coef = start
         for _ in range(self.iterations):
             kept = (np.abs(coef) >= threshold) | kept_always
             if np.array_equal(kept, support):
@@ -311,16 +312,19 @@ class Abkowitz(Identifier):
         grams = [(normal[b].T @ normal[b], normal[b].T @ target[b]) for b in blocks]
         total_gram = sum(g for g, _ in grams)
         total_moment = sum(m for _, m in grams)
+        every = np.ones(len(total_moment), dtype=bool)
+        folds = [(total_gram - gram, total_moment - moment) for gram, moment in grams]
+        folds = [(gram, moment, self._solve(gram, moment, every)) for gram, moment in folds]
         scores = []
         for threshold in self.thresholds:
             error = 0.0
-            for block, (gram, moment) in zip(blocks, grams):
-                fitted = self._stlsq(total_gram - gram, total_moment - moment, threshold,
-                                     kept_always)
+            for block, (gram, moment, start) in zip(blocks, folds):
+                fitted = self._stlsq(gram, moment, threshold, kept_always, start)
                 error += float(np.sum((normal[block] @ fitted - target[block]) ** 2))
             scores.append(error / len(target))
         best = int(np.argmin(scores))
-        return (self._stlsq(total_gram, total_moment, self.thresholds[best], kept_always),
+        start = self._solve(total_gram, total_moment, every)
+        return (self._stlsq(total_gram, total_moment, self.thresholds[best], kept_always, start),
                 float(self.thresholds[best]), scores[best])
 
     def _fit_library(self, x, y, terms, breakpoint, added_mass, progress=None) -> LibraryFit:

@@ -180,14 +180,14 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
 
 
 def test_a_model_whose_free_run_diverges_is_refused_and_nothing_is_written(tmp_path):
-    """Seed 000's growing RBF network (``mdrbfn``) on a fifth of the main job's samples of
-    ``random`` (hard-over turns, depths to h/T 1.15: far more than seed 000's sine at one depth)
-    leaves the envelope in the test free run: the CLI refuses the model with exit 1 and a
-    message, and writes no file."""
+    """Seed 000's growing RBF network (``mdrbfn``) on 3,000 samples of ``random`` (hard-over
+    turns, depths to h/T 1.15: far more than seed 000's sine at one depth) leaves the envelope in
+    the test free run: the CLI refuses the model with exit 1 and a message, and writes no
+    file."""
     from tests.command import vesselfmu
     model = tmp_path / "small.onnx"
     done = vesselfmu("train", "--identifier", "mdrbfn", "--recipe", "random", "--samples",
-                     "6000", "-o", model, cwd=tmp_path)
+                     "3000", "-o", model, cwd=tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "refused" in done.stderr and "diverged" in done.stderr
     assert "Traceback" not in done.stderr

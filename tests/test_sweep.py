@@ -23,7 +23,7 @@ from .command import VESSELFMU, cli, vesselfmu
 
 CAMPAIGN = '[campaign]\nmanoeuvres = ["turn35"]\ndepth_ratios = ["deep"]\n'
 # Seed 000's growing RBF network (its default unit budget given, to be recorded) trains on 1000
-# samples; on 6000 its test free run diverges and the model is refused (as `vesselfmu train`
+# samples; on 3000 its test free run diverges and the model is refused (as `vesselfmu train`
 # refuses it, tests/test_structured.py).
 SPEC = ('identifiers = ["linear", "mdrbfn"]\nnative = true\nstep_cost_steps = 500\n'
         '[hyper_parameters.mdrbfn]\nmax_units = [100]\n' + CAMPAIGN)
@@ -34,7 +34,7 @@ CHANNELS = ("u", "v", "r", "x", "y", "psi", "speed")
 @dataclass
 class Swept:
     """A sweep run twice into one folder: first on 1000 samples in the command's own process,
-    then resumed on 1000 and 6000 on two local Dask worker processes (2 points, then 4)."""
+    then resumed on 1000 and 3000 on two local Dask worker processes (2 points, then 4)."""
 
     folder: Path
     first: list[dict]
@@ -51,7 +51,7 @@ def _table(folder: Path) -> list[dict]:
 def swept(tmp_path_factory):
     folder = tmp_path_factory.mktemp("sweep")
     runs = []
-    for samples, workers in (("[1000]", "1"), ("[1000, 6000]", "2")):
+    for samples, workers in (("[1000]", "1"), ("[1000, 3000]", "2")):
         (folder / "sweep.toml").write_text(f"samples = {samples}\n" + SPEC)
         done = vesselfmu("sweep", "sweep.toml", "-o", "out", "--workers", workers, cwd=folder)
         assert done.returncode == 0, done.stdout + done.stderr
@@ -66,8 +66,8 @@ def swept(tmp_path_factory):
 def test_the_table_has_one_row_per_point_with_its_parameters(swept):
     out = swept.folder / "out"
     rows = {r["name"]: r for r in swept.rows}
-    assert sorted(rows) == sorted([f"{GROWN}_n1000_s0", f"{GROWN}_n6000_s0",
-                                   "linear_random_n1000_s0", "linear_random_n6000_s0"])
+    assert sorted(rows) == sorted([f"{GROWN}_n1000_s0", f"{GROWN}_n3000_s0",
+                                   "linear_random_n1000_s0", "linear_random_n3000_s0"])
     assert len({r["key"] for r in swept.rows}) == 4
     for row in swept.rows:
         hyper = {"max_units": 100} if row["identifier"] == "mdrbfn" else {}
@@ -98,14 +98,14 @@ def test_the_table_has_one_row_per_point_with_its_parameters(swept):
 
 
 def test_a_refused_training_is_a_row_with_its_reason(swept):
-    refused = next(r for r in swept.rows if r["samples"] == 6000 and
+    refused = next(r for r in swept.rows if r["samples"] == 3000 and
                    r["identifier"] == "mdrbfn")
     assert refused["status"] == "refused"
     assert "refused" in refused["failure"] and "diverged" in refused["failure"]
     assert refused["onnx"] == refused["fmu"] == "" and refused["runs"] == 0
     assert math.isnan(refused["score_percent"]) and math.isnan(refused["step_cost_us"])
     out = swept.folder / "out"
-    assert not list(out.glob(f"{GROWN}_n6000*"))
+    assert not list(out.glob(f"{GROWN}_n3000*"))
     report = (out / "report.md").read_text()
     assert f"`{refused['name']}` (refused): the trained mdrbfn model is refused" in report
     assert "1 refused" in swept.resumed.stdout
@@ -123,7 +123,7 @@ def test_a_resumed_sweep_skips_finished_points(swept):
     assert {r["fmu"] for r in swept.rows if r["fmu"]} <= set(manifest["entries"])
 
 
-VALIDATED = (f"{GROWN}_n1000_s0", "linear_random_n6000_s0")
+VALIDATED = (f"{GROWN}_n1000_s0", "linear_random_n3000_s0")
 
 
 @pytest.fixture(scope="module")

@@ -33,10 +33,11 @@ Shallow water, where the data span depths (z varying by ``DEPTH_SPREAD`` or more
   kept only when it lowers the cross-validated error (``depth_breakpoint``: "auto", a fixed z_s,
   or None).
 
-The large-drift terms (u'v', u'r' and the drift-angle rudder terms differ from the polynomial's
-at third order in v') and the breakpoint are each kept only where they lower the summed
-cross-validated error of the three equations by ``PARSIMONY`` (10 %): exact accelerations of a
-simulated plant resolve them, noisy trial recordings do not, and there they only add variance.
+The breakpoint is kept only where it lowers the summed cross-validated error of the three
+equations by ``PARSIMONY`` (10 %), and each equation keeps the large-drift terms (u'v', u'r' and
+the drift-angle rudder terms, which differ from the polynomial's at third order in v') only where
+they lower its own by as much: exact accelerations of a simulated plant resolve them, noisy trial
+recordings do not, and there they only add variance.
 
 Term selection: sequentially thresholded least squares (STLSQ, Brunton et al. 2016; the wind
 and added-mass terms always kept: small in one-step error beside the hull's, but a steady force
@@ -447,10 +448,10 @@ class Abkowitz(Identifier):
                 return float(refined.x)
         return float(candidates[best])
 
-    def _per_equation(self, full: LibraryFit, base: LibraryFit, keep) -> LibraryFit:
+    @staticmethod
+    def _per_equation(full: LibraryFit, base: LibraryFit, keep) -> LibraryFit:
         """``full``'s fit of the equations where ``keep``, ``base``'s (a sub-library of it)
         elsewhere, on ``full``'s terms."""
-        self.large_drift_ = tuple(bool(k) for k in keep)
         rows = [full.terms.index(term) for term in base.terms]
         arrays = {name: getattr(full, name).copy() for name in
                   ("coef", "support", "standard_errors", "added_mass", "added_mass_error")}
@@ -488,7 +489,6 @@ class Abkowitz(Identifier):
         searched = point == "auto" and depths
         fixed = None if point in ("auto", None) or not depths else float(point)
         stages = 3 if searched else 2
-        self.large_drift_ = ()
 
         def stage(index, label):
             return lambda f, m: report((index + f) / stages, f"{label}{m}")
@@ -510,8 +510,8 @@ class Abkowitz(Identifier):
                     fit = hinged
         base = self._fit_library(x, y, library(False, fit.breakpoint is not None),
                                  fit.breakpoint, added_mass, stage(stages - 1, "small drift, "))
-        fit = self._per_equation(fit, base, [a < PARSIMONY * b
-                                             for a, b in zip(fit.cv_mse, base.cv_mse)])
+        self.large_drift_ = tuple(a < PARSIMONY * b for a, b in zip(fit.cv_mse, base.cv_mse))
+        fit = self._per_equation(fit, base, self.large_drift_)
         self.fit_ = fit
         self.terms_, self.breakpoint_ = fit.terms, fit.breakpoint
         self.coef_, self.support_, self.standard_errors_ = (fit.coef, fit.support,

@@ -10,8 +10,12 @@ both sides, deep, h/T 2.0 and 1.2; KVLCC2: the same in deep water) through
 validation.comparison. Per channel the worst replay max|e|/max|y| over the runs, and the score:
 the mean over u, v, r, x, y, psi of those worst errors (a diverged run scores infinity). The
 identifier with the lowest score is the main job's choice (vesselfmu/pipelines/main_job.py).
-Also the training time, the closed-loop worst relative errors of the tactical diameter and the
-first overshoot and, for the tanker, each surrogate's equivalent coefficient error: the change
+Also the training time; closed loop (each FMU steered by its own controller) the worst errors of
+the advance and tactical diameter [%] and of the first and second overshoots [deg] (issue goals
+0.5 % and 0.3 deg); the same replay and closed-loop figures on an off-design campaign the score
+does not see (``OFF_DESIGN``: other approach speeds, rudder angles, zig-zag angles and depths
+inside the training envelope); and, for the tanker, each surrogate's equivalent coefficient
+error: the change
 of the plant's N_uv (the yaw moment's linear sway term, which with d33 sets the tanker's course
 instability) that gives the surrogate's y error on each zig-zag, from the plant replaying the
 run with N_uv changed by 0.1 % (benchmarks/bench_zigzag_sensitivity.py; y error linear in the
@@ -34,6 +38,7 @@ from vesselfmu.plants import get_plant
 from vesselfmu.plants.base import replace_parameters
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import UnfitModelError, save, train_surrogate
+from vesselfmu.validation.campaign import standard_scenarios
 from vesselfmu.validation.comparison import channels_of, compare
 
 from benchmarks.bench_zigzag_sensitivity import replay_errors
@@ -41,7 +46,31 @@ from benchmarks.results_file import record_output, write_results
 
 SAMPLES = 30000
 SCORED = ("u", "v", "r", "x", "y", "psi")
-INDICES = ("tactical_diameter_per_length", "first_overshoot")
+# Closed-loop indices: the turning circle's per length, compared in percent; the zig-zag's
+# overshoots [deg], compared as the difference in degrees.
+RELATIVE_INDICES = ("advance_per_length", "tactical_diameter_per_length")
+ABSOLUTE_INDICES = ("first_overshoot", "second_overshoot")
+INDICES = RELATIVE_INDICES + ABSOLUTE_INDICES
+INDEX_LABELS = {"advance_per_length": "advance [%]",
+                "tactical_diameter_per_length": "tactical diameter [%]",
+                "first_overshoot": "1st overshoot [deg]", "second_overshoot": "2nd overshoot [deg]"}
+# Off-design runs (approach shaft speed as a fraction of the plant's, depth ratios h/T, None =
+# deep, manoeuvres; each to both sides), inside the recipe's envelope (tanker 30-80 rpm, h/T down
+# to 1.15; KVLCC2 deep only) but named nowhere in the main job's campaign.
+OFF_DESIGN = {
+    "tanker": [(0.75, (None, 1.5), ("turn25", "zigzag15_15")),
+               (0.875, (3.0, 1.3), ("turn15", "zigzag5_5"))],
+    "kvlcc2": [(0.75, (None,), ("turn25", "zigzag15_15")),
+               (0.875, (None,), ("turn15", "zigzag5_5"))],
+}
+
+
+def off_design_campaign(plant) -> list:
+    """(depth ratio, scenario) pairs of ``plant``'s off-design runs (empty if it has none)."""
+    params = plant.default_parameters
+    approach = plant.input_start("shaft_speed_command")
+    return [pair for fraction, ratios, manoeuvres in OFF_DESIGN.get(plant.name, ())
+            for pair in standard_scenarios(params, fraction * approach, ratios, manoeuvres)]
 
 
 SENSITIVITY_COEFFICIENT, SENSITIVITY_CHANGE = "Nuv", 0.001
@@ -78,26 +107,69 @@ def measure(plant, identifier: str, data, plant_fmu, folder: Path, cache: dict) 
         "max_relative_error"] / cache["sensitivity"][label]
         for c in comparisons if (label := f"{c['scenario']} {c['depth_label']}")
         in cache["sensitivity"] and not c["failures"]["replay"]}
-    worst = {c: 0.0 for c in channels_of(plant)}
+    row = {"identifier": identifier, "training_s": training_seconds,
+           **summarise(comparisons, channels_of(plant)),
+           "equivalent_coefficient_error_percent": equivalent}
+    off_design = off_design_campaign(plant)
+    if off_design:
+        row["off_design"] = summarise(compare(
+            plant_fmu, fmu, off_design, plant.default_parameters.length,
+            channels=channels_of(plant), progress=lambda text: None), channels_of(plant))
+    return row
+
+
+def summarise(comparisons, channels) -> dict:
+    """Worst replay errors per channel, the score, the worst closed-loop index errors (percent
+    for :data:`RELATIVE_INDICES`, degrees for :data:`ABSOLUTE_INDICES`; a run whose closed loop
+    failed counts as infinite) and the per-run figures of ``comparisons``."""
+    worst = {c: 0.0 for c in channels}
     for c in comparisons:
         for channel, errors in c["series_errors"].items():
             worst[channel] = max(worst[channel], errors["max_relative_error"])
-    indices = {i: max((abs(c["index_errors"][i]["relative_error_percent"]) for c in comparisons
-                       if i in c["index_errors"]
-                       and c["index_errors"][i]["relative_error_percent"] is not None),
+
+    def index_error(c, name):
+        if c["failures"]["closed_loop"]:
+            return math.inf
+        entry = c["index_errors"].get(name)
+        if entry is None:
+            return None
+        value = (entry["relative_error_percent"] if name in RELATIVE_INDICES
+                 else entry["error"])
+        return None if value is None else abs(value)
+
+    indices = {i: max((e for c in comparisons if (e := index_error(c, i)) is not None),
                       default=None) for i in INDICES}
-    return {"identifier": identifier, "training_s": training_seconds,
-            "worst_replay_percent": worst,
+    return {"worst_replay_percent": worst,
             "score": sum(worst[c] for c in SCORED) / len(SCORED),
-            "equivalent_coefficient_error_percent": equivalent,
-            "worst_index_error_percent": indices,
+            "worst_index_error": indices,
             "diverged": [f"{c['scenario']} {c['depth_label']}" for c in comparisons
                          if c["failures"]["replay"]],
             "runs": [{"scenario": f"{c['scenario']} {c['depth_label']}",
+                      "approach_speed_m_s": c["plant"].run.approach_speed,
                       "fraction_in_envelope": c["fraction_in_envelope"],
                       "replay_max_relative_error": {k: v["max_relative_error"]
-                                                    for k, v in c["series_errors"].items()}}
+                                                    for k, v in c["series_errors"].items()},
+                      "closed_loop_index_error": {i: index_error(c, i) for i in INDICES}}
                      for c in comparisons]}
+
+
+def print_table(entries, key=None) -> None:
+    """The replay and closed-loop table of ``entries`` (of their ``key`` part if given)."""
+    print("| identifier | training [s] | " + " | ".join(SCORED) + " | score | "
+          + " | ".join(INDEX_LABELS[i] for i in INDICES) + " |\n|---|---|"
+          + "---|" * (len(SCORED) + 1 + len(INDICES)))
+    for row in entries:
+        if "refused" in row:
+            print(f"| {row['identifier']} | refused: {row['refused']} |")
+            continue
+        part = row[key] if key else row
+        worst, indices = part["worst_replay_percent"], part["worst_index_error"]
+        cells = [f"{worst[c]:.2f}" for c in SCORED]
+        print(f"| {row['identifier']} | {row['training_s']:.0f} | " + " | ".join(cells)
+              + f" | {part['score']:.2f} | "
+              + " | ".join("n/a" if indices[i] is None else f"{indices[i]:.2f}"
+                           for i in INDICES) + " |"
+              + (f" diverged: {', '.join(part['diverged'])}" if part["diverged"] else ""))
 
 
 def main(argv=None) -> int:
@@ -121,19 +193,17 @@ def main(argv=None) -> int:
     for name, entries in rows.items():
         print(f"\n{name}: worst replay max|e|/max|y| [%] over the campaign; score = mean over "
               f"{', '.join(SCORED)}\n")
-        print("| identifier | training [s] | " + " | ".join(SCORED) + " | score | tactical "
-              "diameter [%] | first overshoot [%] |\n|---|---|" + "---|" * (len(SCORED) + 3))
-        for row in entries:
-            if "refused" in row:
-                print(f"| {row['identifier']} | refused: {row['refused']} |")
-                continue
-            worst, indices = row["worst_replay_percent"], row["worst_index_error_percent"]
-            cells = [f"{worst[c]:.2f}" for c in SCORED]
-            print(f"| {row['identifier']} | {row['training_s']:.0f} | " + " | ".join(cells)
-                  + f" | {row['score']:.2f} | "
-                  + " | ".join("n/a" if indices[i] is None else f"{indices[i]:.2f}"
-                               for i in INDICES) + " |"
-                  + (f" diverged: {', '.join(row['diverged'])}" if row["diverged"] else ""))
+        print_table(entries)
+        if any("off_design" in row for row in entries):
+            runs = next(row["off_design"]["runs"] for row in entries if "off_design" in row)
+            groups = "; ".join(
+                f"{', '.join(manoeuvres)} at {fraction:g} of the approach shaft speed, "
+                + ", ".join("deep" if r is None else f"h/T {r:g}" for r in ratios)
+                for fraction, ratios, manoeuvres in OFF_DESIGN[name])
+            print(f"\n{name}, off-design ({len(runs)} runs, both sides: {groups}): the same "
+                  "figures\n")
+            print_table([row for row in entries if "off_design" in row or "refused" in row],
+                        "off_design")
         equivalents = [row for row in entries if row.get("equivalent_coefficient_error_percent")]
         if equivalents:
             labels = list(equivalents[0]["equivalent_coefficient_error_percent"])

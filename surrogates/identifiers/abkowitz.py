@@ -12,7 +12,9 @@ race), and times beta delta and |beta| beta |delta| with the drift angle beta = 
 rudder's inflow angle; Inoue et al. 1981, the MMG standard's beta_R); astern thrust n'|n'| (alone
 and times delta); the second-order modulus (cross-flow drag) terms |v'|v', |v'|r', v'|r'|,
 |r'|r', alone, times delta, and times n'^2 or u'n' and |delta| (the rudder in the race at a drift
-angle; Norrbin 1970, Fedyaevsky and Sobolev 1964); each term also times the depth factors
+angle; Norrbin 1970, Fedyaevsky and Sobolev 1964); the propeller-race terms ``RACE``: n' times
+the v', r' polynomial (orders 1 to 3) and the single-screw asymmetry |v'|, |r'|, n'|v'|, n'|r'|,
+n'|delta| (deep-water form); each term but these also times the depth factors
 ``depth_terms``, products of z and of t = T/h = z/(1 + z) (default z, z^2, t, t^2: z grows
 without bound as the keel nears the bottom, t stays in [0, 1)); with wind inputs, the
 quasi-steady wind features (U_A/U)^2 cos gamma_A, sin gamma_A and sin 2 gamma_A (wc1, ws1, ws2;
@@ -34,10 +36,12 @@ Shallow water, where the data span depths (z varying by ``DEPTH_SPREAD`` or more
   or None).
 
 The breakpoint is kept only where it lowers the summed cross-validated error of the three
-equations by ``PARSIMONY`` (10 %), and each equation keeps the large-drift terms (u'v', u'r' and
-the drift-angle rudder terms, which differ from the polynomial's at third order in v') only where
-they lower its own by as much: exact accelerations of a simulated plant resolve them, noisy trial
-recordings do not, and there they only add variance.
+equations by ``PARSIMONY`` (10 %), and each equation keeps each of two families, the large-drift
+terms (u'v', u'r' and the drift-angle rudder terms, which differ from the polynomial's at third
+order in v') and the propeller-race terms, only where leaving it out raises its own by as much
+(one refit without each family; a fit without both where an equation keeps neither): exact
+accelerations of a simulated plant resolve them, noisy trial recordings do not, and there they
+only add variance.
 
 Term selection: sequentially thresholded least squares (STLSQ, Brunton et al. 2016; the wind
 and added-mass terms always kept: small in one-step error beside the hull's, but a steady force
@@ -45,8 +49,10 @@ or a factor on every force that a free run integrates) per equation on columns s
 RMS, with a small ridge for near-collinear columns (u'n' and n'); the threshold per equation is
 the one of a grid with the lowest mean squared error over contiguous blocks of the data held out
 in turn (cross-validation on segments: the rows are the training segments in order). The normal
-equations are formed once per block, so the whole search takes seconds; a general package
-(pysindy) re-forms them at every iteration and reports no standard errors.
+equations are formed once per block and library (each equation's added-mass column borders
+them), and each fold's solutions are kept by support, which STLSQ revisits across thresholds, so
+the whole search takes seconds; a general package (pysindy) re-forms them at every iteration and
+reports no standard errors.
 
 The coefficients are accelerations per unit term (force coefficients divided by the generalised
 mass, coupled through it), named as in naval architecture: equation X, Y or N, then the term's
@@ -64,7 +70,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_triangular
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.optimize import minimize_scalar
 
 from vesselfmu.plants import ConfigurationError
@@ -99,13 +105,25 @@ BREAKPOINT_CANDIDATES = 40
 PARSIMONY = 0.9
 
 
+# The propeller race at drift and in a turn: n' times the hull's motion polynomial in v', r'
+# (orders 1-3; the rudder's inflow speed grows with the propeller loading, so does its share of
+# every hull derivative: the Y_v eta-type terms of Strom-Tejsen and Chislett 1966), and the
+# asymmetry of a single-screw ship (flow straightening at the rudder differs by side: the MMG
+# standard's gamma_R for beta_R < 0 and > 0), |v'|, |r'|, n'|v'|, n'|r'|, n'|delta|.
+RACE = tuple(("n",) + combo for order in range(1, 4)
+             for combo in itertools.combinations_with_replacement(("v", "r"), order)) + (
+    ("|v|",), ("|r|",), ("n", "|v|"), ("n", "|r|"), ("n", "|delta|"))
+
+
 def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
-                 breakpoint: bool = False, drift: bool = True) -> tuple[tuple[str, ...], ...]:
+                 breakpoint: bool = False, drift: bool = True,
+                 race: bool = False) -> tuple[tuple[str, ...], ...]:
     """The terms as tuples of factors (the empty tuple is the constant), depth factor last;
     with ``wind`` the three wind features, alone (the wind acts above the water: no depth
     factor); with ``breakpoint`` the hull terms times the hinge s; with ``drift`` the
     large-drift terms (u'v', u'r' and the drift-angle rudder terms), which differ from the
-    polynomial's at third order in v' only."""
+    polynomial's at third order in v' only; with ``race`` the :data:`RACE` terms (in deep-water
+    form: no depth factor)."""
     motion = [combo for order in range(4)
               for combo in itertools.combinations_with_replacement(MOTION, order)]
     hull_speed = [("u", "v"), ("u", "r")] if drift else []
@@ -126,6 +144,8 @@ def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
     base = motion + hull_speed + propulsion + slipstream + modulus_terms + astern
     terms = tuple(term + depth for depth in [()] + [tuple(d) for d in depth_terms]
                   for term in base)
+    if race:
+        terms += RACE
     if breakpoint:
         terms += tuple(term + (BREAKPOINT,) for term in HULL)
     return terms + (tuple((name,) for name in WIND_INPUTS) if wind else ())
@@ -217,6 +237,14 @@ def independent_columns(gram: np.ndarray, tolerance: float = 1e-7) -> np.ndarray
     return np.array(kept, dtype=int)
 
 
+def _bordered(columns, extra, target, gram, moment):
+    """A block (columns, target, Gram, moment) with the column ``extra`` appended."""
+    cross = columns.T @ extra
+    return (np.hstack([columns, extra]), target,
+            np.block([[gram, cross], [cross.T, extra.T @ extra]]),
+            np.append(moment, float(extra[:, 0] @ target)))
+
+
 @dataclass
 class LibraryFit:
     """One fit of a library: coefficients (terms, 3) and added-mass growth mu (3,) in physical
@@ -285,17 +313,27 @@ class Abkowitz(Identifier):
                 f"parameter z = T/(h - T) > 0 where the hinge starts, got {point!r}")
 
     # ------------------------------------------------------------------ fitting
-    def _solve(self, gram, moment, support):
-        """Ridge solution on the columns in ``support`` (normalised units)."""
+    def _solve(self, gram, moment, support, memo=None):
+        """Ridge solution on the columns in ``support`` (normalised units); ``memo`` (a dict)
+        keeps the solutions of one Gram matrix by support, which STLSQ revisits."""
+        key = support.tobytes()
+        if memo is not None and key in memo:
+            return memo[key]
         coef = np.zeros(len(moment))
         index = np.flatnonzero(support)
         if index.size:
             block = gram[np.ix_(index, index)]
             block = block + self.ridge * np.trace(block) / index.size * np.eye(index.size)
-            coef[index] = np.linalg.solve(block, moment[index])
+            try:  # symmetric positive definite: Cholesky, half the work of a general solve
+                coef[index] = cho_solve(cho_factor(block, check_finite=False), moment[index],
+                                        check_finite=False)
+            except np.linalg.LinAlgError:  # lost definiteness to rounding: the general solver
+                coef[index] = np.linalg.solve(block, moment[index])
+        if memo is not None:
+            memo[key] = coef
         return coef
 
-    def _stlsq(self, gram, moment, threshold, kept_always, start):
+    def _stlsq(self, gram, moment, threshold, kept_always, start, memo=None):
         """STLSQ from ``start``, the solution on every column (the same for every threshold)."""
         support = np.ones(len(moment), dtype=bool)
         coef = start
@@ -304,25 +342,26 @@ class Abkowitz(Identifier):
             if np.array_equal(kept, support):
                 break
             support = kept
-            coef = self._solve(gram, moment, support)
+            coef = self._solve(gram, moment, support, memo)
         return coef
 
-    def _select(self, normal, target, kept_always, blocks):
-        """STLSQ of one equation with the threshold chosen by cross-validation on ``blocks``:
+    def _select(self, blocks, kept_always):
+        """STLSQ of one equation with the threshold chosen by cross-validation on ``blocks``, a
+        list of (columns, target, Gram, moment) of contiguous stretches of the data:
         (coefficients, threshold, CV MSE), all in normalised units."""
-        grams = [(normal[b].T @ normal[b], normal[b].T @ target[b]) for b in blocks]
-        total_gram = sum(g for g, _ in grams)
-        total_moment = sum(m for _, m in grams)
+        total_gram = sum(b[2] for b in blocks)
+        total_moment = sum(b[3] for b in blocks)
         every = np.ones(len(total_moment), dtype=bool)
-        folds = [(total_gram - gram, total_moment - moment) for gram, moment in grams]
-        folds = [(gram, moment, self._solve(gram, moment, every)) for gram, moment in folds]
+        folds = [(total_gram - gram, total_moment - moment) for _, _, gram, moment in blocks]
+        folds = [(gram, moment, self._solve(gram, moment, every), {})
+                 for gram, moment in folds]
         scores = []
         for threshold in self.thresholds:
             error = 0.0
-            for block, (gram, moment, start) in zip(blocks, folds):
-                fitted = self._stlsq(gram, moment, threshold, kept_always, start)
-                error += float(np.sum((normal[block] @ fitted - target[block]) ** 2))
-            scores.append(error / len(target))
+            for (columns, target, _, _), (gram, moment, start, memo) in zip(blocks, folds):
+                fitted = self._stlsq(gram, moment, threshold, kept_always, start, memo)
+                error += float(np.sum((columns @ fitted - target) ** 2))
+            scores.append(error / sum(len(b[1]) for b in blocks))
         best = int(np.argmin(scores))
         start = self._solve(total_gram, total_moment, every)
         return (self._stlsq(total_gram, total_moment, self.thresholds[best], kept_always, start),
@@ -345,7 +384,11 @@ class Abkowitz(Identifier):
         # one-step error, but steady, and a steady yaw moment is what a free run integrates.
         wind = np.array([terms[i][:1] in [(w,) for w in WIND_INPUTS] for i in active],
                         dtype=bool)
-        blocks = np.array_split(np.arange(len(x)), self.folds)
+        # Contiguous blocks (views, not copies) and their Gram matrices, formed once: each
+        # equation's added-mass column only borders them.
+        edges = np.linspace(0, len(x), self.folds + 1).astype(int)
+        stretches = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+        grams = [normal[s].T @ normal[s] for s in stretches]
         z = x[:, self.columns_["z"]]
         coef = np.zeros((len(terms), len(EQUATIONS)))
         mass, mass_error = np.zeros(len(EQUATIONS)), np.zeros(len(EQUATIONS))
@@ -353,13 +396,17 @@ class Abkowitz(Identifier):
         chosen, cv_mse = [], []
         for j, equation in enumerate(EQUATIONS):
             for with_mass in ((True, False) if added_mass else (False,)):
-                columns, kept = normal, wind
+                target, kept = targets[:, j], wind
+                blocks = [(normal[s], target[s], gram, normal[s].T @ target[s])
+                          for s, gram in zip(stretches, grams)]
                 if with_mass:  # a_j = F_j - mu_j z a_j: the column -z a_j, always kept
                     extra = -z * y[:, j]
                     extra_rms = float(np.sqrt(np.mean(extra ** 2)))
-                    columns = np.hstack([normal, (extra / extra_rms)[:, None]])
+                    extra = (extra / extra_rms)[:, None]
+                    blocks = [_bordered(columns, extra[s], target, gram, moment)
+                              for s, (columns, target, gram, moment) in zip(stretches, blocks)]
                     kept = np.append(wind, True)
-                fitted, threshold, score = self._select(columns, targets[:, j], kept, blocks)
+                fitted, threshold, score = self._select(blocks, kept)
                 if not with_mass:
                     break
                 mu = fitted[-1] * target_rms[j] / extra_rms
@@ -449,20 +496,22 @@ class Abkowitz(Identifier):
         return float(candidates[best])
 
     @staticmethod
-    def _per_equation(full: LibraryFit, base: LibraryFit, keep) -> LibraryFit:
-        """``full``'s fit of the equations where ``keep``, ``base``'s (a sub-library of it)
-        elsewhere, on ``full``'s terms."""
-        rows = [full.terms.index(term) for term in base.terms]
+    def _per_equation(full: LibraryFit, chosen) -> LibraryFit:
+        """Equation j as ``chosen[j]`` fitted it (each a fit of a sub-library of ``full``'s
+        terms, ``full`` itself included), on ``full``'s terms."""
         arrays = {name: getattr(full, name).copy() for name in
                   ("coef", "support", "standard_errors", "added_mass", "added_mass_error")}
         thresholds, cv_mse = list(full.thresholds), list(full.cv_mse)
-        for j in np.flatnonzero(~np.asarray(keep, dtype=bool)):
+        for j, fit in enumerate(chosen):
+            if fit is full:
+                continue
+            rows = [full.terms.index(term) for term in fit.terms]
             for name in ("coef", "support", "standard_errors"):
                 arrays[name][:, j] = 0
-                arrays[name][rows, j] = getattr(base, name)[:, j]
+                arrays[name][rows, j] = getattr(fit, name)[:, j]
             for name in ("added_mass", "added_mass_error"):
-                arrays[name][j] = getattr(base, name)[j]
-            thresholds[j], cv_mse[j] = base.thresholds[j], base.cv_mse[j]
+                arrays[name][j] = getattr(fit, name)[j]
+            thresholds[j], cv_mse[j] = fit.thresholds[j], fit.cv_mse[j]
         return LibraryFit(full.terms, full.breakpoint, arrays["coef"], arrays["added_mass"],
                           arrays["added_mass_error"], arrays["support"],
                           arrays["standard_errors"], thresholds, cv_mse, full.aliased)
@@ -488,30 +537,43 @@ class Abkowitz(Identifier):
         point = self.depth_breakpoint
         searched = point == "auto" and depths
         fixed = None if point in ("auto", None) or not depths else float(point)
-        stages = 3 if searched else 2
+        stages = 5 if searched else 4
 
         def stage(index, label):
             return lambda f, m: report((index + f) / stages, f"{label}{m}")
 
-        def library(drift, hinge):
-            return term_library(self.depth_terms, wind, hinge, drift)
+        def library(drift, race, hinge):
+            return term_library(self.depth_terms, wind, hinge, drift, race)
 
-        # The breakpoint is kept where it lowers the cross-validated error by PARSIMONY; each
-        # equation keeps the large-drift terms only where they lower its own by as much: on
-        # noisy data (recorded trials) they resolve nothing and only add variance to a free run.
-        fit = self._fit_library(x, y, library(True, fixed is not None), fixed, added_mass,
+        fit = self._fit_library(x, y, library(True, True, fixed is not None), fixed, added_mass,
                                 stage(0, ""))
         if searched:
             point = self._search_breakpoint(x, y, fit.terms, added_mass)
             if point is not None:
-                hinged = self._fit_library(x, y, library(True, True), point, added_mass,
+                hinged = self._fit_library(x, y, library(True, True, True), point, added_mass,
                                            stage(1, "breakpoint, "))
                 if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
                     fit = hinged
-        base = self._fit_library(x, y, library(False, fit.breakpoint is not None),
-                                 fit.breakpoint, added_mass, stage(stages - 1, "small drift, "))
-        self.large_drift_ = tuple(a < PARSIMONY * b for a, b in zip(fit.cv_mse, base.cv_mse))
-        fit = self._per_equation(fit, base, self.large_drift_)
+        # Each equation keeps the large-drift and the propeller-race terms only where leaving
+        # the family out raises its cross-validated error beyond 1/PARSIMONY of the full
+        # library's: on noisy data (recorded trials) they resolve nothing and only add variance
+        # to a free run.
+        hinge, point = fit.breakpoint is not None, fit.breakpoint
+        fits = {(True, True): fit}
+        for index, (drift, race) in enumerate(((False, True), (True, False))):
+            fits[drift, race] = self._fit_library(
+                x, y, library(drift, race, hinge), point, added_mass,
+                stage(stages - 3 + index, "small drift, " if race else "no propeller race, "))
+        self.large_drift_ = tuple(a < PARSIMONY * b for a, b in
+                                  zip(fit.cv_mse, fits[False, True].cv_mse))
+        self.propeller_race_ = tuple(a < PARSIMONY * b for a, b in
+                                     zip(fit.cv_mse, fits[True, False].cv_mse))
+        kept = list(zip(self.large_drift_, self.propeller_race_))
+        if (False, False) in kept:
+            fits[False, False] = self._fit_library(x, y, library(False, False, hinge), point,
+                                                   added_mass, stage(stages - 1, "classic, "))
+        report(1.0, "families chosen")
+        fit = self._per_equation(fit, [fits[k] for k in kept])
         self.fit_ = fit
         self.terms_, self.breakpoint_ = fit.terms, fit.breakpoint
         self.coef_, self.support_, self.standard_errors_ = (fit.coef, fit.support,
@@ -526,6 +588,7 @@ class Abkowitz(Identifier):
             "cv_mse_normalised": dict(zip(EQUATIONS, fit.cv_mse)),
             "train_mse": float(np.mean(residual ** 2)),
             "large_drift_terms": dict(zip(EQUATIONS, self.large_drift_)),
+            "propeller_race_terms": dict(zip(EQUATIONS, self.propeller_race_)),
             "depth_breakpoint": (None if fit.breakpoint is None else
                                  {"z": fit.breakpoint, "h_over_T": 1.0 + 1.0 / fit.breakpoint}),
             "coefficients": self.coefficients()}

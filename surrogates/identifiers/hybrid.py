@@ -1,8 +1,9 @@
 """``hybrid``: the ``abkowitz`` regression plus a tanh MLP (L-BFGS) on its residual accelerations.
 
 The structured model carries what a polynomial library can say about the ship; the network
-learns what it cannot (for KVLCC2 the MMG rudder-propeller interaction, for any ship the
-non-polynomial |v|v-type terms), on the same prime-system inputs, standard-scaled for the
+learns what it cannot (for KVLCC2 what the propeller-race terms leave of the MMG rudder's
+inflow: the square root of the thrust loading, the wake's dependence on the drift angle), on the
+same prime-system inputs, standard-scaled for the
 network alone. Model selection of the network (early stopping, free-run monitor) scores the
 whole hybrid. One ONNX step graph: the library terms, the network and their sum.
 """

@@ -353,16 +353,73 @@ def _prescribed_free_run(predict, segment: Dataset, vehicle: Vehicle) -> np.ndar
     return out
 
 
+def _prescribed_free_runs(predict, segments, vehicle: Vehicle) -> list[np.ndarray]:
+    """:func:`_prescribed_free_run` of every segment, those of one sample time flown side by
+    side (one model call per RK4 stage for all of them: the model's cost per call, not per row,
+    dominates a single state's step); the same arithmetic row by row. A segment that diverges
+    is NaN from there on; a math domain error falls back to one segment at a time."""
+    runs: list = [None] * len(segments)
+    groups: dict = {}
+    for index, segment in enumerate(segments):
+        groups.setdefault(segment.sample_time, []).append(index)
+    motion = vehicle.actuator_slice.start
+    for h, members in groups.items():
+        group = [segments[i] for i in members]
+        environments = [vehicle.dataset_environment(s) for s in group]
+        if any(e is None for e in environments) and any(e is not None for e in environments):
+            for i in members:
+                runs[i] = _prescribed_free_run(predict, segments[i], vehicle)
+            continue
+        lengths = np.array([len(s) for s in group])
+        longest = int(lengths.max())
+
+        def padded(rows):  # (S, longest, columns), each segment held at its last row
+            return np.stack([np.concatenate([r, np.repeat(r[-1:], longest - len(r), axis=0)])
+                             for r in rows])
+
+        actuators = padded([s.states[:, vehicle.actuator_slice] for s in group])
+        environment = None if environments[0] is None else padded(environments)
+        state = np.stack([s.states[0, :motion] for s in group])
+        out = np.full((len(group), longest, motion), np.nan)
+        out[:, 0] = state
+        alive = np.ones(len(group), dtype=bool)
+
+        def rate(s, act, env):
+            full = np.concatenate([s, act], axis=1)
+            return vehicle.motion_rate(NUMPY, full, env, predict(vehicle.features(NUMPY, full,
+                                                                                  env)))
+
+        try:
+            with np.errstate(all="ignore"):
+                for k in range(longest - 1):
+                    ends = ((None, None) if environment is None else
+                            (environment[:, k], environment[:, k + 1]))
+                    stepped = interpolated_rk4_step(rate, state, actuators[:, k],
+                                                    actuators[:, k + 1], *ends, h)
+                    alive &= np.all(np.isfinite(stepped), axis=1)
+                    write = alive & (k + 1 < lengths)
+                    out[write, k + 1] = stepped[write]
+                    state = np.where(alive[:, None], stepped, state)
+        except ValueError:  # math domain errors of a diverged state: one segment at a time
+            for i in members:
+                runs[i] = _prescribed_free_run(predict, segments[i], vehicle)
+            continue
+        for row, (i, length) in enumerate(zip(members, lengths)):
+            runs[i] = out[row, :length]
+    return runs
+
+
 def free_run_error(predict, segments, vehicle: Vehicle) -> float:
     """Mean NRMSE (by range) of the non-actuator states in free run over the segments (inf if
     diverged). ``predict`` is one model's map or a list of them (an ensemble: each member runs
     on its own state, the error is that of the members' mean)."""
     predicts = list(predict) if isinstance(predict, (list, tuple)) else [predict]
+    segments = list(segments)
     errors = []
     motion = vehicle.actuator_slice.start
-    for segment in segments:
-        simulated = np.mean([_prescribed_free_run(p, segment, vehicle) for p in predicts],
-                            axis=0)
+    runs = [_prescribed_free_runs(p, segments, vehicle) for p in predicts]
+    for index, segment in enumerate(segments):
+        simulated = np.mean([member[index] for member in runs], axis=0)
         if not np.all(np.isfinite(simulated)):
             return math.inf
         truth = segment.states[:, :motion]

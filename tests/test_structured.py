@@ -112,6 +112,48 @@ def test_abkowitz_refuses_a_vehicle_that_is_not_a_ship():
             rng.normal(size=(100, 6)), rng.normal(size=(100, 3)), input_names=NAMES)
 
 
+def test_numpy_torch_and_onnx_evaluate_the_same_library():
+    """The library (drift angle, propeller-race and modulus terms included) is one formula on
+    three backends: numpy (a free run's few rows gathered, a training set's column by column),
+    torch (trajectory training) and the ONNX graph; the drift angle's arithmetic against
+    numpy's arcsin."""
+    import torch
+    from vesselfmu.surrogates.identifiers.abkowitz import (
+        GATHERED_ROWS, RACE, drift_angle, library_columns, library_matrix, term_library)
+    from onnx import TensorProto, helper
+    from vesselfmu.surrogates.onnx_export import Graph
+    from vesselfmu.surrogates.rollout import TORCH
+    from vesselfmu.surrogates.vehicles import NUMPY
+    v = np.linspace(-0.999, 0.999, 2001)
+    assert np.max(np.abs(drift_angle(TORCH, torch.tensor(v)).numpy() - np.arcsin(v))) < 1e-15
+    rng = np.random.default_rng(4)
+    x = _prime_inputs(rng, 50)
+    x[:, 0] = rng.uniform(-0.9, 0.9, 50)  # drift angles to 64 deg
+    columns = {short: NAMES.index(name) for short, name in INPUTS.items()}
+    terms = term_library(race=True, breakpoint=True)
+    assert set(RACE) <= set(terms)
+    gathered = library_matrix(NUMPY, x, columns, terms, 0.5)
+    one_by_one = np.hstack(library_columns(NUMPY, x, columns, terms, 0.5))
+    assert len(x) <= GATHERED_ROWS and np.array_equal(gathered, one_by_one)
+    through_torch = library_matrix(TORCH, torch.tensor(x), columns, terms, 0.5).numpy()
+    assert np.allclose(through_torch, gathered, rtol=1e-13, atol=1e-15)
+    big = np.repeat(x, 7, axis=0)  # beyond the gathered size: column by column
+    assert np.array_equal(library_matrix(NUMPY, big, columns, terms, 0.5)[::7], gathered)
+    y = rng.normal(size=(400, 3))
+    model = make_identifier("abkowitz").fit(_prime_inputs(rng, 400), y, input_names=NAMES)
+    graph = Graph()
+    output = model.onnx_forward(graph, "x")
+    proto = helper.make_model(helper.make_graph(
+        graph.nodes, "library", [helper.make_tensor_value_info("x", TensorProto.DOUBLE,
+                                                               [None, len(NAMES)])],
+        [helper.make_tensor_value_info(output, TensorProto.DOUBLE, [None, 3])],
+        graph.initializers), opset_imports=[helper.make_opsetid("", 17)])
+    session = ort.InferenceSession(proto.SerializeToString(), providers=["CPUExecutionProvider"])
+    (through_onnx,) = session.run(None, {"x": x})
+    expected = model.predict(x)  # a random target: large coefficients, rounding relative
+    assert np.max(np.abs(through_onnx - expected)) <= 1e-12 * np.max(np.abs(expected))
+
+
 def test_library_inputs_are_the_ship_layouts_network_inputs():
     from vesselfmu.plants import get_plant
     from vesselfmu.surrogates.vehicles import vehicle_of

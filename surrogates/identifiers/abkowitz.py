@@ -65,6 +65,7 @@ so they are lower bounds.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -167,10 +168,13 @@ ATAN_TERMS = 12  # of the arctangent's series at |t| <= tan(pi/16): the last is 
 
 
 def drift_angle(ops, v):
-    """The drift angle asin(v') [rad] in arithmetic and square roots, the same on every backend
-    (ONNX runtimes have no double-precision Asin): asin x = 2 atan(x / (1 + sqrt(1 - x^2))),
-    the angle halved twice more by atan t = 2 atan(t / (1 + sqrt(1 + t^2))), then the
-    arctangent's series at |t| <= tan(pi/16); accurate to a few units in the last place."""
+    """The drift angle asin(v') [rad]: numpy's arcsin with numpy; on the other backends in
+    arithmetic and square roots (ONNX runtimes have no double-precision Asin): asin x =
+    2 atan(x / (1 + sqrt(1 - x^2))), the angle halved twice more by atan t = 2 atan(t / (1 +
+    sqrt(1 + t^2))), then the arctangent's series at |t| <= tan(pi/16); accurate to a few units
+    in the last place, as numpy's."""
+    if ops is NUMPY:
+        return np.arcsin(v)
     t = v / (ops.sqrt(ops.maximum(1.0 - v * v, 0.0)) + 1.0)
     for _ in range(2):
         t = t / (ops.sqrt(t * t + 1.0) + 1.0)
@@ -210,6 +214,36 @@ def library_columns(ops, x, columns: dict, terms, breakpoint: float | None = Non
                 products[prefix] = factor if length == 1 else products[prefix[:-1]] * factor
         out.append(products[term])
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _factor_index(terms: tuple, factors: tuple) -> np.ndarray:
+    """(terms, longest term) indices into ``factors`` + a column of ones (the padding)."""
+    index = np.full((len(terms), max((len(t) for t in terms), default=0) or 1), len(factors))
+    for row, term in enumerate(terms):
+        index[row, :len(term)] = [factors.index(f) for f in term]
+    return index
+
+
+# Up to this many rows, numpy evaluates the library as one gathered product (a free run's
+# batch); a training set's columns are built one by one (the gathered table would hold every
+# factor of every term).
+GATHERED_ROWS = 256
+
+
+def library_matrix(ops, x, columns: dict, terms, breakpoint: float | None = None):
+    """The (N, terms) design of ``terms``: for a few rows with numpy one product over a gathered
+    table of the base variables (the factors multiplied in the order of
+    :func:`library_columns`, so the same numbers, in a fraction of the operations a free run's
+    step pays per call); otherwise (and on ONNX, torch) the concatenated columns."""
+    terms = tuple(terms)
+    if ops is not NUMPY or len(x) > GATHERED_ROWS:
+        parts = library_columns(ops, x, columns, terms, breakpoint)
+        return ops.concat(*parts) if len(parts) > 1 else parts[0]
+    base = _base_columns(ops, x, columns, breakpoint)
+    factors = tuple(sorted({f for term in terms for f in term}))
+    table = np.hstack([base[f] for f in factors] + [np.ones((len(x), 1))])
+    return np.prod(table[:, _factor_index(terms, factors)], axis=2)
 
 
 def independent_columns(gram: np.ndarray, tolerance: float = 1e-7) -> np.ndarray:
@@ -370,7 +404,7 @@ class Abkowitz(Identifier):
     def _fit_library(self, x, y, terms, breakpoint, added_mass, progress=None) -> LibraryFit:
         """Select and fit ``terms`` (with the hinge at ``breakpoint``; with each equation's
         added-mass growth where ``added_mass``) on inputs ``x`` and accelerations ``y``."""
-        design = np.hstack(library_columns(NUMPY, x, self.columns_, terms, breakpoint))
+        design = library_matrix(NUMPY, x, self.columns_, terms, breakpoint)
         rms = np.sqrt(np.mean(design ** 2, axis=0))
         rms = np.where(rms > 0, rms, 1.0)
         target_rms = np.sqrt(np.mean(y ** 2, axis=0))
@@ -459,7 +493,7 @@ class Abkowitz(Identifier):
         candidates = self._breakpoint_candidates(z)
         if not candidates.size:
             return None
-        design = np.hstack(library_columns(NUMPY, x, self.columns_, terms))
+        design = library_matrix(NUMPY, x, self.columns_, terms)
         design = design / np.sqrt(np.mean(design ** 2, axis=0)).clip(1e-300)
         design = design[:, independent_columns(design.T @ design)]
         targets = y / np.sqrt(np.mean(y ** 2, axis=0)).clip(1e-300)
@@ -473,7 +507,7 @@ class Abkowitz(Identifier):
         hull = [term + (BREAKPOINT,) for term in HULL]
 
         def sse(point: float) -> float:
-            hinge = np.hstack(library_columns(NUMPY, x, self.columns_, hull, point))
+            hinge = library_matrix(NUMPY, x, self.columns_, hull, point)
             hinge = hinge / np.sqrt(np.mean(hinge ** 2, axis=0)).clip(1e-300)
             total = 0.0
             for j, (base, gram, moment) in enumerate(bases):
@@ -615,9 +649,9 @@ class Abkowitz(Identifier):
         used = np.flatnonzero(fit.support.any(axis=1))
         if not used.size:
             return None if ops is not NUMPY else np.zeros((len(x), len(EQUATIONS)))
-        parts = library_columns(ops, x, self.columns_, [fit.terms[i] for i in used],
+        design = library_matrix(ops, x, self.columns_, [fit.terms[i] for i in used],
                                 fit.breakpoint)
-        forces = ops.matmul(ops.concat(*parts) if len(parts) > 1 else parts[0], fit.coef[used])
+        forces = ops.matmul(design, fit.coef[used])
         if not fit.added_mass.any():
             return forces
         z = ops.columns(x, self.columns_["z"], self.columns_["z"] + 1)

@@ -9,17 +9,20 @@ flown against the plant FMU on the main job's campaign (tanker: turn35, zig-zag 
 both sides, deep, h/T 2.0 and 1.2; KVLCC2: the same in deep water) through
 validation.comparison. Per channel the worst replay max|e|/max|y| over the runs, and the score:
 the mean over u, v, r, x, y, psi of those worst errors (a diverged run scores infinity). The
-identifier with the lowest score is the main job's choice (vesselfmu/pipelines/main_job.py).
+main job's choice (vesselfmu/pipelines/main_job.py) is the identifier whose worse score, of the
+campaign's and the off-design campaign's, is lowest (a surrogate for the whole envelope, not
+for the runs it was chosen on); scores within ``TIE`` (10 %) of the lowest are a tie, which
+the shortest training wins (the simpler model: a 10 % difference in a score of a few
+hundredths of a percent is nothing a bridge simulator sees).
 Also the training time; closed loop (each FMU steered by its own controller) the worst errors of
 the advance and tactical diameter [%] and of the first and second overshoots [deg] (issue goals
 0.5 % and 0.3 deg); the same replay and closed-loop figures on an off-design campaign the score
 does not see (``OFF_DESIGN``: other approach speeds, rudder angles, zig-zag angles and depths
-inside the training envelope); and, for the tanker, each surrogate's equivalent coefficient
-error: the change
-of the plant's N_uv (the yaw moment's linear sway term, which with d33 sets the tanker's course
-instability) that gives the surrogate's y error on each zig-zag, from the plant replaying the
-run with N_uv changed by 0.1 % (benchmarks/bench_zigzag_sensitivity.py; y error linear in the
-change there: 1 % gives ten times 0.1 %'s). Issue goal: <= 0.1 %.
+inside the training envelope); and each surrogate's equivalent coefficient error: the change
+of the plant's linear yaw-sway coefficient (the tanker's N_uv, which with d33 sets its course
+instability; KVLCC2's N_v') that gives the surrogate's y error on each zig-zag, from the plant
+replaying the run with that coefficient changed by 0.1 % (benchmarks/bench_zigzag_sensitivity.py;
+y error linear in the change there: 1 % gives ten times 0.1 %'s). Issue goal: <= 0.1 %.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from benchmarks.bench_zigzag_sensitivity import replay_errors
 from benchmarks.results_file import record_output, write_results
 
 SAMPLES = 30000
+TIE = 0.10
 SCORED = ("u", "v", "r", "x", "y", "psi")
 # Closed-loop indices: the turning circle's per length, compared in percent; the zig-zag's
 # overshoots [deg], compared as the difference in degrees.
@@ -73,17 +77,20 @@ def off_design_campaign(plant) -> list:
             for pair in standard_scenarios(params, fraction * approach, ratios, manoeuvres)]
 
 
-SENSITIVITY_COEFFICIENT, SENSITIVITY_CHANGE = "Nuv", 0.001
+# Per plant, the linear yaw-moment coefficient in sway speed of its equations.
+SENSITIVITY_COEFFICIENTS, SENSITIVITY_CHANGE = {"tanker": "Nuv", "kvlcc2": "N_v"}, 0.001
 
 
 def sensitivities(plant, comparisons) -> dict:
-    """The plant's own y error [%] on each zig-zag of ``comparisons`` with N_uv changed by
-    0.1 % (scenario label -> percent); empty for a plant without that coefficient."""
+    """The plant's own y error [%] on each zig-zag of ``comparisons`` with its
+    :data:`SENSITIVITY_COEFFICIENTS` entry changed by 0.1 % (scenario label -> percent); empty
+    for a plant without one."""
     params = plant.default_parameters
-    if not hasattr(params, SENSITIVITY_COEFFICIENT):
+    coefficient = SENSITIVITY_COEFFICIENTS.get(plant.name)
+    if coefficient is None:
         return {}
-    changed = replace_parameters(params, {SENSITIVITY_COEFFICIENT: getattr(
-        params, SENSITIVITY_COEFFICIENT) * (1.0 + SENSITIVITY_CHANGE)})
+    changed = replace_parameters(params, {coefficient: getattr(params, coefficient)
+                                          * (1.0 + SENSITIVITY_CHANGE)})
     return {f"{c['scenario']} {c['depth_label']}": replay_errors(plant, changed,
                                                                c["reference"])["y"]
             for c in comparisons if c["scenario"].startswith("zigzag")}
@@ -172,6 +179,19 @@ def print_table(entries, key=None) -> None:
               + (f" diverged: {', '.join(part['diverged'])}" if part["diverged"] else ""))
 
 
+def envelope_score(row) -> float:
+    """The worse of an entry's campaign and off-design scores (infinite if refused)."""
+    return max(row["score"], row.get("off_design", {}).get("score", 0.0))
+
+
+def choice(entries) -> dict:
+    """The entry with the lowest :func:`envelope_score`, or among those within :data:`TIE` of
+    it the one that trained fastest."""
+    lowest = min(envelope_score(row) for row in entries)
+    tied = [row for row in entries if envelope_score(row) <= lowest * (1.0 + TIE)]
+    return min(tied, key=lambda row: row.get("training_s", math.inf))
+
+
 def main(argv=None) -> int:
     record_output()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -207,15 +227,18 @@ def main(argv=None) -> int:
         equivalents = [row for row in entries if row.get("equivalent_coefficient_error_percent")]
         if equivalents:
             labels = list(equivalents[0]["equivalent_coefficient_error_percent"])
-            print(f"\n{name}: equivalent N_uv error [%] per zig-zag (the change of the plant's "
-                  "N_uv giving the surrogate's y error; goal <= 0.1)\n")
+            coefficient = SENSITIVITY_COEFFICIENTS[name]
+            print(f"\n{name}: equivalent {coefficient} error [%] per zig-zag (the change of the "
+                  f"plant's {coefficient} giving the surrogate's y error; goal <= 0.1)\n")
             print("| identifier | " + " | ".join(labels) + " |\n|---|" + "---|" * len(labels))
             for row in equivalents:
                 values = row["equivalent_coefficient_error_percent"]
                 print(f"| {row['identifier']} | " + " | ".join(
                     f"{values[k]:.3f}" if k in values else "diverged" for k in labels) + " |")
-        best = min(entries, key=lambda row: row["score"])
-        print(f"\nchoice for {name}: {best['identifier']}")
+        best = choice(entries)
+        print(f"\nchoice for {name}: {best['identifier']} (the lowest of each identifier's "
+              f"worse score, campaign or off-design: {envelope_score(best):.2f}; within "
+              f"{TIE:.0%} of it is a tie, and the shortest training wins a tie)")
     write_results({"machine": platform.platform(), "python": platform.python_version(),
                    "samples": SAMPLES, "rows": rows}, args.output)
     return 0

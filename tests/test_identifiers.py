@@ -239,3 +239,27 @@ def test_prediction_ahead_is_a_free_run_from_every_recorded_state(trained):
         predict_ahead(surrogate, states, commands, step, 0)
     with pytest.raises(ConfigurationError, match="one row less"):
         predict_ahead(surrogate, states, segment.commands, step, 1)
+
+
+def test_segments_flown_side_by_side_equal_each_flown_alone(trained):
+    """The validation free run flies segments of unequal length in one batch: each segment's
+    run equals its run alone, and a segment the model cannot fly (a state that overflows)
+    is NaN from its first non-finite step on without touching the others."""
+    from vesselfmu.surrogates.dynamics import _prescribed_free_run, _prescribed_free_runs
+    result = trained["abkowitz"]
+    surrogate = result.surrogate
+    segments = list(result.parts["validation"]) + list(result.parts["test"])
+    shortened = segments[0].segment(0, 137)
+    blown_up = segments[1].states.copy()
+    blown_up[0, 0] = 1e300  # a surge speed whose square overflows
+    wild = dataclasses.replace(segments[1], states=blown_up)
+    flown = segments + [shortened, wild]
+    predict = surrogate.members[0].predict
+    together = _prescribed_free_runs(predict, flown, surrogate.vehicle)
+    for segment, run in zip(flown[:-1], together[:-1]):
+        alone = _prescribed_free_run(predict, segment, surrogate.vehicle)
+        assert run.shape == alone.shape and np.all(np.isfinite(run))
+        assert np.allclose(run, alone, rtol=1e-9, atol=1e-9)
+    wild_alone = _prescribed_free_run(predict, wild, surrogate.vehicle)
+    assert np.array_equal(np.isnan(together[-1]), np.isnan(wild_alone))
+    assert np.isnan(together[-1][-1]).all()

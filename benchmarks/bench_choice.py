@@ -69,6 +69,11 @@ OFF_DESIGN = {
 }
 
 
+def run_label(comparison) -> str:
+    """A compared run's label, its scenario and depth: "zigzag10_10_starboard h/T=2"."""
+    return f"{comparison['scenario']} {comparison['depth_label']}"
+
+
 def off_design_campaign(plant) -> list:
     """(depth ratio, scenario) pairs of ``plant``'s off-design runs (empty if it has none)."""
     params = plant.default_parameters
@@ -91,8 +96,7 @@ def sensitivities(plant, comparisons) -> dict:
         return {}
     changed = replace_parameters(params, {coefficient: getattr(params, coefficient)
                                           * (1.0 + SENSITIVITY_CHANGE)})
-    return {f"{c['scenario']} {c['depth_label']}": replay_errors(plant, changed,
-                                                               c["reference"])["y"]
+    return {run_label(c): replay_errors(plant, changed, c["reference"])["y"]
             for c in comparisons if c["scenario"].startswith("zigzag")}
 
 
@@ -106,22 +110,25 @@ def measure(plant, identifier: str, data, plant_fmu, folder: Path, cache: dict) 
     model = folder / f"{plant.name}_{identifier}.onnx"
     save(trained, model)
     fmu = build_surrogate_fmu(model, model.with_suffix(".fmu"), native=True)
-    comparisons = compare(plant_fmu, fmu, job_campaign(plant), plant.default_parameters.length,
-                          channels=channels_of(plant), progress=lambda text: None)
+    channels = channels_of(plant)
+
+    def flown(pairs):
+        return compare(plant_fmu, fmu, pairs, plant.default_parameters.length,
+                       channels=channels, progress=lambda text: None)
+
+    comparisons = flown(job_campaign(plant))
     if "sensitivity" not in cache:
         cache["sensitivity"] = sensitivities(plant, comparisons)
     equivalent = {label: 100.0 * SENSITIVITY_CHANGE * c["series_errors"]["y"][
         "max_relative_error"] / cache["sensitivity"][label]
-        for c in comparisons if (label := f"{c['scenario']} {c['depth_label']}")
-        in cache["sensitivity"] and not c["failures"]["replay"]}
+        for c in comparisons if (label := run_label(c)) in cache["sensitivity"]
+        and not c["failures"]["replay"]}
     row = {"identifier": identifier, "training_s": training_seconds,
-           **summarise(comparisons, channels_of(plant)),
+           **summarise(comparisons, channels),
            "equivalent_coefficient_error_percent": equivalent}
     off_design = off_design_campaign(plant)
     if off_design:
-        row["off_design"] = summarise(compare(
-            plant_fmu, fmu, off_design, plant.default_parameters.length,
-            channels=channels_of(plant), progress=lambda text: None), channels_of(plant))
+        row["off_design"] = summarise(flown(off_design), channels)
     return row
 
 
@@ -149,9 +156,9 @@ def summarise(comparisons, channels) -> dict:
     return {"worst_replay_percent": worst,
             "score": sum(worst[c] for c in SCORED) / len(SCORED),
             "worst_index_error": indices,
-            "diverged": [f"{c['scenario']} {c['depth_label']}" for c in comparisons
+            "diverged": [run_label(c) for c in comparisons
                          if c["failures"]["replay"]],
-            "runs": [{"scenario": f"{c['scenario']} {c['depth_label']}",
+            "runs": [{"scenario": run_label(c),
                       "approach_speed_m_s": c["plant"].run.approach_speed,
                       "fraction_in_envelope": c["fraction_in_envelope"],
                       "replay_max_relative_error": {k: v["max_relative_error"]

@@ -319,45 +319,22 @@ def interpolated_rk4_step(rate, state, a0, a1, e0, e1, h: float):
 
 def _prescribed_free_run(predict, segment: Dataset, vehicle: Vehicle) -> np.ndarray:
     """The non-actuator states (N, n_motion) in free run over a segment with its recorded
-    actuator history.
-
-    RK4 at the sample time with the actuator states and the environment linear between samples
-    (valid for recorded trials, which have no commands).
-    """
-    h = segment.sample_time
-    actuators = segment.states[:, vehicle.actuator_slice]
-    environment = vehicle.dataset_environment(segment)
-    motion = vehicle.actuator_slice.start
-    state = segment.states[0, :motion].copy()
-    out = np.empty((len(segment), motion))
-    out[0] = state
-
-    def rate(s, act, env):
-        full = np.concatenate([s, act])[None, :]
-        env = None if env is None else env[None, :]
-        features = vehicle.features(NUMPY, full, env)
-        return vehicle.motion_rate(NUMPY, full, env, predict(features))[0]
-
-    with np.errstate(all="ignore"):
-        for k in range(len(segment) - 1):
-            ends = (None, None) if environment is None else (environment[k], environment[k + 1])
-            try:
-                state = interpolated_rk4_step(rate, state, actuators[k], actuators[k + 1],
-                                              *ends, h)
-            except ValueError:  # math domain errors of a diverged state
-                state = np.full_like(state, np.nan)
-            if not np.all(np.isfinite(state)):
-                out[k + 1:] = np.nan
-                break
-            out[k + 1] = state
-    return out
+    actuator history (:func:`_prescribed_free_runs` of it alone)."""
+    return _prescribed_free_runs(predict, [segment], vehicle)[0]
 
 
 def _prescribed_free_runs(predict, segments, vehicle: Vehicle) -> list[np.ndarray]:
-    """:func:`_prescribed_free_run` of every segment, those of one sample time flown side by
-    side (one model call per RK4 stage for all of them: the model's cost per call, not per row,
-    dominates a single state's step); the same arithmetic row by row. A segment that diverges
-    is NaN from there on; a math domain error falls back to one segment at a time."""
+    """The non-actuator states (N, n_motion) of each segment in free run with its recorded
+    actuator history.
+
+    RK4 at the sample time with the actuator states and the environment linear between samples
+    (valid for recorded trials, which have no commands). The segments of one sample time fly
+    side by side (one model call per RK4 stage for all of them: the model's cost per call, not
+    per row, dominates a single state's step), the same arithmetic row by row; each is held at
+    its last sample once it ends. A segment that diverges is NaN from its first non-finite step
+    on; a math domain error of a diverged state flies the segments one at a time, and ends a
+    segment flown alone there.
+    """
     runs: list = [None] * len(segments)
     groups: dict = {}
     for index, segment in enumerate(segments):
@@ -366,8 +343,8 @@ def _prescribed_free_runs(predict, segments, vehicle: Vehicle) -> list[np.ndarra
     for h, members in groups.items():
         group = [segments[i] for i in members]
         environments = [vehicle.dataset_environment(s) for s in group]
-        if any(e is None for e in environments) and any(e is not None for e in environments):
-            for i in members:
+        if len(group) > 1 and len({e is None for e in environments}) > 1:
+            for i in members:  # with and without an environment: one at a time
                 runs[i] = _prescribed_free_run(predict, segments[i], vehicle)
             continue
         lengths = np.array([len(s) for s in group])
@@ -397,13 +374,17 @@ def _prescribed_free_runs(predict, segments, vehicle: Vehicle) -> list[np.ndarra
                     stepped = interpolated_rk4_step(rate, state, actuators[:, k],
                                                     actuators[:, k + 1], *ends, h)
                     alive &= np.all(np.isfinite(stepped), axis=1)
+                    if not alive.any():
+                        break
                     write = alive & (k + 1 < lengths)
                     out[write, k + 1] = stepped[write]
                     state = np.where(alive[:, None], stepped, state)
-        except ValueError:  # math domain errors of a diverged state: one segment at a time
-            for i in members:
-                runs[i] = _prescribed_free_run(predict, segments[i], vehicle)
-            continue
+        except ValueError:  # math domain errors of a diverged state
+            if len(group) > 1:  # which segment's: one at a time
+                for i in members:
+                    runs[i] = _prescribed_free_run(predict, segments[i], vehicle)
+                continue
+            # alone: NaN from this step on (out holds NaN beyond the steps written)
         for row, (i, length) in enumerate(zip(members, lengths)):
             runs[i] = out[row, :length]
     return runs

@@ -294,7 +294,9 @@ def test_an_interrupted_campaign_resumes_where_it_stopped(flown):
     assert process.returncode == 143, stderr[-3000:]
     assert "Traceback" not in stderr and not (folder / "cut" / "report.md").exists()
     before = consolidate(folder / "cut" / "results.parquet").to_pylist()
-    assert 1 <= len(before) < 4
+    # The interruption is only tested if it kept some runs and lost others.
+    assert before, "the signal landed before the first run was persisted"
+    assert len(before) < 4, "the signal landed after the last run: nothing was interrupted"
     done = vesselfmu("campaign", spec, "-o", "cut", "--workers", "1", cwd=folder)
     assert done.returncode == 0, done.stderr[-3000:]
     assert f"{len(before)} of 4 already in the table" in done.stderr

@@ -101,8 +101,9 @@ HULL = (("v",), ("r",), ("u", "v"), ("u", "r"), ("|v|", "v"), ("|v|", "r"), ("|r
 # tanker's z is 0.02 at 1000 m, 1 at h/T 2; a mass growth mu z below 0.1 mu is not resolvable).
 DEPTH_SPREAD = 0.1
 BREAKPOINT_CANDIDATES = 40
-# A family of terms (large drift, the breakpoint's hinge) is kept only where it lowers the
-# summed cross-validated error to this fraction of the library's without it.
+# A family of terms (the breakpoint's hinge, over the three equations; large drift and the
+# propeller race, per equation) is kept only where it lowers the cross-validated error to this
+# fraction of the library's without it.
 PARSIMONY = 0.9
 
 
@@ -271,6 +272,14 @@ def independent_columns(gram: np.ndarray, tolerance: float = 1e-7) -> np.ndarray
     return np.array(kept, dtype=int)
 
 
+def _unit_rms(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` (a column or columns) scaled to unit RMS per column (an all-zero column left
+    as it is), and the scales."""
+    rms = np.sqrt(np.mean(values ** 2, axis=0))
+    rms = np.where(rms > 0, rms, 1.0)
+    return values / rms, rms
+
+
 def _bordered(columns, extra, target, gram, moment):
     """A block (columns, target, Gram, moment) with the column ``extra`` appended."""
     cross = columns.T @ extra
@@ -405,11 +414,8 @@ class Abkowitz(Identifier):
         """Select and fit ``terms`` (with the hinge at ``breakpoint``; with each equation's
         added-mass growth where ``added_mass``) on inputs ``x`` and accelerations ``y``."""
         design = library_matrix(NUMPY, x, self.columns_, terms, breakpoint)
-        rms = np.sqrt(np.mean(design ** 2, axis=0))
-        rms = np.where(rms > 0, rms, 1.0)
-        target_rms = np.sqrt(np.mean(y ** 2, axis=0))
-        target_rms = np.where(target_rms > 0, target_rms, 1.0)
-        normal, targets = design / rms, y / target_rms
+        normal, rms = _unit_rms(design)
+        targets, target_rms = _unit_rms(y)
         # Terms the data cannot tell from earlier ones (z and z^2 in deep water only, say) are
         # left out, so that the remaining normal equations are well posed.
         active = independent_columns(normal.T @ normal)
@@ -434,9 +440,8 @@ class Abkowitz(Identifier):
                 blocks = [(normal[s], target[s], gram, normal[s].T @ target[s])
                           for s, gram in zip(stretches, grams)]
                 if with_mass:  # a_j = F_j - mu_j z a_j: the column -z a_j, always kept
-                    extra = -z * y[:, j]
-                    extra_rms = float(np.sqrt(np.mean(extra ** 2)))
-                    extra = (extra / extra_rms)[:, None]
+                    extra, extra_rms = _unit_rms(-z * y[:, j])
+                    extra = extra[:, None]
                     blocks = [_bordered(columns, extra[s], target, gram, moment)
                               for s, (columns, target, gram, moment) in zip(stretches, blocks)]
                     kept = np.append(wind, True)
@@ -493,22 +498,19 @@ class Abkowitz(Identifier):
         candidates = self._breakpoint_candidates(z)
         if not candidates.size:
             return None
-        design = library_matrix(NUMPY, x, self.columns_, terms)
-        design = design / np.sqrt(np.mean(design ** 2, axis=0)).clip(1e-300)
+        design, _ = _unit_rms(library_matrix(NUMPY, x, self.columns_, terms))
         design = design[:, independent_columns(design.T @ design)]
-        targets = y / np.sqrt(np.mean(y ** 2, axis=0)).clip(1e-300)
+        targets, _ = _unit_rms(y)
         bases = []
         for j in range(len(EQUATIONS)):
             base = design
             if added_mass:
-                extra = -z * targets[:, j]
-                base = np.hstack([design, (extra / np.sqrt(np.mean(extra ** 2)))[:, None]])
+                base = np.hstack([design, _unit_rms(-z * targets[:, j])[0][:, None]])
             bases.append((base, base.T @ base, base.T @ targets[:, j]))
         hull = [term + (BREAKPOINT,) for term in HULL]
 
         def sse(point: float) -> float:
-            hinge = library_matrix(NUMPY, x, self.columns_, hull, point)
-            hinge = hinge / np.sqrt(np.mean(hinge ** 2, axis=0)).clip(1e-300)
+            hinge, _ = _unit_rms(library_matrix(NUMPY, x, self.columns_, hull, point))
             total = 0.0
             for j, (base, gram, moment) in enumerate(bases):
                 cross = base.T @ hinge
@@ -609,10 +611,6 @@ class Abkowitz(Identifier):
         report(1.0, "families chosen")
         fit = self._per_equation(fit, [fits[k] for k in kept])
         self.fit_ = fit
-        self.terms_, self.breakpoint_ = fit.terms, fit.breakpoint
-        self.coef_, self.support_, self.standard_errors_ = (fit.coef, fit.support,
-                                                            fit.standard_errors)
-        self.added_mass_ = fit.added_mass
         residual = y - self._evaluate(NUMPY, x, fit)
         self.summary_ = {
             "library_terms": len(fit.terms),
@@ -631,14 +629,14 @@ class Abkowitz(Identifier):
     def coefficients(self) -> dict:
         """Selected coefficient name -> [value, standard error] (prime-system accelerations;
         the added-mass growth mu_j as X_udot_z, Y_vdot_z, N_rdot_z)."""
-        out = {}
+        fit, out = self.fit_, {}
         for j, equation in enumerate(EQUATIONS):
-            for i in np.flatnonzero(self.support_[:, j]):
-                out[term_name(equation, self.terms_[i])] = [float(self.coef_[i, j]),
-                                                            float(self.standard_errors_[i, j])]
-            if self.added_mass_[j]:
+            for i in np.flatnonzero(fit.support[:, j]):
+                out[term_name(equation, fit.terms[i])] = [float(fit.coef[i, j]),
+                                                          float(fit.standard_errors[i, j])]
+            if fit.added_mass[j]:
                 out[f"{equation}_{ACCELERATIONS[equation]}_z"] = [
-                    float(self.added_mass_[j]), float(self.fit_.added_mass_error[j])]
+                    float(fit.added_mass[j]), float(fit.added_mass_error[j])]
         return out
 
     # ------------------------------------------------------------------ evaluation

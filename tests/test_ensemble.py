@@ -178,12 +178,12 @@ def test_validate_reports_the_spread_beside_the_error_and_their_rank_correlation
 
 
 def test_a_member_that_diverges_is_left_out_and_the_fmu_says_so(small_ensemble):
-    """The 35 deg turn to port at h/T = 1.2 from 7 m/s, shallower than the small ensemble's
+    """The 35 deg turn to port at h/T = 1.18 from 7 m/s, shallower than the small ensemble's
     data: a member leaves the others (its sway speed runs away). The FMU
     (pythonfmu and native alike) flies on with the remaining members: every step succeeds, a
     warning names the member, in_envelope is 0 from then on (outside the data's depths it is 0
     from the start), and every output stays finite and within the range a ship can have."""
-    depth = 1.2 * 18.46
+    depth = 1.18 * 18.46
     names = STATES + ("u_spread", "v_spread", "r_spread", "in_envelope")
     flown = {}
     for kind in ("python", "native"):

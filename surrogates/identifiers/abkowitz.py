@@ -14,7 +14,9 @@ and times delta); the second-order modulus (cross-flow drag) terms |v'|v', |v'|r
 |r'|r', alone, times delta, and times n'^2 or u'n' and |delta| (the rudder in the race at a drift
 angle; Norrbin 1970, Fedyaevsky and Sobolev 1964); the propeller-race terms ``RACE``: n' times
 the v', r' polynomial (orders 1 to 3) and the single-screw asymmetry |v'|, |r'|, n'|v'|, n'|r'|,
-n'|delta| (deep-water form); each term but these also times the depth factors
+n'|delta|, and the stern-flow terms ``STERN_FLOW`` (the propeller's wake and the rudder's
+inflow angle at the drift angles aft, the rudder's force to fifth order in delta), all in
+deep-water form; each term but these also times the depth factors
 ``depth_terms``, products of z and of t = T/h = z/(1 + z) (default z, z^2, t, t^2: z grows
 without bound as the keel nears the bottom, t stays in [0, 1)); with wind inputs, the
 quasi-steady wind features (U_A/U)^2 cos gamma_A, sin gamma_A and sin 2 gamma_A (wc1, ws1, ws2;
@@ -38,15 +40,19 @@ Shallow water, where the data span depths (z varying by ``DEPTH_SPREAD`` or more
 The breakpoint is kept only where it lowers the summed cross-validated error of the three
 equations by ``PARSIMONY`` (10 %), and each equation keeps each of two families, the large-drift
 terms (u'v', u'r' and the drift-angle rudder terms, which differ from the polynomial's at third
-order in v') and the propeller-race terms, only where leaving it out raises its own by as much
-(one refit without each family; a fit without both where an equation keeps neither): exact
-accelerations of a simulated plant resolve them, noisy trial recordings do not, and there they
-only add variance.
+order in v') and the propeller-race and stern-flow terms, only where leaving it out raises its
+own by as much (one refit without each family; a fit without both where an equation keeps
+neither, and where that fit is worse by as much than the full one, the equation keeps one
+family: the large-drift terms unless the other alone fits better by as much, the two overlap):
+exact accelerations of a simulated plant resolve them, noisy trial recordings do not, and there
+they only add variance.
 
 Term selection: sequentially thresholded least squares (STLSQ, Brunton et al. 2016; the wind
 and added-mass terms always kept: small in one-step error beside the hull's, but a steady force
 or a factor on every force that a free run integrates) per equation on columns scaled to unit
-RMS, with a small ridge for near-collinear columns (u'n' and n'); the threshold per equation is
+RMS, with a small ridge for near-collinear columns (u'n' and n'; a column is left out only as a
+combination of earlier ones to 1e-7 of its squared norm, 1e-9 on exact data, see
+``COLLINEAR``); the threshold per equation is
 the one of a grid with the lowest mean squared error over contiguous blocks of the data held out
 in turn (cross-validation on segments: the rows are the training segments in order). The normal
 equations are formed once per block and library (each equation's added-mass column borders
@@ -65,6 +71,7 @@ so they are lower bounds.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
@@ -89,6 +96,9 @@ EQUATIONS = ("X", "Y", "N")
 MOTION = ("v", "r", "delta")
 MODULUS = ("|v|", "|r|", "|delta|")  # |v'|, |r'|, |delta|
 DRIFT = ("beta", "|beta|")  # the drift angle asin(v') and its modulus
+# The drift angles at the stern asin(v') + x' r' and further aft (the rudder's inflow), and their
+# moduli.
+STERN_DRIFT = ("bs", "|bs|", "bR", "|bR|")
 # The generalised mass each equation's added-mass growth belongs to.
 ACCELERATIONS = {"X": "udot", "Y": "vdot", "N": "rdot"}
 
@@ -115,6 +125,26 @@ PARSIMONY = 0.9
 RACE = tuple(("n",) + combo for order in range(1, 4)
              for combo in itertools.combinations_with_replacement(("v", "r"), order)) + (
     ("|v|",), ("|r|",), ("n", "|v|"), ("n", "|r|"), ("n", "|delta|"))
+# Stations aft of midship (x' in ship lengths), the same for every ship: the stern, where the
+# propeller and rudder sit (the aft perpendicular, -1/2), and twice as far aft, the effective
+# position of the rudder's inflow angle (the MMG standard's l_R', -0.71 for KVLCC2, lies between;
+# the fit combines the two kinks). Positions, not fitted values.
+STERN = -0.5
+RUDDER_INFLOW = -1.0
+STATIONS = {"bs": STERN, "bR": RUDDER_INFLOW}  # the drift angle there: asin(v') + x' r'
+# The flow at the stern (Yasukawa and Yoshimura 2015's structure, in generic terms): the
+# propeller's wake fraction changes with the drift angle at the stern beta_s, with a different
+# slope to each side, and the rudder's inflow angle with the drift angle further aft beta_R,
+# with a different flow straightening to each side. The rudder's normal force goes as its inflow
+# speed squared (u'^2, n'^2, u'n': the race of a loaded propeller) times the rudder angle
+# (delta to delta^5, for sin delta cos delta up to hard over), and its inflow-angle part as the
+# inflow speed (u', n', n'^2, u'n') times beta, r', |beta_s| and |beta_R| (times 1, delta,
+# delta^2); every one of these alone and times beta_s and |beta_s| (the wake).
+_INFLOW = tuple(speed + ("delta",) * power for speed in (("u", "u"), ("n", "n"), ("u", "n"))
+                for power in range(1, 6)) + tuple(
+    speed + (angle,) + ("delta",) * power for speed in (("u",), ("n",), ("n", "n"), ("u", "n"))
+    for angle in ("beta", "r", "|bs|", "|bR|") for power in (0, 1, 2))
+STERN_FLOW = tuple(term + wake for wake in ((), ("bs",), ("|bs|",)) for term in _INFLOW)
 
 
 def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
@@ -146,8 +176,8 @@ def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
     base = motion + hull_speed + propulsion + slipstream + modulus_terms + astern
     terms = tuple(term + depth for depth in [()] + [tuple(d) for d in depth_terms]
                   for term in base)
-    if race:
-        terms += RACE
+    if race:  # the stern-flow terms that the terms before already hold are left out
+        terms += tuple(dict.fromkeys(term for term in RACE + STERN_FLOW if term not in terms))
     if breakpoint:
         terms += tuple(term + (BREAKPOINT,) for term in HULL)
     return terms + (tuple((name,) for name in WIND_INPUTS) if wind else ())
@@ -157,7 +187,7 @@ def term_name(equation: str, term: tuple[str, ...]) -> str:
     """Y_vvr, N_delta, X_0 (the constant), Y_v_z, Y_uv, X_nn_delta_zz, Y_uv_s ..."""
     depth = [f for f in term if f in DEPTH_FACTORS + (BREAKPOINT,)]
     factors = [f for f in term if f not in DEPTH_FACTORS + (BREAKPOINT,)]
-    kinematic = MOTION + MODULUS + DRIFT
+    kinematic = MOTION + MODULUS + DRIFT + STERN_DRIFT
     motion = "".join(f for f in factors if f in kinematic)
     loading = "".join(f for f in factors if f not in kinematic)
     body = (loading + motion if loading == "u"
@@ -186,23 +216,42 @@ def drift_angle(ops, v):
     return t * series * 8.0
 
 
-def _base_columns(ops, x, columns: dict, breakpoint: float | None = None):
-    """The library's base variables from the inputs ``x`` (ops backend: numpy, ONNX, torch)."""
-    values = {name: ops.columns(x, index, index + 1) for name, index in columns.items()}
-    v = values["v"]
-    values["u"] = ops.sqrt(ops.maximum(1.0 - v * v, 0.0))
-    values["beta"] = drift_angle(ops, ops.minimum(ops.maximum(v, -1.0), 1.0))
-    for name in MOTION + ("n", "beta"):  # |x| = max(x, -x): an operator every backend has
-        values[f"|{name}|"] = ops.maximum(values[name], -values[name])
-    values["t"] = values["z"] / (values["z"] + 1.0)
-    if breakpoint is not None:
-        values[BREAKPOINT] = ops.maximum(values["z"] - breakpoint, 0.0)
-    return values
+class _BaseVariables(dict):
+    """The library's base variables from the inputs ``x`` (ops backend: numpy, ONNX, torch),
+    each formed when a term first asks for it (a free run's step, or an ONNX graph, holds only
+    those of the selected terms)."""
+
+    def __init__(self, ops, x, columns: dict, breakpoint: float | None = None):
+        super().__init__()
+        self.ops, self.x, self.indices, self.breakpoint = ops, x, columns, breakpoint
+
+    def __missing__(self, name: str):
+        ops = self.ops
+        if name in self.indices:
+            index = self.indices[name]
+            value = ops.columns(self.x, index, index + 1)
+        elif name == "u":
+            value = ops.sqrt(ops.maximum(1.0 - self["v"] * self["v"], 0.0))
+        elif name == "beta":
+            value = drift_angle(ops, ops.minimum(ops.maximum(self["v"], -1.0), 1.0))
+        elif name in STATIONS:  # the drift angle at a station aft: asin(v') + x' r'
+            value = self["beta"] + self["r"] * STATIONS[name]
+        elif name.startswith("|"):  # |x| = max(x, -x): an operator every backend has
+            inner = self[name[1:-1]]
+            value = ops.maximum(inner, -inner)
+        elif name == "t":
+            value = self["z"] / (self["z"] + 1.0)
+        elif name == BREAKPOINT and self.breakpoint is not None:
+            value = ops.maximum(self["z"] - self.breakpoint, 0.0)
+        else:
+            raise KeyError(name)
+        self[name] = value
+        return value
 
 
 def library_columns(ops, x, columns: dict, terms, breakpoint: float | None = None) -> list:
     """One (N, 1) column per term, products built once per prefix."""
-    base = _base_columns(ops, x, columns, breakpoint)
+    base = _BaseVariables(ops, x, columns, breakpoint)
     products = {}
     out = []
     for term in terms:
@@ -218,12 +267,14 @@ def library_columns(ops, x, columns: dict, terms, breakpoint: float | None = Non
 
 
 @functools.lru_cache(maxsize=64)
-def _factor_index(terms: tuple, factors: tuple) -> np.ndarray:
-    """(terms, longest term) indices into ``factors`` + a column of ones (the padding)."""
+def _gather_plan(terms: tuple) -> tuple[tuple, np.ndarray]:
+    """The factors ``terms`` use, sorted, and the (terms, longest term) indices into them and a
+    column of ones after them (the padding)."""
+    factors = tuple(sorted({f for term in terms for f in term}))
     index = np.full((len(terms), max((len(t) for t in terms), default=0) or 1), len(factors))
     for row, term in enumerate(terms):
         index[row, :len(term)] = [factors.index(f) for f in term]
-    return index
+    return factors, index
 
 
 # Up to this many rows, numpy evaluates the library as one gathered product (a free run's
@@ -241,13 +292,21 @@ def library_matrix(ops, x, columns: dict, terms, breakpoint: float | None = None
     if ops is not NUMPY or len(x) > GATHERED_ROWS:
         parts = library_columns(ops, x, columns, terms, breakpoint)
         return ops.concat(*parts) if len(parts) > 1 else parts[0]
-    base = _base_columns(ops, x, columns, breakpoint)
-    factors = tuple(sorted({f for term in terms for f in term}))
+    base = _BaseVariables(ops, x, columns, breakpoint)
+    factors, index = _gather_plan(terms)
     table = np.hstack([base[f] for f in factors] + [np.ones((len(x), 1))])
-    return np.prod(table[:, _factor_index(terms, factors)], axis=2)
+    return np.prod(table[:, index], axis=2)
 
 
-def independent_columns(gram: np.ndarray, tolerance: float = 1e-7) -> np.ndarray:
+# A column is left out as a combination of those before it when what is independent of them
+# is below this fraction of its squared norm; on exact data (every equation's least-squares
+# residual below EXACT_RESIDUAL of its mean square: a simulated plant's accelerations), the
+# finer COLLINEAR_EXACT, because there the small differences between near-collinear terms (n'
+# and u'n' differ at v'^2/2) are the signal, where on measurements they carry only noise.
+COLLINEAR, COLLINEAR_EXACT, EXACT_RESIDUAL = 1e-7, 1e-9, 1e-4
+
+
+def independent_columns(gram: np.ndarray, tolerance: float = COLLINEAR) -> np.ndarray:
     """Indices of the columns, in order, each of which is not (to ``tolerance`` of its norm) a
     combination of those kept before it (Cholesky of the Gram matrix, column by column)."""
     kept: list[int] = []
@@ -291,7 +350,8 @@ def _bordered(columns, extra, target, gram, moment):
 @dataclass
 class LibraryFit:
     """One fit of a library: coefficients (terms, 3) and added-mass growth mu (3,) in physical
-    units, the support, each equation's threshold and cross-validated normalised MSE."""
+    units, the support, each equation's threshold and cross-validated normalised MSE; the
+    standard errors are zero until the fit is the one kept."""
 
     terms: tuple
     breakpoint: float | None
@@ -303,6 +363,12 @@ class LibraryFit:
     thresholds: list
     cv_mse: list
     aliased: int
+
+    @functools.cached_property
+    def selected(self) -> tuple[np.ndarray, tuple, np.ndarray]:
+        """The rows of the terms any equation selected, those terms and their coefficients."""
+        used = np.flatnonzero(self.support.any(axis=1))
+        return used, tuple(self.terms[i] for i in used), self.coef[used]
 
 
 class Abkowitz(Identifier):
@@ -365,11 +431,11 @@ class Abkowitz(Identifier):
         coef = np.zeros(len(moment))
         index = np.flatnonzero(support)
         if index.size:
-            block = gram[np.ix_(index, index)]
-            block = block + self.ridge * np.trace(block) / index.size * np.eye(index.size)
+            block = gram[np.ix_(index, index)]  # a copy: the ridge goes onto its diagonal
+            block.flat[::index.size + 1] += self.ridge * np.trace(block) / index.size
             try:  # symmetric positive definite: Cholesky, half the work of a general solve
-                coef[index] = cho_solve(cho_factor(block, check_finite=False), moment[index],
-                                        check_finite=False)
+                coef[index] = cho_solve(cho_factor(block, check_finite=False),
+                                        moment[index], check_finite=False)
             except np.linalg.LinAlgError:  # lost definiteness to rounding: the general solver
                 coef[index] = np.linalg.solve(block, moment[index])
         if memo is not None:
@@ -398,12 +464,18 @@ class Abkowitz(Identifier):
         folds = [(total_gram - gram, total_moment - moment) for _, _, gram, moment in blocks]
         folds = [(gram, moment, self._solve(gram, moment, every), {})
                  for gram, moment in folds]
+        # A held-out block's squared error from its own Gram matrix and moment: |A c - t|^2 =
+        # c'(A'A)c - 2 c'(A't) + t't, a few hundred operations where A c would take N times as
+        # many (normalised units: t't is of the order of the rows, the error many digits above
+        # the rounding).
+        squares = [float(target @ target) for _, target, _, _ in blocks]
         scores = []
         for threshold in self.thresholds:
             error = 0.0
-            for (columns, target, _, _), (gram, moment, start, memo) in zip(blocks, folds):
+            for (_, _, held_gram, held_moment), square, (gram, moment, start, memo) in zip(
+                    blocks, squares, folds):
                 fitted = self._stlsq(gram, moment, threshold, kept_always, start, memo)
-                error += float(np.sum((columns @ fitted - target) ** 2))
+                error += float(fitted @ held_gram @ fitted - 2.0 * fitted @ held_moment) + square
             scores.append(error / sum(len(b[1]) for b in blocks))
         best = int(np.argmin(scores))
         start = self._solve(total_gram, total_moment, every)
@@ -416,23 +488,23 @@ class Abkowitz(Identifier):
         design = library_matrix(NUMPY, x, self.columns_, terms, breakpoint)
         normal, rms = _unit_rms(design)
         targets, target_rms = _unit_rms(y)
+        # Contiguous blocks (views, not copies) and their Gram matrices, formed once (their sum
+        # is the whole Gram matrix): each equation's added-mass column only borders them.
+        edges = np.linspace(0, len(x), self.folds + 1).astype(int)
+        stretches = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+        grams = [normal[s].T @ normal[s] for s in stretches]
         # Terms the data cannot tell from earlier ones (z and z^2 in deep water only, say) are
         # left out, so that the remaining normal equations are well posed.
-        active = independent_columns(normal.T @ normal)
+        active = self._independent(sum(grams), normal, targets)
         normal = normal[:, active]
+        grams = [gram[np.ix_(active, active)] for gram in grams]
         # The wind terms are never thresholded away: beside the hull's forces they are small in
         # one-step error, but steady, and a steady yaw moment is what a free run integrates.
         wind = np.array([terms[i][:1] in [(w,) for w in WIND_INPUTS] for i in active],
                         dtype=bool)
-        # Contiguous blocks (views, not copies) and their Gram matrices, formed once: each
-        # equation's added-mass column only borders them.
-        edges = np.linspace(0, len(x), self.folds + 1).astype(int)
-        stretches = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
-        grams = [normal[s].T @ normal[s] for s in stretches]
         z = x[:, self.columns_["z"]]
         coef = np.zeros((len(terms), len(EQUATIONS)))
-        mass, mass_error = np.zeros(len(EQUATIONS)), np.zeros(len(EQUATIONS))
-        errors = np.zeros_like(coef)
+        mass = np.zeros(len(EQUATIONS))
         chosen, cv_mse = [], []
         for j, equation in enumerate(EQUATIONS):
             for with_mass in ((True, False) if added_mass else (False,)):
@@ -456,14 +528,40 @@ class Abkowitz(Identifier):
             coef[active, j] = fitted * target_rms[j] / rms[active]
             chosen.append(threshold)
             cv_mse.append(score)
-            index = active[fitted != 0]
-            errors[index, j], mass_error[j] = self._standard_errors(
-                design[:, index], y[:, j], coef[index, j], z if mass[j] else None, mass[j])
             if progress:
                 progress((j + 1) / len(EQUATIONS), f"{equation}: threshold {threshold:g}, "
-                         f"{index.size} terms")
-        return LibraryFit(terms, breakpoint, coef, mass, mass_error, coef != 0, errors, chosen,
-                          cv_mse, len(terms) - len(active))
+                         f"{np.count_nonzero(fitted)} terms")
+        return LibraryFit(terms, breakpoint, coef, mass, np.zeros_like(mass), coef != 0,
+                          np.zeros_like(coef), chosen, cv_mse, len(terms) - len(active))
+
+    def _with_standard_errors(self, fit: LibraryFit, x, y) -> LibraryFit:
+        """``fit`` with the standard errors of its selected terms (formed for the fit that is
+        kept only: they need the selected columns over every sample)."""
+        used, terms, _ = fit.selected
+        design = library_matrix(NUMPY, x, self.columns_, terms, fit.breakpoint)
+        z = x[:, self.columns_["z"]]
+        errors, mass_error = np.zeros_like(fit.coef), np.zeros_like(fit.added_mass)
+        for j, mu in enumerate(fit.added_mass):
+            rows = fit.support[used, j]
+            index = used[rows]
+            errors[index, j], mass_error[j] = self._standard_errors(
+                design[:, rows], y[:, j], fit.coef[index, j], z if mu else None, mu)
+        return dataclasses.replace(fit, standard_errors=errors, added_mass_error=mass_error)
+
+    def _independent(self, gram, columns, targets) -> np.ndarray:
+        """The columns (of the unit-RMS ``columns``, Gram matrix ``gram``) the fit uses:
+        :func:`independent_columns` at :data:`COLLINEAR`, or at :data:`COLLINEAR_EXACT` where
+        least squares on those leaves every equation's normalised residual (``targets`` at unit
+        RMS) below :data:`EXACT_RESIDUAL`, as a simulated plant's accelerations do."""
+        active = independent_columns(gram, COLLINEAR)
+        block = gram[np.ix_(active, active)]
+        block.flat[::len(active) + 1] += self.ridge * np.trace(block) / len(active)
+        moments = columns[:, active].T @ targets
+        explained = np.sum(moments * cho_solve(cho_factor(block, check_finite=False), moments,
+                                               check_finite=False), axis=0)
+        if np.all(1.0 - explained / np.sum(targets ** 2, axis=0) < EXACT_RESIDUAL):
+            return independent_columns(gram, COLLINEAR_EXACT)
+        return active
 
     def _standard_errors(self, columns, y, coef, z, mu):
         """OLS standard errors of one equation's coefficients (and of mu where z is given)."""
@@ -492,32 +590,43 @@ class Abkowitz(Identifier):
         """The hinge start z_s at which the library, the added-mass columns and the hinge terms
         fit ``y`` best by least squares (summed over the equations in normalised units): a grid
         of the data's depths, refined between the best point's neighbours; None when no depth is
-        a candidate. The normal equations of the library are formed once; each candidate only
-        borders them with its hinge columns."""
+        a candidate. The normal equations of the library are formed and factored once; each
+        candidate's hinge columns then cost only their Schur complement: the fall in the squared
+        error from adding columns H to a least-squares fit on A (Gram G = A'A, moment m = A't)
+        is r' S^-1 r, with S = H'H - H'A G^-1 A'H and r = H't - H'A G^-1 m."""
         z = x[:, self.columns_["z"]]
         candidates = self._breakpoint_candidates(z)
         if not candidates.size:
             return None
         design, _ = _unit_rms(library_matrix(NUMPY, x, self.columns_, terms))
-        design = design[:, independent_columns(design.T @ design)]
+        gram = design.T @ design
         targets, _ = _unit_rms(y)
+        active = self._independent(gram, design, targets)
+        design, gram = design[:, active], gram[np.ix_(active, active)]
         bases = []
         for j in range(len(EQUATIONS)):
-            base = design
-            if added_mass:
-                base = np.hstack([design, _unit_rms(-z * targets[:, j])[0][:, None]])
-            bases.append((base, base.T @ base, base.T @ targets[:, j]))
+            target = targets[:, j]
+            # each equation's added-mass column borders the library's normal equations
+            extra = _unit_rms(-z * target)[0][:, None] if added_mass else None
+            _, _, normal, moment = (_bordered(design, extra, target, gram, design.T @ target)
+                                    if added_mass else (None, None, gram, design.T @ target))
+            normal = normal + self.ridge * np.trace(normal) / len(normal) * np.eye(len(normal))
+            factor = cho_factor(normal, check_finite=False)
+            solved = cho_solve(factor, moment, check_finite=False)
+            bases.append((extra, target, factor, solved, float(target @ target - moment @ solved)))
         hull = [term + (BREAKPOINT,) for term in HULL]
 
         def sse(point: float) -> float:
             hinge, _ = _unit_rms(library_matrix(NUMPY, x, self.columns_, hull, point))
+            own = hinge.T @ hinge  # the ridge of a unit-RMS column (of squared norm N) on it
+            own.flat[::len(own) + 1] += self.ridge * len(x)
+            shared = design.T @ hinge  # the library's part of every equation's cross products
             total = 0.0
-            for j, (base, gram, moment) in enumerate(bases):
-                cross = base.T @ hinge
-                full = np.block([[gram, cross], [cross.T, hinge.T @ hinge]])
-                rhs = np.concatenate([moment, hinge.T @ targets[:, j]])
-                full = full + self.ridge * np.trace(full) / len(full) * np.eye(len(full))
-                total += float(targets[:, j] @ targets[:, j] - rhs @ np.linalg.solve(full, rhs))
+            for extra, target, factor, solved, base_sse in bases:
+                cross = shared if extra is None else np.vstack([shared, extra.T @ hinge])
+                schur = own - cross.T @ cho_solve(factor, cross, check_finite=False)
+                reduced = hinge.T @ target - cross.T @ solved
+                total += base_sse - float(reduced @ np.linalg.solve(schur, reduced))
             return total
 
         scores = [sse(float(point)) for point in candidates]
@@ -535,22 +644,20 @@ class Abkowitz(Identifier):
     def _per_equation(full: LibraryFit, chosen) -> LibraryFit:
         """Equation j as ``chosen[j]`` fitted it (each a fit of a sub-library of ``full``'s
         terms, ``full`` itself included), on ``full``'s terms."""
-        arrays = {name: getattr(full, name).copy() for name in
-                  ("coef", "support", "standard_errors", "added_mass", "added_mass_error")}
+        arrays = {name: getattr(full, name).copy() for name in ("coef", "support", "added_mass")}
         thresholds, cv_mse = list(full.thresholds), list(full.cv_mse)
         for j, fit in enumerate(chosen):
             if fit is full:
                 continue
             rows = [full.terms.index(term) for term in fit.terms]
-            for name in ("coef", "support", "standard_errors"):
+            for name in ("coef", "support"):
                 arrays[name][:, j] = 0
                 arrays[name][rows, j] = getattr(fit, name)[:, j]
-            for name in ("added_mass", "added_mass_error"):
-                arrays[name][j] = getattr(fit, name)[j]
+            arrays["added_mass"][j] = fit.added_mass[j]
             thresholds[j], cv_mse[j] = fit.thresholds[j], fit.cv_mse[j]
         return LibraryFit(full.terms, full.breakpoint, arrays["coef"], arrays["added_mass"],
-                          arrays["added_mass_error"], arrays["support"],
-                          arrays["standard_errors"], thresholds, cv_mse, full.aliased)
+                          np.zeros(len(EQUATIONS)), arrays["support"],
+                          np.zeros_like(arrays["coef"]), thresholds, cv_mse, full.aliased)
 
     def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None):
         self._check_hyper_parameters()
@@ -600,16 +707,21 @@ class Abkowitz(Identifier):
             fits[drift, race] = self._fit_library(
                 x, y, library(drift, race, hinge), point, added_mass,
                 stage(stages - 3 + index, "small drift, " if race else "no propeller race, "))
-        self.large_drift_ = tuple(a < PARSIMONY * b for a, b in
-                                  zip(fit.cv_mse, fits[False, True].cv_mse))
-        self.propeller_race_ = tuple(a < PARSIMONY * b for a, b in
-                                     zip(fit.cv_mse, fits[True, False].cv_mse))
-        kept = list(zip(self.large_drift_, self.propeller_race_))
+        kept = [(a < PARSIMONY * b, a < PARSIMONY * c) for a, b, c in
+                zip(fit.cv_mse, fits[False, True].cv_mse, fits[True, False].cv_mse)]
         if (False, False) in kept:
             fits[False, False] = self._fit_library(x, y, library(False, False, hinge), point,
                                                    added_mass, stage(stages - 1, "classic, "))
+            # The two families overlap (the stern-flow terms hold drift-angle rudder terms):
+            # an equation that can do without either but not without both keeps the smaller,
+            # the large-drift terms, unless the propeller race alone fits better by as much.
+            for j, error in enumerate(fit.cv_mse):
+                if kept[j] == (False, False) and error < PARSIMONY * fits[False, False].cv_mse[j]:
+                    kept[j] = ((False, True) if fits[False, True].cv_mse[j]
+                               < PARSIMONY * fits[True, False].cv_mse[j] else (True, False))
+        self.large_drift_, self.propeller_race_ = (tuple(k[i] for k in kept) for i in (0, 1))
         report(1.0, "families chosen")
-        fit = self._per_equation(fit, [fits[k] for k in kept])
+        fit = self._with_standard_errors(self._per_equation(fit, [fits[k] for k in kept]), x, y)
         self.fit_ = fit
         residual = y - self._evaluate(NUMPY, x, fit)
         self.summary_ = {
@@ -644,12 +756,11 @@ class Abkowitz(Identifier):
         """The accelerations (N, 3) of ``fit``, or None when it selected no term: the selected
         terms' forces, divided by each equation's generalised mass 1 + mu_j z; the same formula
         for numpy, torch and the ONNX graph."""
-        used = np.flatnonzero(fit.support.any(axis=1))
+        used, terms, coef = fit.selected
         if not used.size:
             return None if ops is not NUMPY else np.zeros((len(x), len(EQUATIONS)))
-        design = library_matrix(ops, x, self.columns_, [fit.terms[i] for i in used],
-                                fit.breakpoint)
-        forces = ops.matmul(design, fit.coef[used])
+        design = library_matrix(ops, x, self.columns_, terms, fit.breakpoint)
+        forces = ops.matmul(design, coef)
         if not fit.added_mass.any():
             return forces
         z = ops.columns(x, self.columns_["z"], self.columns_["z"] + 1)

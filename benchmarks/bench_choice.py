@@ -9,11 +9,14 @@ flown against the plant FMU on the main job's campaign (tanker: turn35, zig-zag 
 both sides, deep, h/T 2.0 and 1.2; KVLCC2: the same in deep water) through
 validation.comparison. Per channel the worst replay max|e|/max|y| over the runs, and the score:
 the mean over u, v, r, x, y, psi of those worst errors (a diverged run scores infinity). The
-main job's choice (vesselfmu/pipelines/main_job.py) is the identifier whose worse score, of the
-campaign's and the off-design campaign's, is lowest (a surrogate for the whole envelope, not
-for the runs it was chosen on); scores within ``TIE`` (10 %) of the lowest are a tie, which
-the shortest training wins (the simpler model: a 10 % difference in a score of a few
-hundredths of a percent is nothing a bridge simulator sees).
+main job's choice (vesselfmu/pipelines/main_job.py): among the identifiers that meet the
+accuracy bounds on both the campaign and the off-design campaign (``BOUNDS``: every channel's
+replay error below 1 %, closed loop advance and tactical diameter within 0.5 %, overshoots
+within 0.3 deg, no run diverged), the one that trains fastest (below the bounds a bridge
+simulator sees no difference; the simpler model is cheaper and steadier to retrain); where none
+meets them, the one whose worse score, of the campaign's and the off-design campaign's, is
+lowest (a surrogate for the whole envelope, not for the runs it was chosen on), scores within
+``TIE`` (10 %) of the lowest being a tie that the shortest training wins.
 Also the training time; closed loop (each FMU steered by its own controller) the worst errors of
 the advance and tactical diameter [%] and of the first and second overshoots [deg] (issue goals
 0.5 % and 0.3 deg); the same replay and closed-loop figures on an off-design campaign the score
@@ -49,6 +52,10 @@ from benchmarks.results_file import record_output, write_results
 
 SAMPLES = 30000
 TIE = 0.10
+# The accuracy bounds of the issue that a choice must meet on both campaigns: replay error [%]
+# of every channel, closed-loop index errors (turning circle [%], overshoots [deg]).
+BOUNDS = {"replay_percent": 1.0, "advance_per_length": 0.5, "tactical_diameter_per_length": 0.5,
+          "first_overshoot": 0.3, "second_overshoot": 0.3}
 SCORED = ("u", "v", "r", "x", "y", "psi")
 # Closed-loop indices: the turning circle's per length, compared in percent; the zig-zag's
 # overshoots [deg], compared as the difference in degrees.
@@ -191,12 +198,28 @@ def envelope_score(row) -> float:
     return max(row["score"], row.get("off_design", {}).get("score", 0.0))
 
 
+def meets_bounds(row) -> bool:
+    """Whether an entry meets :data:`BOUNDS` on the campaign and on the off-design campaign."""
+    if "refused" in row or "off_design" not in row:
+        return False
+    return all(not part["diverged"]
+               and all(v < BOUNDS["replay_percent"] for v in part["worst_replay_percent"].values())
+               and all(part["worst_index_error"][k] <= BOUNDS[k] for k in INDICES)
+               for part in (row, row["off_design"]))
+
+
 def choice(entries) -> dict:
-    """The entry with the lowest :func:`envelope_score`, or among those within :data:`TIE` of
-    it the one that trained fastest."""
+    """The fastest-training entry that :func:`meets_bounds`; where none does, the entry with
+    the lowest :func:`envelope_score`, or among those within :data:`TIE` of it the one that
+    trained fastest."""
+    def training(row):
+        return row.get("training_s", math.inf)
+    meeting = [row for row in entries if meets_bounds(row)]
+    if meeting:
+        return min(meeting, key=training)
     lowest = min(envelope_score(row) for row in entries)
-    tied = [row for row in entries if envelope_score(row) <= lowest * (1.0 + TIE)]
-    return min(tied, key=lambda row: row.get("training_s", math.inf))
+    return min((row for row in entries if envelope_score(row) <= lowest * (1.0 + TIE)),
+               key=training)
 
 
 def main(argv=None) -> int:
@@ -243,9 +266,15 @@ def main(argv=None) -> int:
                 print(f"| {row['identifier']} | " + " | ".join(
                     f"{values[k]:.3f}" if k in values else "diverged" for k in labels) + " |")
         best = choice(entries)
-        print(f"\nchoice for {name}: {best['identifier']} (the lowest of each identifier's "
-              f"worse score, campaign or off-design: {envelope_score(best):.2f}; within "
-              f"{TIE:.0%} of it is a tie, and the shortest training wins a tie)")
+        if meets_bounds(best):
+            print(f"\nchoice for {name}: {best['identifier']} (the fastest training of those "
+                  f"meeting the bounds on both campaigns: {best['training_s']:.0f} s; worse "
+                  f"score {envelope_score(best):.2f})")
+        else:
+            print(f"\nchoice for {name}: {best['identifier']} (none meets the bounds; the "
+                  f"lowest of each identifier's worse score, campaign or off-design: "
+                  f"{envelope_score(best):.2f}; within {TIE:.0%} of it is a tie, and the "
+                  "shortest training wins a tie)")
     write_results({"machine": platform.platform(), "python": platform.python_version(),
                    "samples": SAMPLES, "rows": rows}, args.output)
     return 0

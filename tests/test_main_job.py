@@ -63,7 +63,7 @@ def test_quick_job_writes_fmus_report_json_and_plots(main_job):
     assert "## Turning circles" in report and "## IMO MSC.137(76) criteria" in report
     assert "Quick job" in report
     assert "## Surrogate `tanker_abkowitz` against the plant" in report
-    assert "Chosen for this job: `abkowitz`, by the lowest worst-case replay error" in report
+    assert "Chosen for this job: `abkowitz`, by the fastest training" in report
     # Seed 000's method in its own section, its free run beside its one-step-ahead figures.
     assert "## Reproduction of a seed paper: `tanker_mdrbfn` (mdrbfn on the seed000 recipe)" \
         in report

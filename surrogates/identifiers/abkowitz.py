@@ -605,11 +605,11 @@ class Abkowitz(Identifier):
         design, gram = design[:, active], gram[np.ix_(active, active)]
         bases = []
         for j in range(len(EQUATIONS)):
-            target = targets[:, j]
-            # each equation's added-mass column borders the library's normal equations
-            extra = _unit_rms(-z * target)[0][:, None] if added_mass else None
-            _, _, normal, moment = (_bordered(design, extra, target, gram, design.T @ target)
-                                    if added_mass else (None, None, gram, design.T @ target))
+            target, extra = targets[:, j], None
+            normal, moment = gram, design.T @ target
+            if added_mass:  # the equation's added-mass column borders the library's
+                extra = _unit_rms(-z * target)[0][:, None]
+                _, _, normal, moment = _bordered(design, extra, target, gram, moment)
             normal = normal + self.ridge * np.trace(normal) / len(normal) * np.eye(len(normal))
             factor = cho_factor(normal, check_finite=False)
             solved = cho_solve(factor, moment, check_finite=False)

@@ -56,10 +56,11 @@ class JobSurrogate:
 
 
 REPRODUCTION, ACCURATE = "reproduction", "accurate"
-CHOICE = ("the lowest worst-case replay error, over this campaign and over off-design runs at "
-          "other speeds, rudder angles and depths, among mlp-lbfgs, abkowitz and hybrid trained "
-          "on the same 30,000 samples, a tie (within 10 %) going to the shortest training "
-          "(python -m benchmarks.bench_choice, benchmarks/RESULTS.md)")
+CHOICE = ("the fastest training, among mlp-lbfgs, abkowitz and hybrid trained on the same 30,000 "
+          "samples, of those that meet the accuracy bounds (every replay error below 1 %, closed "
+          "loop turning indices within 0.5 % and overshoots within 0.3 deg) on this campaign and "
+          "on off-design runs at other speeds, rudder angles and depths (python -m "
+          "benchmarks.bench_choice, benchmarks/RESULTS.md)")
 # Per plant, what the main job trains. Seed 000's recipe and seed 001's PMM matrix are the
 # tanker's; the ship recipe "random" is Froude-scaled to KVLCC2; the USV and the AUV have their
 # own random recipes (at 0.1 s), and no structured identifier (abkowitz is a ship's).
@@ -68,7 +69,7 @@ DEFAULT_SURROGATES = {
                             why="seed 000's growing and pruning RBF network on its sine rudder "
                                 "recipe; its figures are one-step-ahead predictions"),
                JobSurrogate("abkowitz", "random", {"samples": 30000}, why=CHOICE)),
-    "kvlcc2": (JobSurrogate("abkowitz", "random", {"samples": 30000}, why=CHOICE),),
+    "kvlcc2": (JobSurrogate("hybrid", "random", {"samples": 30000}, why=CHOICE),),
     "usv": (JobSurrogate("mlp-lbfgs", "random", {"samples": 20000},
                          why="the accurate network identifier (abkowitz and hybrid are for "
                              "ships)"),),

@@ -96,9 +96,6 @@ EQUATIONS = ("X", "Y", "N")
 MOTION = ("v", "r", "delta")
 MODULUS = ("|v|", "|r|", "|delta|")  # |v'|, |r'|, |delta|
 DRIFT = ("beta", "|beta|")  # the drift angle asin(v') and its modulus
-# The drift angles at the stern asin(v') + x' r' and further aft (the rudder's inflow), and their
-# moduli.
-STERN_DRIFT = ("bs", "|bs|", "bR", "|bR|")
 # The generalised mass each equation's added-mass growth belongs to.
 ACCELERATIONS = {"X": "udot", "Y": "vdot", "N": "rdot"}
 
@@ -132,6 +129,7 @@ RACE = tuple(("n",) + combo for order in range(1, 4)
 STERN = -0.5
 RUDDER_INFLOW = -1.0
 STATIONS = {"bs": STERN, "bR": RUDDER_INFLOW}  # the drift angle there: asin(v') + x' r'
+STERN_DRIFT = tuple(f for name in STATIONS for f in (name, f"|{name}|"))  # and their moduli
 # The flow at the stern (Yasukawa and Yoshimura 2015's structure, in generic terms): the
 # propeller's wake fraction changes with the drift angle at the stern beta_s, with a different
 # slope to each side, and the rudder's inflow angle with the drift angle further aft beta_R,
@@ -422,6 +420,12 @@ class Abkowitz(Identifier):
                 f"parameter z = T/(h - T) > 0 where the hinge starts, got {point!r}")
 
     # ------------------------------------------------------------------ fitting
+    def _ridged(self, block: np.ndarray) -> np.ndarray:
+        """``block`` (a Gram matrix of unit-RMS columns) with the ridge, ``ridge`` times its
+        mean diagonal, added to its diagonal in place."""
+        block.flat[::len(block) + 1] += self.ridge * np.trace(block) / len(block)
+        return block
+
     def _solve(self, gram, moment, support, memo=None):
         """Ridge solution on the columns in ``support`` (normalised units); ``memo`` (a dict)
         keeps the solutions of one Gram matrix by support, which STLSQ revisits."""
@@ -431,8 +435,7 @@ class Abkowitz(Identifier):
         coef = np.zeros(len(moment))
         index = np.flatnonzero(support)
         if index.size:
-            block = gram[np.ix_(index, index)]  # a copy: the ridge goes onto its diagonal
-            block.flat[::index.size + 1] += self.ridge * np.trace(block) / index.size
+            block = self._ridged(gram[np.ix_(index, index)])  # a copy, ridged in place
             try:  # symmetric positive definite: Cholesky, half the work of a general solve
                 coef[index] = cho_solve(cho_factor(block, check_finite=False),
                                         moment[index], check_finite=False)
@@ -554,8 +557,7 @@ class Abkowitz(Identifier):
         least squares on those leaves every equation's normalised residual (``targets`` at unit
         RMS) below :data:`EXACT_RESIDUAL`, as a simulated plant's accelerations do."""
         active = independent_columns(gram, COLLINEAR)
-        block = gram[np.ix_(active, active)]
-        block.flat[::len(active) + 1] += self.ridge * np.trace(block) / len(active)
+        block = self._ridged(gram[np.ix_(active, active)])
         moments = columns[:, active].T @ targets
         explained = np.sum(moments * cho_solve(cho_factor(block, check_finite=False), moments,
                                                check_finite=False), axis=0)
@@ -610,8 +612,7 @@ class Abkowitz(Identifier):
             if added_mass:  # the equation's added-mass column borders the library's
                 extra = _unit_rms(-z * target)[0][:, None]
                 _, _, normal, moment = _bordered(design, extra, target, gram, moment)
-            normal = normal + self.ridge * np.trace(normal) / len(normal) * np.eye(len(normal))
-            factor = cho_factor(normal, check_finite=False)
+            factor = cho_factor(self._ridged(normal.copy()), check_finite=False)
             solved = cho_solve(factor, moment, check_finite=False)
             bases.append((extra, target, factor, solved, float(target @ target - moment @ solved)))
         hull = [term + (BREAKPOINT,) for term in HULL]

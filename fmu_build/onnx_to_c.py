@@ -22,39 +22,74 @@ from onnx import numpy_helper, shape_inference
 from vesselfmu.plants import ConfigurationError
 
 UNARY = {"Neg": "-({x})", "Sqrt": "sqrt({x})", "Exp": "exp({x})", "Sin": "sin({x})",
-         "Cos": "cos({x})", "Sigmoid": "1.0 / (1.0 + exp(-({x})))", "Tanh": "vesselfmu_tanh({x})",
-         "Relu": "fmax({x}, 0.0)", "Identity": "{x}"}
+         "Cos": "cos({x})", "Sigmoid": "1.0 / (1.0 + exp(-({x})))", "Relu": "fmax({x}, 0.0)",
+         "Identity": "{x}"}
 BINARY = {"Add": "{a} + {b}", "Sub": "{a} - {b}", "Mul": "{a} * {b}", "Div": "{a} / {b}",
           "Max": "fmax({a}, {b})", "Min": "fmin({a}, {b})"}
 
 
 # The step compiled twice where GCC can dispatch at load time (ifunc: Linux, x86-64): for AVX2
 # and for any x86-64; without fused multiply-add (ISO C, no contraction) both give the same bits.
+# The helpers it calls are inlined into it, so that each clone has them for its instruction set.
 CLONES = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) \\
     && defined(__linux__)
 #define CLONED __attribute__((target_clones("avx2", "default")))
 #else
 #define CLONED
+#endif
+#if defined(__GNUC__)
+#define INLINED inline __attribute__((always_inline))
+#else
+#define INLINED inline
 #endif"""
 
 
+# Columns of a matrix product summed side by side (16: four AVX2 registers of sums; wider
+# blocks spill registers, narrower ones leave the adder waiting on its own latency).
+BLOCK = 16
+
+
 def _tanh_source() -> str:
-    """C of tanh in arithmetic only, so that a layer's tanh vectorise (libm's tanh is a call each,
-    most of a (64, 64) network's step): q = expm1(x / 16) by its Taylor series to degree 19
-    (truncation below 1e-16 relative for |x| <= 19.5), five squarings (1 + q)^2 - 1 = q (q + 2)
-    give q = expm1(2 x) without cancellation, and tanh x = q / (q + 2); beyond |x| = 19.5, tanh is
-    +-1 in double precision. A NaN stays NaN. Tested against numpy's tanh."""
-    horner = repr(1.0 / math.factorial(19))
-    for order in range(18, 0, -1):
-        horner = f"{1.0 / math.factorial(order)!r} + r * ({horner})"
+    """C of tanh over an array, in arithmetic only and one operation at a time across a block of
+    values, so that a layer's tanh vectorises with many independent lanes in flight (libm's tanh
+    is a call each; a polynomial per value in turn waits on its own latency). tanh|x| = q / (q + 2)
+    with q = expm1(2|x|) = 2^n expm1(r) + (2^n - 1), 2|x| = n ln 2 + r, |r| <= ln 2 / 2 (Cody and
+    Waite's two-part ln 2, so that r is exact), expm1(r) by its Taylor series to degree 13
+    (truncation below 2e-17 relative), 2^n from the exponent's bits; the sign copied back. Beyond
+    |x| = 19.5 tanh is +-1 in double precision. A NaN stays NaN. In place is allowed (x == y).
+    Tested against numpy's tanh."""
+    taylor = ", ".join(repr(1.0 / math.factorial(order)) for order in range(13, 0, -1))
     return "\n".join([
-        "static inline double vesselfmu_tanh(double x) {",
-        "  x = x > 19.5 ? 19.5 : x;",
-        "  x = x < -19.5 ? -19.5 : x;",
-        "  const double r = 0.0625 * x;",
-        f"  double q = r * ({horner});",
-        "  for (int k = 0; k < 5; ++k) q = q * (q + 2.0);",
-        "  return q / (q + 2.0);",
+        "#include <math.h>", "#include <stdint.h>", "#include <string.h>",
+        "static INLINED void vesselfmu_tanh(const double *x, double *y, long n) {",
+        f"  static const double taylor[13] = {{{taylor}}};",
+        "  const double shift = 6755399441055744.0;  /* 1.5 * 2^52: rounds to an integer */",
+        "  for (long start = 0; start < n; start += 64) {",
+        "    const long m = n - start < 64 ? n - start : 64;",
+        "    double value[64], reduced[64], rounded[64], series[64];",
+        "    for (long j = 0; j < m; ++j) {",
+        "      value[j] = x[start + j];",
+        "      const double size = fabs(value[j]);",
+        "      const double twice = 2.0 * (size > 19.5 ? 19.5 : size);  /* a NaN stays */",
+        "      rounded[j] = twice * 1.4426950408889634 + shift;",
+        "      const double count = rounded[j] - shift;",
+        "      reduced[j] = (twice - count * 0.6931471803691238) - count * 1.9082149292705877e-10;",
+        "      series[j] = taylor[0];",
+        "    }",
+        "    for (int order = 1; order < 13; ++order) {",
+        "      const double coefficient = taylor[order];",
+        "      for (long j = 0; j < m; ++j) series[j] = coefficient + reduced[j] * series[j];",
+        "    }",
+        "    for (long j = 0; j < m; ++j) {",
+        "      uint64_t bits;",
+        "      memcpy(&bits, &rounded[j], sizeof bits);",
+        "      bits = (bits + 1023u) << 52;",
+        "      double power;",
+        "      memcpy(&power, &bits, sizeof power);",
+        "      const double q = power * (reduced[j] * series[j]) + (power - 1.0);",
+        "      y[start + j] = copysign(q / (q + 2.0), value[j]);",
+        "    }",
+        "  }",
         "}"])
 
 
@@ -101,14 +136,24 @@ class _Translator:
         for name, array in self.constants.items():
             self.shapes[name] = list(array.shape)
         self.symbols: dict[str, str] = {}
+        self.shared: dict[tuple, str] = {}  # a float64 constant's (shape, bytes): its array
         self.lines: list[str] = []
         self.statics: list[str] = []
 
     def symbol(self, name: str) -> str:
         if name not in self.symbols:
+            constant = self.constants.get(name)
+            if constant is not None and constant.dtype == np.float64:
+                # One array per distinct constant: the exporters repeat the network's weights
+                # in every RK4 stage (a quarter of the data to load and to compile).
+                key = (constant.shape, constant.tobytes())
+                if key in self.shared:
+                    self.symbols[name] = self.shared[key]
+                    return self.symbols[name]
+                self.shared[key] = f"t{len(self.symbols)}"
             self.symbols[name] = f"t{len(self.symbols)}"
-            if name in self.constants and self.constants[name].dtype == np.float64:
-                values = self.constants[name].reshape(-1)
+            if constant is not None and constant.dtype == np.float64:
+                values = constant.reshape(-1)
                 body = ", ".join(_literal(v) for v in values) if values.size else "0.0"
                 self.statics.append(f"static const double {self.symbols[name]}"
                                     f"[{max(values.size, 1)}] = {{{body}}};")
@@ -148,7 +193,11 @@ class _Translator:
         op, out = node.op_type, node.output[0]
         attributes = {a.name: onnx.helper.get_attribute_value(a) for a in node.attribute}
         inputs = list(node.input)
-        if op in UNARY:
+        if op == "Tanh":
+            target, x = self.declare(out), self.symbol(inputs[0])
+            size = max(1, int(np.prod(self.shapes[out])))
+            self.lines.append(f"  vesselfmu_tanh({x}, {target}, {size});")
+        elif op in UNARY:
             target, x = self.declare(out), self.symbol(inputs[0])
             shape = self.shapes[out]
             self.loops(shape, f"{target}[{self.index(shape, shape)}] = "
@@ -165,16 +214,25 @@ class _Translator:
                 raise ConfigurationError("MatMul is supported for 2-D operands only")
             a, b = self.symbol(inputs[0]), self.symbol(inputs[1])
             target = self.declare(out)
-            # Row times matrix as a sum of scaled rows of b (contiguous, so the compiler
-            # vectorises it), each output summed over k in order from 0.0.
-            self.lines += [
-                f"  for (int i0 = 0; i0 < {rows}; ++i0) {{",
-                f"    for (int i1 = 0; i1 < {columns}; ++i1) {target}[i0 * {columns} + i1] = 0.0;",
-                f"    for (int k = 0; k < {inner}; ++k) {{",
-                f"      const double scale = {a}[i0 * {inner} + k];",
-                f"      for (int i1 = 0; i1 < {columns}; ++i1) "
-                f"{target}[i0 * {columns} + i1] += scale * {b}[k * {columns} + i1];",
-                "    }", "  }"]
+            # Each output summed over k in order from 0.0, the columns in blocks of BLOCK held in
+            # a local array (registers) across the k loop: a block's outputs are independent
+            # sums the compiler vectorises, and nothing is stored until a block is done.
+            self.lines.append(f"  for (int i0 = 0; i0 < {rows}; ++i0) {{")
+            for first in range(0, columns, BLOCK):
+                width = min(BLOCK, columns - first)
+                self.lines += [
+                    "    {",
+                    f"      double sum[{width}];",
+                    f"      for (int j = 0; j < {width}; ++j) sum[j] = 0.0;",
+                    f"      for (int k = 0; k < {inner}; ++k) {{",
+                    f"        const double scale = {a}[i0 * {inner} + k];",
+                    f"        const double *row = {b} + k * {columns} + {first};",
+                    f"        for (int j = 0; j < {width}; ++j) sum[j] += scale * row[j];",
+                    "      }",
+                    f"      for (int j = 0; j < {width}; ++j) "
+                    f"{target}[i0 * {columns} + {first} + j] = sum[j];",
+                    "    }"]
+            self.lines.append("  }")
         elif op == "Slice":
             self.slice(inputs, out)
         elif op == "Concat":

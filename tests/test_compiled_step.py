@@ -16,7 +16,7 @@ import pytest
 
 from vesselfmu.fmu_build import native, toolchains
 from vesselfmu.fmu_build.builder import build_surrogate_fmu
-from vesselfmu.fmu_build.onnx_to_c import TANH
+from vesselfmu.fmu_build.onnx_to_c import CLONES, TANH
 from vesselfmu.fmu_build.runtime.step_graph import CompiledStepGraph, OnnxStepGraph
 from vesselfmu.validation.cosim import ScenarioRunner
 from vesselfmu.validation.scenarios import Approach, ZigZag
@@ -118,19 +118,25 @@ def test_a_library_that_does_not_fit_falls_back_to_onnxruntime_and_says_why(
 
 def test_the_c_tanh_equals_numpy_to_a_few_ulp(tmp_path):
     source = tmp_path / "tanh.c"
-    source.write_text("#include <math.h>\n" + TANH + '\n__attribute__((visibility("default"))) '
+    source.write_text(CLONES + "\n" + TANH + '\n__attribute__((visibility("default"))) '
                       "void each(const double *x, double *y, long n) {\n"
-                      "  for (long i = 0; i < n; ++i) y[i] = vesselfmu_tanh(x[i]);\n}\n")
+                      "  vesselfmu_tanh(x, y, n);\n}\n")
     library = tmp_path / "tanh.so"
     subprocess.run([toolchains.compiler(), *toolchains.COMPILER_FLAGS, "-o", str(library),
                     str(source), "-lm"], check=True)
     each = ctypes.CDLL(str(library)).each
     x = np.concatenate([np.linspace(-30.0, 30.0, 600_001), np.geomspace(1e-300, 40.0, 20_001),
-                        -np.geomspace(1e-300, 40.0, 20_001), [0.0, np.inf, -np.inf]])
-    y = np.empty_like(x)
+                        -np.geomspace(1e-300, 40.0, 20_001), [0.0, -0.0, np.inf, -np.inf,
+                                                              5e-324, -5e-324]])
+    y = np.empty_like(x)  # 640,008 values: whole blocks of 64 and a part block
     each(ctypes.c_void_p(x.ctypes.data), ctypes.c_void_p(y.ctypes.data), ctypes.c_long(len(x)))
     expected = np.tanh(x)
     assert np.max(np.abs(y - expected) / np.abs(expected + (expected == 0))) < 5e-15
-    nan = np.array([np.nan])
-    each(ctypes.c_void_p(nan.ctypes.data), ctypes.c_void_p(nan.ctypes.data), ctypes.c_long(1))
-    assert np.isnan(nan[0])
+    assert np.array_equal(np.signbit(y), np.signbit(expected))  # -0.0 stays -0.0
+    for size in (1, 3, 65):  # in place (the test's NaN among finite values), short arrays
+        values = np.full(size, 0.5)
+        values[size // 2] = np.nan
+        each(ctypes.c_void_p(values.ctypes.data), ctypes.c_void_p(values.ctypes.data),
+             ctypes.c_long(size))
+        assert np.isnan(values[size // 2])
+        np.testing.assert_allclose(np.delete(values, size // 2), np.tanh(0.5), rtol=5e-15)

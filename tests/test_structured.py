@@ -102,6 +102,32 @@ def test_abkowitz_finds_shallow_water_added_mass_and_a_depth_breakpoint():
     assert np.std(y - plain.predict(x)) > 10 * noise
 
 
+def test_abkowitz_finds_a_depth_breakpoint_where_the_data_have_few_depths():
+    """Depths as a ship recipe's draws leave them: most samples deep or very shallow, few in
+    between, so that the grid of the data's depth quantiles is coarse around the kink (z = 0.8,
+    h/T 2.25, as the tanker's). The search still finds it within 1 %, and the fit leaves only
+    the noise."""
+    rng = np.random.default_rng(3)
+    x = _prime_inputs(rng, 30000)
+    band = rng.random(len(x))
+    x[:, 4] = np.select([band < 0.4, band < 0.5, band < 0.53],
+                        [0.0185, rng.uniform(0.3, 0.45, len(x)), rng.uniform(0.45, 1.7, len(x))],
+                        rng.uniform(1.7, 6.0, len(x)))
+    v, r, d, n, z = (x[:, i] for i in range(5))
+    u = np.sqrt(1.0 - v ** 2)
+    hinge = np.maximum(z - 0.8, 0.0)
+    y_force = (-0.5 * u * v + 0.25 * u * r + 0.08 * n * n * d - 1.1 * np.abs(v) * v
+               - 0.4 * u * v * hinge + 0.1 * u * r * z)
+    n_force = -0.15 * u * v - 0.07 * u * r - 0.04 * n * n * d - 0.05 * u * v * hinge
+    x_force = -0.02 + 0.3 * v * v + 0.015 * n * n - 0.04 * d * d
+    noise = 1e-5
+    y = np.column_stack([x_force, y_force, n_force]) + rng.normal(0.0, noise, (len(x), 3))
+    model = make_identifier("abkowitz", added_mass_depth=False).fit(x, y, input_names=NAMES)
+    breakpoint = model.summary_["depth_breakpoint"]
+    assert breakpoint is not None and breakpoint["z"] == pytest.approx(0.8, rel=0.01)
+    assert np.std(y - model.predict(x)) < 1.5 * noise
+
+
 def test_abkowitz_refuses_a_vehicle_that_is_not_a_ship():
     rng = np.random.default_rng(0)
     with pytest.raises(ConfigurationError, match="prime-system inputs"):

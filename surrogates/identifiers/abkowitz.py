@@ -79,7 +79,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
-from scipy.optimize import minimize_scalar
 
 from vesselfmu.plants import ConfigurationError
 
@@ -108,6 +107,9 @@ HULL = (("v",), ("r",), ("u", "v"), ("u", "r"), ("|v|", "v"), ("|v|", "r"), ("|r
 # tanker's z is 0.02 at 1000 m, 1 at h/T 2; a mass growth mu z below 0.1 mu is not resolvable).
 DEPTH_SPREAD = 0.1
 BREAKPOINT_CANDIDATES = 40
+# Finer grids between the best candidate's neighbours: 40 points in two intervals each time,
+# the third resolves z_s to about 1e-4 of the range.
+REFINEMENTS = 3
 # A family of terms (the breakpoint's hinge, over the three equations; large drift and the
 # propeller race, per equation) is kept only where it lowers the cross-validated error to this
 # fraction of the library's without it.
@@ -346,6 +348,21 @@ def _bordered(columns, extra, target, gram, moment):
 
 
 @dataclass
+class NormalEquations:
+    """A library's design at unit RMS per column (``rms`` the scales) on the columns ``active``
+    the data tell apart, the targets at unit RMS, and the Gram matrix of each contiguous block
+    of rows ``stretches`` (the cross-validation's folds)."""
+
+    normal: np.ndarray
+    rms: np.ndarray
+    targets: np.ndarray
+    target_rms: np.ndarray
+    stretches: list
+    grams: list
+    active: np.ndarray
+
+
+@dataclass
 class LibraryFit:
     """One fit of a library: coefficients (terms, 3) and added-mass growth mu (3,) in physical
     units, the support, each equation's threshold and cross-validated normalised MSE; the
@@ -485,22 +502,30 @@ class Abkowitz(Identifier):
         return (self._stlsq(total_gram, total_moment, self.thresholds[best], kept_always, start),
                 float(self.thresholds[best]), scores[best])
 
-    def _fit_library(self, x, y, terms, breakpoint, added_mass, progress=None) -> LibraryFit:
-        """Select and fit ``terms`` (with the hinge at ``breakpoint``; with each equation's
-        added-mass growth where ``added_mass``) on inputs ``x`` and accelerations ``y``."""
-        design = library_matrix(NUMPY, x, self.columns_, terms, breakpoint)
-        normal, rms = _unit_rms(design)
+    def _normal_equations(self, x, y, terms, breakpoint) -> NormalEquations:
+        """The unit-RMS design of ``terms`` (hinge at ``breakpoint``) on ``x`` and targets ``y``,
+        the Gram matrix of each contiguous block (views, not copies; formed once, their sum is
+        the whole Gram matrix), restricted to the columns the data can tell apart."""
+        normal, rms = _unit_rms(library_matrix(NUMPY, x, self.columns_, terms, breakpoint))
         targets, target_rms = _unit_rms(y)
-        # Contiguous blocks (views, not copies) and their Gram matrices, formed once (their sum
-        # is the whole Gram matrix): each equation's added-mass column only borders them.
         edges = np.linspace(0, len(x), self.folds + 1).astype(int)
         stretches = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
         grams = [normal[s].T @ normal[s] for s in stretches]
         # Terms the data cannot tell from earlier ones (z and z^2 in deep water only, say) are
         # left out, so that the remaining normal equations are well posed.
         active = self._independent(sum(grams), normal, targets)
-        normal = normal[:, active]
-        grams = [gram[np.ix_(active, active)] for gram in grams]
+        return NormalEquations(normal[:, active], rms, targets, target_rms, stretches,
+                               [gram[np.ix_(active, active)] for gram in grams], active)
+
+    def _fit_library(self, x, y, terms, breakpoint, added_mass, progress=None,
+                     equations: NormalEquations | None = None) -> LibraryFit:
+        """Select and fit ``terms`` (with the hinge at ``breakpoint``; with each equation's
+        added-mass growth where ``added_mass``) on inputs ``x`` and accelerations ``y``
+        (``equations``: their normal equations, if formed already)."""
+        equations = equations or self._normal_equations(x, y, terms, breakpoint)
+        normal, rms, targets, target_rms = (equations.normal, equations.rms, equations.targets,
+                                            equations.target_rms)
+        stretches, grams, active = equations.stretches, equations.grams, equations.active
         # The wind terms are never thresholded away: beside the hull's forces they are small in
         # one-step error, but steady, and a steady yaw moment is what a free run integrates.
         wind = np.array([terms[i][:1] in [(w,) for w in WIND_INPUTS] for i in active],
@@ -582,29 +607,36 @@ class Abkowitz(Identifier):
         return (errors[:-1], float(errors[-1])) if z is not None else (errors, 0.0)
 
     def _breakpoint_candidates(self, z):
-        """Depths where a hinge could start: quantiles of the shallow data's z."""
+        """Depths where a hinge could start: quantiles of the shallow data's z, and points evenly
+        spaced in t = z/(1 + z) over the same range (where a ship recipe's draws leave few
+        depths, between clusters, the quantiles alone are far apart)."""
         shallow = z[z > z.min() + 0.5 * DEPTH_SPREAD]
         if shallow.size < 10 * len(HULL):
             return np.zeros(0)
-        return np.unique(np.quantile(shallow, np.linspace(0.02, 0.9, BREAKPOINT_CANDIDATES)))
+        quantiles = np.quantile(shallow, np.linspace(0.02, 0.9, BREAKPOINT_CANDIDATES))
+        low, high = quantiles[0] / (1.0 + quantiles[0]), quantiles[-1] / (1.0 + quantiles[-1])
+        even = np.linspace(low, high, BREAKPOINT_CANDIDATES)
+        return np.unique(np.concatenate([quantiles, even / (1.0 - even)]))
 
-    def _search_breakpoint(self, x, y, terms, added_mass):
+    def _search_breakpoint(self, x, equations: NormalEquations, added_mass):
         """The hinge start z_s at which the library, the added-mass columns and the hinge terms
         fit ``y`` best by least squares (summed over the equations in normalised units): a grid
-        of the data's depths, refined between the best point's neighbours; None when no depth is
-        a candidate. The normal equations of the library are formed and factored once; each
-        candidate's hinge columns then cost only their Schur complement: the fall in the squared
-        error from adding columns H to a least-squares fit on A (Gram G = A'A, moment m = A't)
-        is r' S^-1 r, with S = H'H - H'A G^-1 A'H and r = H't - H'A G^-1 m."""
+        of candidate depths, then finer grids between the best point's neighbours; None when no
+        depth is a candidate. The normal equations of the library are formed and factored once;
+        each candidate's hinge columns then cost only their Schur complement: the fall in the
+        squared error from adding columns H to a least-squares fit on A (Gram G = A'A, moment
+        m = A't) is r' S^-1 r, with S = H'H - H'A G^-1 A'H and r = H't - H'A G^-1 m. H = D
+        max(z - z_s, 0) for the hull terms D, so every product with H is a sum over the samples
+        deeper than the hinge's start of products with D and z D: summed per stretch of depth
+        between candidates once, a whole grid costs little more than one candidate."""
         z = x[:, self.columns_["z"]]
         candidates = self._breakpoint_candidates(z)
         if not candidates.size:
             return None
-        design, _ = _unit_rms(library_matrix(NUMPY, x, self.columns_, terms))
-        gram = design.T @ design
-        targets, _ = _unit_rms(y)
-        active = self._independent(gram, design, targets)
-        design, gram = design[:, active], gram[np.ix_(active, active)]
+        design, gram, targets = equations.normal, sum(equations.grams), equations.targets
+        # Every column a hinge term is crossed with: the library's, then each equation's
+        # target and added-mass column.
+        others = [design]
         bases = []
         for j in range(len(EQUATIONS)):
             target, extra = targets[:, j], None
@@ -614,32 +646,54 @@ class Abkowitz(Identifier):
                 _, _, normal, moment = _bordered(design, extra, target, gram, moment)
             factor = cho_factor(self._ridged(normal.copy()), check_finite=False)
             solved = cho_solve(factor, moment, check_finite=False)
-            bases.append((extra, target, factor, solved, float(target @ target - moment @ solved)))
-        hull = [term + (BREAKPOINT,) for term in HULL]
+            bases.append((factor, solved, float(target @ target - moment @ solved)))
+            others += [target[:, None]] + ([extra] if added_mass else [])
+        # The samples in order of depth, so that each stretch between candidates is a slice.
+        order = np.argsort(z, kind="stable")
+        depth, others = z[order, None], np.hstack(others)[order]
+        hull = library_matrix(NUMPY, x, self.columns_, HULL)[order]
+        width, size = design.shape[1], 2 if added_mass else 1
 
-        def sse(point: float) -> float:
-            hinge, _ = _unit_rms(library_matrix(NUMPY, x, self.columns_, hull, point))
-            own = hinge.T @ hinge  # the ridge of a unit-RMS column (of squared norm N) on it
-            own.flat[::len(own) + 1] += self.ridge * len(x)
-            shared = design.T @ hinge  # the library's part of every equation's cross products
+        def products(points):
+            """Per point (ascending): H'H and others' H of the hinge columns, unscaled."""
+            edges = np.concatenate([np.searchsorted(depth[:, 0], points, side="right"),
+                                    [len(depth)]])
+            parts = []  # the stretch after each point: sums of D'z^2 D, D'z D, D'D, others'zD ...
+            for first, last in zip(edges[:-1], edges[1:]):
+                d, deep = hull[first:last], depth[first:last]
+                parts.append((d.T @ (d * deep ** 2), d.T @ (d * deep), d.T @ d,
+                              others[first:last].T @ (d * deep), others[first:last].T @ d))
+            # Every sample deeper than point b lies in a stretch from b on: the tail sums.
+            square, linear, plain, cross_z, cross = (np.cumsum(np.array(part)[::-1], axis=0)[::-1]
+                                                     for part in zip(*parts))
+            return [(square[b] - 2.0 * point * linear[b] + point ** 2 * plain[b],
+                     cross_z[b] - point * cross[b]) for b, point in enumerate(points)]
+
+        def sse(own, cross) -> float:
+            rms = np.sqrt(np.maximum(np.diag(own), 0.0) / len(x))
+            rms = np.where(rms > 0, rms, 1.0)
+            own = own / np.outer(rms, rms)  # the hinge columns at unit RMS, as in the fit
+            cross = cross / rms
+            own.flat[::len(own) + 1] += self.ridge * len(x)  # the ridge of the fit's columns
             total = 0.0
-            for extra, target, factor, solved, base_sse in bases:
-                cross = shared if extra is None else np.vstack([shared, extra.T @ hinge])
-                schur = own - cross.T @ cho_solve(factor, cross, check_finite=False)
-                reduced = hinge.T @ target - cross.T @ solved
+            for j, (factor, solved, base_sse) in enumerate(bases):
+                column = width + j * size  # the equation's target, then its added-mass column
+                shared = np.vstack([cross[:width], cross[column + 1:column + size]])
+                schur = own - shared.T @ cho_solve(factor, shared, check_finite=False)
+                reduced = cross[column] - shared.T @ solved
                 total += base_sse - float(reduced @ np.linalg.solve(schur, reduced))
             return total
 
-        scores = [sse(float(point)) for point in candidates]
-        best = int(np.argmin(scores))
-        lower = candidates[max(best - 1, 0)]
-        upper = candidates[min(best + 1, len(candidates) - 1)]
-        if upper > lower:
-            refined = minimize_scalar(sse, bounds=(float(lower), float(upper)), method="bounded",
-                                      options={"xatol": 1e-4 * float(upper)})
-            if refined.fun < scores[best]:
-                return float(refined.x)
-        return float(candidates[best])
+        points = candidates
+        for refinement in range(REFINEMENTS + 1):
+            scores = [sse(own, cross) for own, cross in products(points)]
+            best = int(np.argmin(scores))
+            point = float(points[best])
+            lower, upper = points[max(best - 1, 0)], points[min(best + 1, len(points) - 1)]
+            if refinement == REFINEMENTS or not upper > lower:
+                return point
+            points = np.linspace(lower, upper, BREAKPOINT_CANDIDATES)
+        return point
 
     @staticmethod
     def _per_equation(full: LibraryFit, chosen) -> LibraryFit:
@@ -689,10 +743,12 @@ class Abkowitz(Identifier):
         def library(drift, race, hinge):
             return term_library(self.depth_terms, wind, hinge, drift, race)
 
+        equations = self._normal_equations(x, y, library(True, True, fixed is not None), fixed)
         fit = self._fit_library(x, y, library(True, True, fixed is not None), fixed, added_mass,
-                                stage(0, ""))
+                                stage(0, ""), equations)
         if searched:
-            point = self._search_breakpoint(x, y, fit.terms, added_mass)
+            point = self._search_breakpoint(x, equations, added_mass)
+            del equations  # the design: a large array, not needed by the refits
             if point is not None:
                 hinged = self._fit_library(x, y, library(True, True, True), point, added_mass,
                                            stage(1, "breakpoint, "))

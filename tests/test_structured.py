@@ -128,6 +128,36 @@ def test_abkowitz_finds_a_depth_breakpoint_where_the_data_have_few_depths():
     assert np.std(y - model.predict(x)) < 1.5 * noise
 
 
+def test_hybrid_keeps_its_network_only_where_the_validation_scores_it_better():
+    """The structured model alone is a candidate: on accelerations the library spans exactly
+    the network (fitted to what is left, noise) is left out and the hybrid is the regression;
+    with a force the library cannot write (a saturating sway force, tanh of 8 v') it is kept
+    and the hybrid beats the regression. Scored as the surrogate layer would, on held-out data
+    (here their one-step error; in training the validation free run)."""
+    rng = np.random.default_rng(8)
+    x = _prime_inputs(rng, 12000)
+    v, r, d, n = (x[:, i] for i in range(4))
+    inside = np.column_stack([-0.02 + 0.3 * v * v, -0.45 * v + 0.12 * r + 0.08 * d,
+                              -0.15 * v - 0.07 * r - 0.04 * d])
+    outside = inside + np.column_stack([0 * v, 0.05 * np.tanh(8 * v), 0 * v])
+    half = len(x) // 2
+    for y, kept in ((inside + rng.normal(0.0, 1e-6, inside.shape), False), (outside, True)):
+        held_x, held_y = x[half:], y[half:]
+
+        def monitor(predict):
+            return float(np.mean((predict(held_x) - held_y) ** 2))
+
+        model = make_identifier("hybrid", hidden=(16, 16), max_epochs=30).fit(
+            x[:half], y[:half], monitor=monitor, input_names=NAMES)
+        errors = model.summary_["validation_free_run_error"]
+        assert model.summary_["network_kept"] is kept, errors
+        structured = model.structured_.predict(held_x)
+        if kept:
+            assert errors["hybrid"] < 0.5 * errors["abkowitz"]
+        else:
+            np.testing.assert_array_equal(model.predict(held_x), structured)
+
+
 def test_abkowitz_refuses_a_vehicle_that_is_not_a_ship():
     rng = np.random.default_rng(0)
     with pytest.raises(ConfigurationError, match="prime-system inputs"):

@@ -5,7 +5,11 @@ learns what it cannot (for KVLCC2 what the propeller-race terms leave of the MMG
 inflow: the square root of the thrust loading, the wake's dependence on the drift angle), on the
 same prime-system inputs, standard-scaled for the
 network alone. Model selection of the network (early stopping, free-run monitor) scores the
-whole hybrid. One ONNX step graph: the library terms, the network and their sum.
+whole hybrid, and the structured model alone is a candidate too: the network is kept only where
+the hybrid flies the validation segments better than the structured model does without it (a
+network that has learned the training residual's particulars rather than the missing physics
+makes the free run worse). One ONNX step graph: the library terms, the network (if kept) and
+their sum.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ class Hybrid(Identifier):
         self.check_hyper_parameters()
         x, y = self._check_training_data(x, y)
         self.n_features_in_ = x.shape[1]
+        self.network_kept_ = True  # until the validation free runs say otherwise
         report = progress or (lambda fraction, message: None)
         self.structured_ = Abkowitz().fit(
             x, y, input_names=input_names,
@@ -71,13 +76,23 @@ class Hybrid(Identifier):
                           validation=network_validation, monitor=network_monitor,
                           progress=lambda f, m: report(0.1 + 0.9 * f, f"network {m}"),
                           trajectory=network_trajectory)
+        scores = None
+        if monitor is not None:  # free-run errors: a diverged one is infinite, None in the summary
+            alone, combined = monitor(self.structured_.predict), monitor(self.predict)
+            self.network_kept_ = bool(combined < alone)
+            scores = {name: (float(value) if np.isfinite(value) else None)
+                      for name, value in (("abkowitz", alone), ("hybrid", combined))}
         self.summary_ = {"abkowitz": self.structured_.summary_, "network": self.network_.summary_,
+                         "network_kept": self.network_kept_,
+                         "validation_free_run_error": scores,
                          "train_mse": float(np.mean((self.predict(x) - y) ** 2)),
                          "abkowitz_train_mse": self.structured_.summary_["train_mse"]}
         return self
 
     def _combine(self, x, predict_network):
         x = np.atleast_2d(np.asarray(x, dtype=float))
+        if not self.network_kept_:
+            return self.structured_.predict(x)
         return self.structured_.predict(x) + self.residual_scaler_.inverse(
             predict_network(self.input_scaler_.transform(x)))
 
@@ -94,6 +109,8 @@ class Hybrid(Identifier):
 
     def onnx_forward(self, graph, x: str) -> str:
         structured = self.structured_.onnx_forward(graph, x)
+        if not self.network_kept_:
+            return structured
         inputs, residuals = self.input_scaler_, self.residual_scaler_
         scaled = graph.op("Div", graph.op("Sub", x, inputs.offset_), inputs.scale_)
         network = self.network_.onnx_forward(graph, scaled)

@@ -1,7 +1,8 @@
 """Translate a vesselfmu step graph (ONNX, float64) into one dependency-free C function.
 
 The graph is specialised to a batch of one (every shape static, from ONNX shape inference) and
-each node becomes a loop nest over its output; initializers become ``static const`` arrays.
+each node becomes a loop nest over its output (a Tanh: one call over the layer); each distinct
+initializer becomes one ``static const`` array.
 Supported: the operators our exporters emit (element-wise Add, Sub, Mul, Div, Max, Min with
 numpy broadcasting; Neg, Sqrt, Exp, Sin, Cos, Sigmoid, Tanh, Relu, Identity; MatMul of 2-D
 tensors; Slice, Concat, Unsqueeze and ReduceSum with constant parameters). Anything else is

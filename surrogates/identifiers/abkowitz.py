@@ -619,16 +619,17 @@ class Abkowitz(Identifier):
         return np.unique(np.concatenate([quantiles, even / (1.0 - even)]))
 
     def _search_breakpoint(self, x, equations: NormalEquations, added_mass):
-        """The hinge start z_s at which the library, the added-mass columns and the hinge terms
-        fit ``y`` best by least squares (summed over the equations in normalised units): a grid
-        of candidate depths, then finer grids between the best point's neighbours; None when no
-        depth is a candidate. The normal equations of the library are formed and factored once;
-        each candidate's hinge columns then cost only their Schur complement: the fall in the
-        squared error from adding columns H to a least-squares fit on A (Gram G = A'A, moment
-        m = A't) is r' S^-1 r, with S = H'H - H'A G^-1 A'H and r = H't - H'A G^-1 m. H = D
-        max(z - z_s, 0) for the hull terms D, so every product with H is a sum over the samples
-        deeper than the hinge's start of products with D and z D: summed per stretch of depth
-        between candidates once, a whole grid costs little more than one candidate."""
+        """The hinge start z_s at which the library (``equations``, the first fit's normal
+        equations), the added-mass columns and the hinge terms fit the targets best by least
+        squares (summed over the equations in normalised units): a grid of candidate depths,
+        then finer grids between the best point's neighbours; None when no depth is a
+        candidate. The library's normal equations are factored once; each candidate's hinge
+        columns then cost only their Schur complement: the fall in the squared error from
+        adding columns H to a least-squares fit on A (Gram G = A'A, moment m = A't) is
+        r' S^-1 r, with S = H'H - H'A G^-1 A'H and r = H't - H'A G^-1 m. H = D max(z - z_s, 0)
+        for the hull terms D, so every product with H is a sum over the samples deeper than the
+        hinge's start of products with D and z D: summed once per stretch of depth between
+        candidates, a whole grid costs little more than one candidate."""
         z = x[:, self.columns_["z"]]
         candidates = self._breakpoint_candidates(z)
         if not candidates.size:
@@ -743,9 +744,9 @@ class Abkowitz(Identifier):
         def library(drift, race, hinge):
             return term_library(self.depth_terms, wind, hinge, drift, race)
 
-        equations = self._normal_equations(x, y, library(True, True, fixed is not None), fixed)
-        fit = self._fit_library(x, y, library(True, True, fixed is not None), fixed, added_mass,
-                                stage(0, ""), equations)
+        terms = library(True, True, fixed is not None)
+        equations = self._normal_equations(x, y, terms, fixed)
+        fit = self._fit_library(x, y, terms, fixed, added_mass, stage(0, ""), equations)
         if searched:
             point = self._search_breakpoint(x, equations, added_mass)
             del equations  # the design: a large array, not needed by the refits

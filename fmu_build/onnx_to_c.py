@@ -144,20 +144,19 @@ class _Translator:
     def symbol(self, name: str) -> str:
         if name not in self.symbols:
             constant = self.constants.get(name)
-            if constant is not None and constant.dtype == np.float64:
-                # One array per distinct constant: the exporters repeat the network's weights
-                # in every RK4 stage (a quarter of the data to load and to compile).
-                key = (constant.shape, constant.tobytes())
-                if key in self.shared:
-                    self.symbols[name] = self.shared[key]
-                    return self.symbols[name]
+            if constant is None or constant.dtype != np.float64:
+                self.symbols[name] = f"t{len(self.symbols)}"
+                return self.symbols[name]
+            # One array per distinct constant: the exporters repeat the network's weights in
+            # every RK4 stage (a quarter of the data to load and to compile).
+            key = (constant.shape, constant.tobytes())
+            if key not in self.shared:
                 self.shared[key] = f"t{len(self.symbols)}"
-            self.symbols[name] = f"t{len(self.symbols)}"
-            if constant is not None and constant.dtype == np.float64:
                 values = constant.reshape(-1)
                 body = ", ".join(_literal(v) for v in values) if values.size else "0.0"
-                self.statics.append(f"static const double {self.symbols[name]}"
+                self.statics.append(f"static const double {self.shared[key]}"
                                     f"[{max(values.size, 1)}] = {{{body}}};")
+            self.symbols[name] = self.shared[key]
         return self.symbols[name]
 
     def integers(self, name: str) -> list[int]:

@@ -689,12 +689,11 @@ class Abkowitz(Identifier):
         for refinement in range(REFINEMENTS + 1):
             scores = [sse(own, cross) for own, cross in products(points)]
             best = int(np.argmin(scores))
-            point = float(points[best])
             lower, upper = points[max(best - 1, 0)], points[min(best + 1, len(points) - 1)]
             if refinement == REFINEMENTS or not upper > lower:
-                return point
+                break
             points = np.linspace(lower, upper, BREAKPOINT_CANDIDATES)
-        return point
+        return float(points[best])
 
     @staticmethod
     def _per_equation(full: LibraryFit, chosen) -> LibraryFit:

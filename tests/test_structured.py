@@ -128,6 +128,40 @@ def test_abkowitz_finds_a_depth_breakpoint_where_the_data_have_few_depths():
     assert np.std(y - model.predict(x)) < 1.5 * noise
 
 
+def test_abkowitz_finds_the_slipstream_knee_of_a_propeller_loaded_rudder():
+    """A rudder in a loaded propeller's slipstream, written by hand: its inflow speed q =
+    sqrt(u'^2 + (n'/k)^2) (the thrust loading's square root, knee k = 1.2 inside the data's
+    n'/u' of 0.3-3), its normal force as u' q delta and its inflow-angle part as q beta. The
+    search finds the knee within 5 %, the four rudder coefficients within 6 %, and the fit
+    leaves only the noise; without the slipstream terms the polynomial speeds leave ten times
+    the noise."""
+    rng = np.random.default_rng(7)
+    x = _prime_inputs(rng, 30000)
+    x[:, 3] = rng.uniform(0.3, 3.0, len(x))
+    x[:, 4] = 0.0185  # deep water
+    v, r, d, n = (x[:, i] for i in range(4))
+    u, beta = np.sqrt(1.0 - v ** 2), np.arcsin(v)
+    knee = 1.2
+    q = np.sqrt(u * u + (n / knee) ** 2)
+    truth = {"Y_uq_delta": 0.12, "Y_q_beta": -0.1, "N_uq_delta": -0.06, "N_q_beta": 0.05}
+    x_force = -0.02 + 0.3 * v * v + 0.015 * n * n - 0.04 * d * d
+    y_force = (-0.5 * u * v + 0.25 * u * r - 1.1 * np.abs(v) * v
+               + truth["Y_uq_delta"] * u * q * d + truth["Y_q_beta"] * q * beta)
+    n_force = (-0.15 * u * v - 0.07 * u * r + truth["N_uq_delta"] * u * q * d
+               + truth["N_q_beta"] * q * beta)
+    noise = 1e-5
+    y = np.column_stack([x_force, y_force, n_force]) + rng.normal(0.0, noise, (len(x), 3))
+    model = make_identifier("abkowitz").fit(x, y, input_names=NAMES)
+    assert model.summary_["slipstream_knee"] == pytest.approx(knee, rel=0.05)
+    found = model.coefficients()
+    for name, value in truth.items():
+        assert found[name][0] == pytest.approx(value, rel=0.06), (name, found[name])
+    assert np.std(y - model.predict(x)) < 1.2 * noise
+    plain = make_identifier("abkowitz", slipstream_knee=None).fit(x, y, input_names=NAMES)
+    assert plain.summary_["slipstream_knee"] is None
+    assert np.std(y - plain.predict(x)) > 10 * noise
+
+
 def test_hybrid_keeps_its_network_only_where_the_validation_scores_it_better():
     """The structured model alone is a candidate: on accelerations the library spans exactly
     the network (fitted to what is left, noise) is left out and the hybrid is the regression;

@@ -14,9 +14,11 @@ and times delta); the second-order modulus (cross-flow drag) terms |v'|v', |v'|r
 |r'|r', alone, times delta, and times n'^2 or u'n' and |delta| (the rudder in the race at a drift
 angle; Norrbin 1970, Fedyaevsky and Sobolev 1964); the propeller-race terms ``RACE``: n' times
 the v', r' polynomial (orders 1 to 3) and the single-screw asymmetry |v'|, |r'|, n'|v'|, n'|r'|,
-n'|delta|, and the stern-flow terms ``STERN_FLOW`` (the propeller's wake and the rudder's
-inflow angle at the drift angles aft, the rudder's force to fifth order in delta), all in
-deep-water form; each term but these also times the depth factors
+n'|delta|, the stern-flow terms ``STERN_FLOW`` (the propeller's wake and the rudder's inflow
+angle at the drift angles aft, the rudder's force to fifth order in delta) and the slipstream
+terms ``LOADED_INFLOW`` (the rudder's inflow speed in the propeller's race, q = sqrt(u'^2 +
+(n'/k)^2), the knee k searched as the depth breakpoint is), all in deep-water form; each term
+but these also times the depth factors
 ``depth_terms``, products of z and of t = T/h = z/(1 + z) (default z, z^2, t, t^2: z grows
 without bound as the keel nears the bottom, t stays in [0, 1)); with wind inputs, the
 quasi-steady wind features (U_A/U)^2 cos gamma_A, sin gamma_A and sin 2 gamma_A (wc1, ws1, ws2;
@@ -38,7 +40,8 @@ Shallow water, where the data span depths (z varying by ``DEPTH_SPREAD`` or more
   or None).
 
 The breakpoint is kept only where it lowers the summed cross-validated error of the three
-equations by ``PARSIMONY`` (10 %), and each equation keeps each of two families, the large-drift
+equations by ``PARSIMONY`` (10 %), the slipstream terms wherever a knee is found (the physics of
+every propeller-driven rudder), and each equation keeps each of two families, the large-drift
 terms (u'v', u'r' and the drift-angle rudder terms, which differ from the polynomial's at third
 order in v') and the propeller-race and stern-flow terms, only where leaving it out raises its
 own by as much (one refit without each family; a fit without both where an equation keeps
@@ -62,7 +65,7 @@ reports no standard errors.
 
 The coefficients are accelerations per unit term (force coefficients divided by the generalised
 mass, coupled through it), named as in naval architecture: equation X, Y or N, then the term's
-factors (v, r, delta, beta, u, n, |v|, |r|, |delta|, |beta|), then the depth factor (_z, _zz,
+factors (v, r, delta, beta, u, n, q, |v|, |r|, |delta|, |beta|), then the depth factor (_z, _zz,
 _t, _tt, _s), e.g. Y_v, N_r, Y_delta, Y_vvr, X_vv, Y_uv, N_nn_delta, Y_v_z, Y_|v|v, Y_uv_s,
 N_nn_|beta|beta|delta|; the added-mass growth mu_j as X_udot_z, Y_vdot_z, N_rdot_z. Standard
 errors are ordinary least-squares ones on the selected terms; successive samples are correlated,
@@ -110,6 +113,9 @@ BREAKPOINT_CANDIDATES = 40
 # Finer grids between the best candidate's neighbours: 40 points in two intervals each time,
 # the third resolves z_s to about 1e-4 of the range.
 REFINEMENTS = 3
+# The slipstream knee's grid (geometric over the data's n'/u' and beyond), refined twice on half
+# as many points: the fit varies slowly with the knee.
+KNEE_CANDIDATES, KNEE_REFINEMENTS = 12, 2
 # A family of terms (the breakpoint's hinge, over the three equations; large drift and the
 # propeller race, per equation) is kept only where it lowers the cross-validated error to this
 # fraction of the library's without it.
@@ -140,22 +146,51 @@ STERN_DRIFT = tuple(f for name in STATIONS for f in (name, f"|{name}|"))  # and 
 # (delta to delta^5, for sin delta cos delta up to hard over), and its inflow-angle part as the
 # inflow speed (u', n', n'^2, u'n') times beta, r', |beta_s| and |beta_R| (times 1, delta,
 # delta^2); every one of these alone and times beta_s and |beta_s| (the wake).
-_INFLOW = tuple(speed + ("delta",) * power for speed in (("u", "u"), ("n", "n"), ("u", "n"))
-                for power in range(1, 6)) + tuple(
-    speed + (angle,) + ("delta",) * power for speed in (("u",), ("n",), ("n", "n"), ("u", "n"))
-    for angle in ("beta", "r", "|bs|", "|bR|") for power in (0, 1, 2))
-STERN_FLOW = tuple(term + wake for wake in ((), ("bs",), ("|bs|",)) for term in _INFLOW)
+WAKE = ((), ("bs",), ("|bs|",))
+_SPEED_SQUARED = tuple(speed + ("delta",) * power for speed in (("u", "u"), ("n", "n"), ("u", "n"))
+                       for power in range(1, 6))
+
+
+def _inflow_angle(speeds) -> tuple:
+    return tuple(speed + (angle,) + ("delta",) * power for speed in speeds
+                 for angle in ("beta", "r", "|bs|", "|bR|") for power in (0, 1, 2))
+
+
+STERN_FLOW = tuple(term + wake for wake in WAKE for term in _SPEED_SQUARED + _inflow_angle(
+    (("u",), ("n",), ("n", "n"), ("u", "n"))))
+# The rudder's inflow speed in a loaded propeller's slipstream (the MMG standard's u_R, Yasukawa
+# and Yoshimura 2015, in generic terms): the slipstream's speed is the square root of the inflow
+# squared plus the thrust loading, u_P sqrt(1 + 8 K_T / (pi J^2)); with K_T taken as constant,
+# in the prime system q = sqrt(u'^2 + (n'/k)^2), k the knee (the ratio n'/u' at which the
+# loading's speed-up equals the inflow; it holds the wake, the diameter over the length and
+# K_T, so it belongs to the ship and is searched, as the depth breakpoint is). The rudder sees
+# a mix of race and free stream (eta < 1: the race covers part of its height, and a slipstream
+# contraction kappa): its speed is close to a combination of u' and q, and its square holds
+# u' q beside u'^2 and q^2 = u'^2 + (n'/k)^2. The stern-flow terms with the slipstream,
+# ``LOADED_INFLOW``: the rudder's speed squared (u'^2, n'^2, u'n', u'q) times delta to
+# delta^5, its speed (u', q) times the inflow angles, each alone and times the wake's; q stands
+# in for the polynomial speeds n', n'^2, u'n' of :data:`STERN_FLOW` (the two are alternatives,
+# and the one whose cross-validated error is lower is kept).
+SLIPSTREAM = "q"
+_LOADED = tuple(("u", SLIPSTREAM) + ("delta",) * power for power in range(1, 6)) + _inflow_angle(
+    ((SLIPSTREAM,),))
+LOADED_INFLOW = tuple(term + wake for wake in WAKE for term in _LOADED)
+# The knee is searched with the slipstream's first terms alone: the normal force's u' q delta,
+# u' q delta^3 and the inflow angle's q beta, q r' (the fit varies slowly with the knee).
+KNEE_TERMS = (("u", SLIPSTREAM, "delta"), ("u", SLIPSTREAM, "delta", "delta", "delta"),
+              (SLIPSTREAM, "beta"), (SLIPSTREAM, "r"))
 
 
 def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
                  breakpoint: bool = False, drift: bool = True,
-                 race: bool = False) -> tuple[tuple[str, ...], ...]:
+                 race: bool = False, loaded_inflow: bool = False) -> tuple[tuple[str, ...], ...]:
     """The terms as tuples of factors (the empty tuple is the constant), depth factor last;
     with ``wind`` the three wind features, alone (the wind acts above the water: no depth
     factor); with ``breakpoint`` the hull terms times the hinge s; with ``drift`` the
     large-drift terms (u'v', u'r' and the drift-angle rudder terms), which differ from the
-    polynomial's at third order in v' only; with ``race`` the :data:`RACE` terms (in deep-water
-    form: no depth factor)."""
+    polynomial's at third order in v' only; with ``race`` the :data:`RACE` terms and the stern
+    flow's (in deep-water form: no depth factor), :data:`STERN_FLOW` or, with
+    ``loaded_inflow``, :data:`LOADED_INFLOW`."""
     motion = [combo for order in range(4)
               for combo in itertools.combinations_with_replacement(MOTION, order)]
     hull_speed = [("u", "v"), ("u", "r")] if drift else []
@@ -177,7 +212,8 @@ def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
     terms = tuple(term + depth for depth in [()] + [tuple(d) for d in depth_terms]
                   for term in base)
     if race:  # the stern-flow terms that the terms before already hold are left out
-        terms += tuple(dict.fromkeys(term for term in RACE + STERN_FLOW if term not in terms))
+        stern = RACE + STERN_FLOW + (LOADED_INFLOW if loaded_inflow else ())
+        terms += tuple(dict.fromkeys(term for term in stern if term not in terms))
     if breakpoint:
         terms += tuple(term + (BREAKPOINT,) for term in HULL)
     return terms + (tuple((name,) for name in WIND_INPUTS) if wind else ())
@@ -221,9 +257,11 @@ class _BaseVariables(dict):
     each formed when a term first asks for it (a free run's step, or an ONNX graph, holds only
     those of the selected terms)."""
 
-    def __init__(self, ops, x, columns: dict, breakpoint: float | None = None):
+    def __init__(self, ops, x, columns: dict, breakpoint: float | None = None,
+                 knee: float | None = None):
         super().__init__()
-        self.ops, self.x, self.indices, self.breakpoint = ops, x, columns, breakpoint
+        self.ops, self.x, self.indices = ops, x, columns
+        self.breakpoint, self.knee = breakpoint, knee
 
     def __missing__(self, name: str):
         ops = self.ops
@@ -243,15 +281,19 @@ class _BaseVariables(dict):
             value = self["z"] / (self["z"] + 1.0)
         elif name == BREAKPOINT and self.breakpoint is not None:
             value = ops.maximum(self["z"] - self.breakpoint, 0.0)
+        elif name == SLIPSTREAM and self.knee is not None:  # sqrt(u'^2 + (n'/k)^2)
+            value = ops.sqrt(self["u"] * self["u"] + self["n"] * self["n"] * self.knee ** -2)
         else:
             raise KeyError(name)
         self[name] = value
         return value
 
 
-def library_columns(ops, x, columns: dict, terms, breakpoint: float | None = None) -> list:
-    """One (N, 1) column per term, products built once per prefix."""
-    base = _BaseVariables(ops, x, columns, breakpoint)
+def library_columns(ops, x, columns: dict, terms, breakpoint: float | None = None,
+                    knee: float | None = None) -> list:
+    """One (N, 1) column per term, products built once per prefix (hinge at ``breakpoint``,
+    slipstream knee ``knee``)."""
+    base = _BaseVariables(ops, x, columns, breakpoint, knee)
     products = {}
     out = []
     for term in terms:
@@ -283,16 +325,17 @@ def _gather_plan(terms: tuple) -> tuple[tuple, np.ndarray]:
 GATHERED_ROWS = 256
 
 
-def library_matrix(ops, x, columns: dict, terms, breakpoint: float | None = None):
+def library_matrix(ops, x, columns: dict, terms, breakpoint: float | None = None,
+                   knee: float | None = None):
     """The (N, terms) design of ``terms``: for a few rows with numpy one product over a gathered
     table of the base variables (the factors multiplied in the order of
     :func:`library_columns`, so the same numbers, in a fraction of the operations a free run's
     step pays per call); otherwise (and on ONNX, torch) the concatenated columns."""
     terms = tuple(terms)
     if ops is not NUMPY or len(x) > GATHERED_ROWS:
-        parts = library_columns(ops, x, columns, terms, breakpoint)
+        parts = library_columns(ops, x, columns, terms, breakpoint, knee)
         return ops.concat(*parts) if len(parts) > 1 else parts[0]
-    base = _BaseVariables(ops, x, columns, breakpoint)
+    base = _BaseVariables(ops, x, columns, breakpoint, knee)
     factors, index = _gather_plan(terms)
     table = np.hstack([base[f] for f in factors] + [np.ones((len(x), 1))])
     return np.prod(table[:, index], axis=2)
@@ -350,8 +393,8 @@ def _bordered(columns, extra, target, gram, moment):
 @dataclass
 class NormalEquations:
     """A library's design at unit RMS per column (``rms`` the scales) on the columns ``active``
-    the data tell apart, the targets at unit RMS, and the Gram matrix of each contiguous block
-    of rows ``stretches`` (the cross-validation's folds)."""
+    the data tell apart, the targets at unit RMS, the Gram matrix of each contiguous block of
+    rows ``stretches`` (the cross-validation's folds), and whether the data are exact."""
 
     normal: np.ndarray
     rms: np.ndarray
@@ -360,6 +403,48 @@ class NormalEquations:
     stretches: list
     grams: list
     active: np.ndarray
+    exact: bool
+
+
+@dataclass
+class Design:
+    """Every column the fit's libraries draw on, at unit RMS (``rms`` the scales), by term
+    (``index``: term -> column), the targets at unit RMS, the Gram matrix of each contiguous
+    block of rows ``stretches`` (the cross-validation's folds) and the columns' products with
+    the targets: each column and product is formed once per fit, and a library's normal
+    equations are a selection of them."""
+
+    index: dict
+    normal: np.ndarray
+    rms: np.ndarray
+    targets: np.ndarray
+    target_rms: np.ndarray
+    stretches: list
+    grams: list
+    moments: np.ndarray
+
+    @classmethod
+    def of(cls, columns: np.ndarray, terms, y: np.ndarray, folds: int) -> "Design":
+        """The design of ``terms`` (their columns ``columns``) and targets ``y``."""
+        normal, rms = _unit_rms(columns)
+        targets, target_rms = _unit_rms(y)
+        edges = np.linspace(0, len(y), folds + 1).astype(int)
+        stretches = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+        return cls({term: i for i, term in enumerate(terms)}, normal, rms, targets, target_rms,
+                   stretches, [normal[s].T @ normal[s] for s in stretches], normal.T @ targets)
+
+    def extended(self, columns: np.ndarray, terms) -> "Design":
+        """This design with the columns ``columns`` of the new ``terms`` after its own."""
+        new, rms = _unit_rms(columns)
+        grams = []
+        for gram, s in zip(self.grams, self.stretches):
+            cross = self.normal[s].T @ new[s]
+            grams.append(np.block([[gram, cross], [cross.T, new[s].T @ new[s]]]))
+        index = dict(self.index)
+        index.update({term: len(self.index) + i for i, term in enumerate(terms)})
+        return Design(index, np.hstack([self.normal, new]), np.concatenate([self.rms, rms]),
+                      self.targets, self.target_rms, self.stretches, grams,
+                      np.vstack([self.moments, new.T @ self.targets]))
 
 
 @dataclass
@@ -370,6 +455,7 @@ class LibraryFit:
 
     terms: tuple
     breakpoint: float | None
+    knee: float | None
     coef: np.ndarray
     added_mass: np.ndarray
     added_mass_error: np.ndarray
@@ -386,6 +472,56 @@ class LibraryFit:
         return used, tuple(self.terms[i] for i in used), self.coef[used]
 
 
+@dataclass
+class _AddedColumns:
+    """A library's normal equations factored once per equation, scoring columns H added to it:
+    the fall in the squared error of a least-squares fit on A (Gram G = A'A, moment m = A't)
+    from adding H is r' S^-1 r, with S = H'H - H'A G^-1 A'H and r = H't - H'A G^-1 m, so a
+    candidate costs its products with ``others`` (the library's unit-RMS columns, then each
+    equation's target and added-mass column) and a solve of the size of H."""
+
+    others: np.ndarray
+    bases: list  # per equation: (Cholesky factor, solution, squared error)
+    width: int  # the library's columns in ``others``
+    size: int  # columns per equation after them: the target (and the added-mass column)
+    ridge: float
+
+    def sse(self, own: np.ndarray, cross: np.ndarray) -> float:
+        """The squared error summed over the equations (normalised units) with columns whose
+        Gram matrix is ``own`` and products with ``others`` ``cross`` (unscaled: brought to unit
+        RMS here, as in the fit, with the fit's ridge)."""
+        rows = len(self.others)
+        rms = np.sqrt(np.maximum(np.diag(own), 0.0) / rows)
+        rms = np.where(rms > 0, rms, 1.0)
+        own = own / np.outer(rms, rms)
+        cross = cross / rms
+        own.flat[::len(own) + 1] += self.ridge * rows
+        total = 0.0
+        for j, (factor, solved, base_sse) in enumerate(self.bases):
+            column = self.width + j * self.size  # the equation's target, then its mass column
+            shared = np.vstack([cross[:self.width], cross[column + 1:column + self.size]])
+            schur = own - shared.T @ cho_solve(factor, shared, check_finite=False)
+            reduced = cross[column] - shared.T @ solved
+            total += base_sse - float(reduced @ np.linalg.solve(schur, reduced))
+        return total
+
+
+def _refined_minimum(scores, candidates: np.ndarray, points: int = BREAKPOINT_CANDIDATES,
+                     refinements: int = REFINEMENTS) -> float:
+    """The minimiser of ``scores`` (a function of an ascending array of points, one score
+    each) over ``candidates``, then over ``refinements`` grids of ``points`` between the best
+    point's neighbours."""
+    grid = candidates
+    for refinement in range(refinements + 1):
+        values = scores(grid)
+        best = int(np.argmin(values))
+        lower, upper = grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)]
+        if refinement == refinements or not upper > lower:
+            break
+        grid = np.linspace(lower, upper, points)
+    return float(grid[best])
+
+
 class Abkowitz(Identifier):
     """Sparse Abkowitz-style polynomial regression of a ship's prime-system accelerations."""
 
@@ -398,11 +534,12 @@ class Abkowitz(Identifier):
                                                    1e-2, 3e-2, 1e-1),
                  ridge: float = 1e-9, iterations: int = 10,
                  depth_terms=("z", "zz", "t", "tt"), added_mass_depth: bool = True,
-                 depth_breakpoint="auto"):
+                 depth_breakpoint="auto", slipstream_knee="auto"):
         self.folds, self.thresholds, self.ridge, self.iterations = (folds, thresholds, ridge,
                                                                     iterations)
         self.depth_terms = depth_terms
         self.added_mass_depth, self.depth_breakpoint = added_mass_depth, depth_breakpoint
+        self.slipstream_knee = slipstream_knee
 
     def _check_hyper_parameters(self):
         check_positive("folds", self.folds, integer=True)
@@ -428,13 +565,16 @@ class Abkowitz(Identifier):
         if not isinstance(self.added_mass_depth, bool):
             raise ConfigurationError("added_mass_depth must be true or false, got "
                                      f"{self.added_mass_depth!r}")
-        point = self.depth_breakpoint
-        if not (point is None or point == "auto" or (
-                isinstance(point, (int, float)) and not isinstance(point, bool)
-                and math.isfinite(point) and point > 0)):
-            raise ConfigurationError(
-                "depth_breakpoint must be \"auto\" (searched), null (none) or the depth "
-                f"parameter z = T/(h - T) > 0 where the hinge starts, got {point!r}")
+        for name, meaning in (("depth_breakpoint", "the depth parameter z = T/(h - T) > 0 "
+                                                   "where the hinge starts"),
+                              ("slipstream_knee", "the ratio n'/u' > 0 at which the propeller "
+                                                  "loading's speed-up equals the inflow")):
+            value = getattr(self, name)
+            if not (value is None or value == "auto" or (
+                    isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value > 0)):
+                raise ConfigurationError(f"{name} must be \"auto\" (searched), null (none) or "
+                                         f"{meaning}, got {value!r}")
 
     # ------------------------------------------------------------------ fitting
     def _ridged(self, block: np.ndarray) -> np.ndarray:
@@ -502,27 +642,25 @@ class Abkowitz(Identifier):
         return (self._stlsq(total_gram, total_moment, self.thresholds[best], kept_always, start),
                 float(self.thresholds[best]), scores[best])
 
-    def _normal_equations(self, x, y, terms, breakpoint) -> NormalEquations:
-        """The unit-RMS design of ``terms`` (hinge at ``breakpoint``) on ``x`` and targets ``y``,
-        the Gram matrix of each contiguous block (views, not copies; formed once, their sum is
-        the whole Gram matrix), restricted to the columns the data can tell apart."""
-        normal, rms = _unit_rms(library_matrix(NUMPY, x, self.columns_, terms, breakpoint))
-        targets, target_rms = _unit_rms(y)
-        edges = np.linspace(0, len(x), self.folds + 1).astype(int)
-        stretches = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
-        grams = [normal[s].T @ normal[s] for s in stretches]
+    def _normal_equations(self, design: Design, terms) -> NormalEquations:
+        """The normal equations of the library ``terms`` (each a column of ``design``): the
+        Gram matrix of each block restricted to the columns the data can tell apart."""
+        columns = np.array([design.index[term] for term in terms])
         # Terms the data cannot tell from earlier ones (z and z^2 in deep water only, say) are
         # left out, so that the remaining normal equations are well posed.
-        active = self._independent(sum(grams), normal, targets)
-        return NormalEquations(normal[:, active], rms, targets, target_rms, stretches,
-                               [gram[np.ix_(active, active)] for gram in grams], active)
+        active, exact = self._independent(sum(design.grams)[np.ix_(columns, columns)],
+                                          design.moments[columns], design.targets)
+        used = columns[active]
+        return NormalEquations(design.normal[:, used], design.rms[columns], design.targets,
+                               design.target_rms, design.stretches,
+                               [gram[np.ix_(used, used)] for gram in design.grams], active,
+                               exact)
 
-    def _fit_library(self, x, y, terms, breakpoint, added_mass, progress=None,
-                     equations: NormalEquations | None = None) -> LibraryFit:
-        """Select and fit ``terms`` (with the hinge at ``breakpoint``; with each equation's
-        added-mass growth where ``added_mass``) on inputs ``x`` and accelerations ``y``
-        (``equations``: their normal equations, if formed already)."""
-        equations = equations or self._normal_equations(x, y, terms, breakpoint)
+    def _fit_library(self, x, y, terms, breakpoint, knee, added_mass,
+                     equations: NormalEquations, progress=None) -> LibraryFit:
+        """Select and fit ``terms`` (with the hinge at ``breakpoint``, the slipstream knee
+        ``knee``; their normal equations ``equations``; with each equation's added-mass growth
+        where ``added_mass``) on inputs ``x`` and accelerations ``y``."""
         normal, rms, targets, target_rms = (equations.normal, equations.rms, equations.targets,
                                             equations.target_rms)
         stretches, grams, active = equations.stretches, equations.grams, equations.active
@@ -559,14 +697,14 @@ class Abkowitz(Identifier):
             if progress:
                 progress((j + 1) / len(EQUATIONS), f"{equation}: threshold {threshold:g}, "
                          f"{np.count_nonzero(fitted)} terms")
-        return LibraryFit(terms, breakpoint, coef, mass, np.zeros_like(mass), coef != 0,
+        return LibraryFit(terms, breakpoint, knee, coef, mass, np.zeros_like(mass), coef != 0,
                           np.zeros_like(coef), chosen, cv_mse, len(terms) - len(active))
 
     def _with_standard_errors(self, fit: LibraryFit, x, y) -> LibraryFit:
         """``fit`` with the standard errors of its selected terms (formed for the fit that is
         kept only: they need the selected columns over every sample)."""
         used, terms, _ = fit.selected
-        design = library_matrix(NUMPY, x, self.columns_, terms, fit.breakpoint)
+        design = library_matrix(NUMPY, x, self.columns_, terms, fit.breakpoint, fit.knee)
         z = x[:, self.columns_["z"]]
         errors, mass_error = np.zeros_like(fit.coef), np.zeros_like(fit.added_mass)
         for j, mu in enumerate(fit.added_mass):
@@ -576,19 +714,20 @@ class Abkowitz(Identifier):
                 design[:, rows], y[:, j], fit.coef[index, j], z if mu else None, mu)
         return dataclasses.replace(fit, standard_errors=errors, added_mass_error=mass_error)
 
-    def _independent(self, gram, columns, targets) -> np.ndarray:
-        """The columns (of the unit-RMS ``columns``, Gram matrix ``gram``) the fit uses:
-        :func:`independent_columns` at :data:`COLLINEAR`, or at :data:`COLLINEAR_EXACT` where
-        least squares on those leaves every equation's normalised residual (``targets`` at unit
-        RMS) below :data:`EXACT_RESIDUAL`, as a simulated plant's accelerations do."""
+    def _independent(self, gram, moments, targets) -> tuple[np.ndarray, bool]:
+        """The columns (unit RMS, Gram matrix ``gram``, products with the ``targets`` at unit
+        RMS ``moments``) the fit uses, and whether the data are exact: :func:`independent_columns`
+        at :data:`COLLINEAR`, or at :data:`COLLINEAR_EXACT` where least squares on those leaves
+        every equation's normalised residual below :data:`EXACT_RESIDUAL`, as a simulated
+        plant's accelerations do."""
         active = independent_columns(gram, COLLINEAR)
         block = self._ridged(gram[np.ix_(active, active)])
-        moments = columns[:, active].T @ targets
+        moments = moments[active]
         explained = np.sum(moments * cho_solve(cho_factor(block, check_finite=False), moments,
                                                check_finite=False), axis=0)
         if np.all(1.0 - explained / np.sum(targets ** 2, axis=0) < EXACT_RESIDUAL):
-            return independent_columns(gram, COLLINEAR_EXACT)
-        return active
+            return independent_columns(gram, COLLINEAR_EXACT), True
+        return active, False
 
     def _standard_errors(self, columns, y, coef, z, mu):
         """OLS standard errors of one equation's coefficients (and of mu where z is given)."""
@@ -618,27 +757,12 @@ class Abkowitz(Identifier):
         even = np.linspace(low, high, BREAKPOINT_CANDIDATES)
         return np.unique(np.concatenate([quantiles, even / (1.0 - even)]))
 
-    def _search_breakpoint(self, x, equations: NormalEquations, added_mass):
-        """The hinge start z_s at which the library (``equations``, the first fit's normal
-        equations), the added-mass columns and the hinge terms fit the targets best by least
-        squares (summed over the equations in normalised units): a grid of candidate depths,
-        then finer grids between the best point's neighbours; None when no depth is a
-        candidate. The library's normal equations are factored once; each candidate's hinge
-        columns then cost only their Schur complement: the fall in the squared error from
-        adding columns H to a least-squares fit on A (Gram G = A'A, moment m = A't) is
-        r' S^-1 r, with S = H'H - H'A G^-1 A'H and r = H't - H'A G^-1 m. H = D max(z - z_s, 0)
-        for the hull terms D, so every product with H is a sum over the samples deeper than the
-        hinge's start of products with D and z D: summed once per stretch of depth between
-        candidates, a whole grid costs little more than one candidate."""
-        z = x[:, self.columns_["z"]]
-        candidates = self._breakpoint_candidates(z)
-        if not candidates.size:
-            return None
+    def _added_columns(self, x, equations: NormalEquations, added_mass) -> "_AddedColumns":
+        """The scorer of columns added to the library of ``equations`` (each equation's
+        added-mass column bordering it where ``added_mass``)."""
         design, gram, targets = equations.normal, sum(equations.grams), equations.targets
-        # Every column a hinge term is crossed with: the library's, then each equation's
-        # target and added-mass column.
-        others = [design]
-        bases = []
+        z = x[:, self.columns_["z"]]
+        others, bases = [design], []  # the columns an added one is crossed with
         for j in range(len(EQUATIONS)):
             target, extra = targets[:, j], None
             normal, moment = gram, design.T @ target
@@ -649,14 +773,28 @@ class Abkowitz(Identifier):
             solved = cho_solve(factor, moment, check_finite=False)
             bases.append((factor, solved, float(target @ target - moment @ solved)))
             others += [target[:, None]] + ([extra] if added_mass else [])
+        return _AddedColumns(np.hstack(others), bases, design.shape[1],
+                             2 if added_mass else 1, self.ridge)
+
+    def _search_breakpoint(self, x, scorer: "_AddedColumns"):
+        """The hinge start z_s at which the library (``scorer``: the first fit's, with its
+        added-mass columns) and the hinge terms fit the targets best by least squares: a grid of
+        candidate depths, then finer grids between the best point's neighbours; None when no
+        depth is a candidate. H = D max(z - z_s, 0) for the hull terms D, so every product with
+        H is a sum over the samples deeper than the hinge's start of products with D and z D:
+        summed once per stretch of depth between candidates, a whole grid costs little more
+        than one candidate."""
+        z = x[:, self.columns_["z"]]
+        candidates = self._breakpoint_candidates(z)
+        if not candidates.size:
+            return None
         # The samples in order of depth, so that each stretch between candidates is a slice.
         order = np.argsort(z, kind="stable")
-        depth, others = z[order, None], np.hstack(others)[order]
+        depth, others = z[order, None], scorer.others[order]
         hull = library_matrix(NUMPY, x, self.columns_, HULL)[order]
-        width, size = design.shape[1], 2 if added_mass else 1
 
-        def products(points):
-            """Per point (ascending): H'H and others' H of the hinge columns, unscaled."""
+        def scores(points):
+            """Per point (ascending): the squared error with the hinge there."""
             edges = np.concatenate([np.searchsorted(depth[:, 0], points, side="right"),
                                     [len(depth)]])
             parts = []  # the stretch after each point: sums of D'z^2 D, D'z D, D'D, others'zD ...
@@ -667,33 +805,33 @@ class Abkowitz(Identifier):
             # Every sample deeper than point b lies in a stretch from b on: the tail sums.
             square, linear, plain, cross_z, cross = (np.cumsum(np.array(part)[::-1], axis=0)[::-1]
                                                      for part in zip(*parts))
-            return [(square[b] - 2.0 * point * linear[b] + point ** 2 * plain[b],
-                     cross_z[b] - point * cross[b]) for b, point in enumerate(points)]
+            return [scorer.sse(square[b] - 2.0 * point * linear[b] + point ** 2 * plain[b],
+                               cross_z[b] - point * cross[b]) for b, point in enumerate(points)]
 
-        def sse(own, cross) -> float:
-            rms = np.sqrt(np.maximum(np.diag(own), 0.0) / len(x))
-            rms = np.where(rms > 0, rms, 1.0)
-            own = own / np.outer(rms, rms)  # the hinge columns at unit RMS, as in the fit
-            cross = cross / rms
-            own.flat[::len(own) + 1] += self.ridge * len(x)  # the ridge of the fit's columns
-            total = 0.0
-            for j, (factor, solved, base_sse) in enumerate(bases):
-                column = width + j * size  # the equation's target, then its added-mass column
-                shared = np.vstack([cross[:width], cross[column + 1:column + size]])
-                schur = own - shared.T @ cho_solve(factor, shared, check_finite=False)
-                reduced = cross[column] - shared.T @ solved
-                total += base_sse - float(reduced @ np.linalg.solve(schur, reduced))
-            return total
+        return _refined_minimum(scores, candidates)
 
-        points = candidates
-        for refinement in range(REFINEMENTS + 1):
-            scores = [sse(own, cross) for own, cross in products(points)]
-            best = int(np.argmin(scores))
-            lower, upper = points[max(best - 1, 0)], points[min(best + 1, len(points) - 1)]
-            if refinement == REFINEMENTS or not upper > lower:
-                break
-            points = np.linspace(lower, upper, BREAKPOINT_CANDIDATES)
-        return float(points[best])
+    def _search_knee(self, x, scorer: "_AddedColumns"):
+        """The slipstream knee k (:data:`SLIPSTREAM`) at which the library (``scorer``) and the
+        slipstream terms :data:`KNEE_TERMS` fit the targets best by least squares: a grid
+        geometric in k from a sixteenth of the data's 1st percentile of |n'|/u' to twice its
+        99th (the square root's bend can lie anywhere over the data and a little beyond them),
+        then finer grids between the best point's neighbours; None where the propeller loading
+        n'/u' varies by less than 10 % (the square root is then a constant times u')."""
+        base = _BaseVariables(NUMPY, x, self.columns_)
+        ratio = np.abs(base["n"][:, 0]) / np.maximum(base["u"][:, 0], 1e-12)
+        low, high = np.quantile(ratio, (0.01, 0.99))
+        if not (low > 0 and high > 1.1 * low):
+            return None
+        candidates = np.geomspace(low / 16.0, 2.0 * high, KNEE_CANDIDATES)
+
+        def scores(points):
+            out = []
+            for knee in points:
+                columns = library_matrix(NUMPY, x, self.columns_, KNEE_TERMS, knee=knee)
+                out.append(scorer.sse(columns.T @ columns, scorer.others.T @ columns))
+            return out
+
+        return _refined_minimum(scores, candidates, KNEE_CANDIDATES // 2, KNEE_REFINEMENTS)
 
     @staticmethod
     def _per_equation(full: LibraryFit, chosen) -> LibraryFit:
@@ -710,8 +848,8 @@ class Abkowitz(Identifier):
                 arrays[name][rows, j] = getattr(fit, name)[:, j]
             arrays["added_mass"][j] = fit.added_mass[j]
             thresholds[j], cv_mse[j] = fit.thresholds[j], fit.cv_mse[j]
-        return LibraryFit(full.terms, full.breakpoint, arrays["coef"], arrays["added_mass"],
-                          np.zeros(len(EQUATIONS)), arrays["support"],
+        return LibraryFit(full.terms, full.breakpoint, full.knee, arrays["coef"],
+                          arrays["added_mass"], np.zeros(len(EQUATIONS)), arrays["support"],
                           np.zeros_like(arrays["coef"]), thresholds, cv_mse, full.aliased)
 
     def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None):
@@ -732,28 +870,61 @@ class Abkowitz(Identifier):
         depths = float(z.max() - z.min()) >= DEPTH_SPREAD
         added_mass = self.added_mass_depth and depths
         report = progress or (lambda fraction, message: None)
-        point = self.depth_breakpoint
-        searched = point == "auto" and depths
-        fixed = None if point in ("auto", None) or not depths else float(point)
-        stages = 5 if searched else 4
+        searched = self.depth_breakpoint == "auto" and depths
+        fixed = (None if self.depth_breakpoint in ("auto", None) or not depths
+                 else float(self.depth_breakpoint))
+        knee_searched = self.slipstream_knee == "auto"
+        knee = None if self.slipstream_knee in ("auto", None) else float(self.slipstream_knee)
+        stages = 4 + searched + knee_searched
 
         def stage(index, label):
             return lambda f, m: report((index + f) / stages, f"{label}{m}")
 
-        def library(drift, race, hinge):
-            return term_library(self.depth_terms, wind, hinge, drift, race)
+        def library(drift, race, hinge, loaded_inflow):
+            return term_library(self.depth_terms, wind, hinge, drift, race, loaded_inflow)
 
-        terms = library(True, True, fixed is not None)
-        equations = self._normal_equations(x, y, terms, fixed)
-        fit = self._fit_library(x, y, terms, fixed, added_mass, stage(0, ""), equations)
-        if searched:
-            point = self._search_breakpoint(x, equations, added_mass)
-            del equations  # the design: a large array, not needed by the refits
-            if point is not None:
-                hinged = self._fit_library(x, y, library(True, True, True), point, added_mass,
-                                           stage(1, "breakpoint, "))
-                if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
-                    fit = hinged
+        def fitted(terms, point, knee, index, label):
+            return self._fit_library(x, y, terms, point, knee, added_mass,
+                                     self._normal_equations(design, terms), stage(index, label))
+
+        # The hinge's depth and the slipstream's knee are searched on the normal equations of the
+        # library without them; the hinge is kept only where it lowers the summed
+        # cross-validated error of the three equations to PARSIMONY of the library's without
+        # it, and so is the slipstream on measured data. On a simulated plant's exact
+        # accelerations the slipstream (the physics of every propeller-driven rudder) is kept
+        # wherever a knee is found: there the one-step errors of two libraries this close are
+        # both the bias of near-collinear terms extrapolated between the folds, and do not rank
+        # their free runs. Each equation's propeller-race family, which holds it, is kept only
+        # where it earns its place (below). Every library is drawn from one design.
+        first = library(True, True, fixed is not None, knee is not None)
+        design = Design.of(library_matrix(NUMPY, x, self.columns_, first, fixed, knee), first, y,
+                           self.folds)
+        equations = self._normal_equations(design, first)
+        candidate, without = None, None  # the searched breakpoint; the fit without the knee
+        if searched or knee_searched:
+            scorer = self._added_columns(x, equations, added_mass)
+            if searched:
+                candidate = self._search_breakpoint(x, scorer)
+            knee = self._search_knee(x, scorer) if knee_searched else knee
+            del scorer
+            report(knee_searched / stages, "knee searched")
+            new = [term for term in library(True, True, candidate is not None, knee is not None)
+                   if term not in design.index]
+            if new:
+                design = design.extended(
+                    library_matrix(NUMPY, x, self.columns_, new, candidate, knee), new)
+            if knee_searched and knee is not None and not equations.exact:
+                without = self._fit_library(x, y, first, fixed, None, added_mass, equations)
+        del equations
+        fit = fitted(library(True, True, fixed is not None, knee is not None), fixed, knee,
+                     knee_searched, "")
+        if without is not None and not sum(fit.cv_mse) < PARSIMONY * sum(without.cv_mse):
+            fit, knee = without, None
+        if candidate is not None:
+            hinged = fitted(library(True, True, True, knee is not None), candidate, knee,
+                            knee_searched + 1, "breakpoint, ")
+            if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
+                fit = hinged
         # Each equation keeps the large-drift and the propeller-race terms only where leaving
         # the family out raises its cross-validated error beyond 1/PARSIMONY of the full
         # library's: on noisy data (recorded trials) they resolve nothing and only add variance
@@ -761,14 +932,14 @@ class Abkowitz(Identifier):
         hinge, point = fit.breakpoint is not None, fit.breakpoint
         fits = {(True, True): fit}
         for index, (drift, race) in enumerate(((False, True), (True, False))):
-            fits[drift, race] = self._fit_library(
-                x, y, library(drift, race, hinge), point, added_mass,
-                stage(stages - 3 + index, "small drift, " if race else "no propeller race, "))
+            fits[drift, race] = fitted(
+                library(drift, race, hinge, knee is not None), point, knee, stages - 3 + index,
+                "small drift, " if race else "no propeller race, ")
         kept = [(a < PARSIMONY * b, a < PARSIMONY * c) for a, b, c in
                 zip(fit.cv_mse, fits[False, True].cv_mse, fits[True, False].cv_mse)]
         if (False, False) in kept:
-            fits[False, False] = self._fit_library(x, y, library(False, False, hinge), point,
-                                                   added_mass, stage(stages - 1, "classic, "))
+            fits[False, False] = fitted(library(False, False, hinge, False), point, knee,
+                                        stages - 1, "classic, ")
             # The two families overlap (the stern-flow terms hold drift-angle rudder terms):
             # an equation that can do without either but not without both keeps the smaller,
             # the large-drift terms, unless the propeller race alone fits better by as much.
@@ -792,6 +963,7 @@ class Abkowitz(Identifier):
             "propeller_race_terms": dict(zip(EQUATIONS, self.propeller_race_)),
             "depth_breakpoint": (None if fit.breakpoint is None else
                                  {"z": fit.breakpoint, "h_over_T": 1.0 + 1.0 / fit.breakpoint}),
+            "slipstream_knee": fit.knee,
             "coefficients": self.coefficients()}
         return self
 
@@ -816,7 +988,7 @@ class Abkowitz(Identifier):
         used, terms, coef = fit.selected
         if not used.size:
             return None if ops is not NUMPY else np.zeros((len(x), len(EQUATIONS)))
-        design = library_matrix(ops, x, self.columns_, terms, fit.breakpoint)
+        design = library_matrix(ops, x, self.columns_, terms, fit.breakpoint, fit.knee)
         forces = ops.matmul(design, coef)
         if not fit.added_mass.any():
             return forces

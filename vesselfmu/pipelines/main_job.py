@@ -69,7 +69,7 @@ DEFAULT_SURROGATES = {
                             why="seed 000's growing and pruning RBF network on its sine rudder "
                                 "recipe; its figures are one-step-ahead predictions"),
                JobSurrogate("abkowitz", "random", {"samples": 30000}, why=CHOICE)),
-    "kvlcc2": (JobSurrogate("hybrid", "random", {"samples": 30000}, why=CHOICE),),
+    "kvlcc2": (JobSurrogate("abkowitz", "random", {"samples": 30000}, why=CHOICE),),
     "usv": (JobSurrogate("mlp-lbfgs", "random", {"samples": 20000},
                          why="the accurate network identifier (abkowitz and hybrid are for "
                              "ships)"),),

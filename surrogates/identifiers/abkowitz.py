@@ -392,15 +392,14 @@ def _bordered(columns, extra, target, gram, moment):
 
 @dataclass
 class NormalEquations:
-    """A library's design at unit RMS per column (``rms`` the scales) on the columns ``active``
-    the data tell apart, the targets at unit RMS, the Gram matrix of each contiguous block of
-    rows ``stretches`` (the cross-validation's folds), and whether the data are exact."""
+    """A library's normal equations, drawn from ``design``: its columns at unit RMS (``rms``
+    the scales of all its terms) on the columns ``active`` the data tell apart, the Gram matrix
+    of each of the design's contiguous blocks of rows on those, and whether the data are
+    exact."""
 
+    design: "Design"
     normal: np.ndarray
     rms: np.ndarray
-    targets: np.ndarray
-    target_rms: np.ndarray
-    stretches: list
     grams: list
     active: np.ndarray
     exact: bool
@@ -651,8 +650,7 @@ class Abkowitz(Identifier):
         active, exact = self._independent(sum(design.grams)[np.ix_(columns, columns)],
                                           design.moments[columns], design.targets)
         used = columns[active]
-        return NormalEquations(design.normal[:, used], design.rms[columns], design.targets,
-                               design.target_rms, design.stretches,
+        return NormalEquations(design, design.normal[:, used], design.rms[columns],
                                [gram[np.ix_(used, used)] for gram in design.grams], active,
                                exact)
 
@@ -661,9 +659,10 @@ class Abkowitz(Identifier):
         """Select and fit ``terms`` (with the hinge at ``breakpoint``, the slipstream knee
         ``knee``; their normal equations ``equations``; with each equation's added-mass growth
         where ``added_mass``) on inputs ``x`` and accelerations ``y``."""
-        normal, rms, targets, target_rms = (equations.normal, equations.rms, equations.targets,
-                                            equations.target_rms)
-        stretches, grams, active = equations.stretches, equations.grams, equations.active
+        normal, rms, grams, active = (equations.normal, equations.rms, equations.grams,
+                                      equations.active)
+        targets, target_rms = equations.design.targets, equations.design.target_rms
+        stretches = equations.design.stretches
         # The wind terms are never thresholded away: beside the hull's forces they are small in
         # one-step error, but steady, and a steady yaw moment is what a free run integrates.
         wind = np.array([terms[i][:1] in [(w,) for w in WIND_INPUTS] for i in active],
@@ -760,7 +759,7 @@ class Abkowitz(Identifier):
     def _added_columns(self, x, equations: NormalEquations, added_mass) -> "_AddedColumns":
         """The scorer of columns added to the library of ``equations`` (each equation's
         added-mass column bordering it where ``added_mass``)."""
-        design, gram, targets = equations.normal, sum(equations.grams), equations.targets
+        design, gram, targets = equations.normal, sum(equations.grams), equations.design.targets
         z = x[:, self.columns_["z"]]
         others, bases = [design], []  # the columns an added one is crossed with
         for j in range(len(EQUATIONS)):

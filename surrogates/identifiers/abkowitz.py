@@ -166,11 +166,9 @@ STERN_FLOW = tuple(term + wake for wake in WAKE for term in _SPEED_SQUARED + _in
 # K_T, so it belongs to the ship and is searched, as the depth breakpoint is). The rudder sees
 # a mix of race and free stream (eta < 1: the race covers part of its height, and a slipstream
 # contraction kappa): its speed is close to a combination of u' and q, and its square holds
-# u' q beside u'^2 and q^2 = u'^2 + (n'/k)^2. The stern-flow terms with the slipstream,
-# ``LOADED_INFLOW``: the rudder's speed squared (u'^2, n'^2, u'n', u'q) times delta to
-# delta^5, its speed (u', q) times the inflow angles, each alone and times the wake's; q stands
-# in for the polynomial speeds n', n'^2, u'n' of :data:`STERN_FLOW` (the two are alternatives,
-# and the one whose cross-validated error is lower is kept).
+# u' q beside u'^2 and q^2 = u'^2 + (n'/k)^2 (which STERN_FLOW's polynomials span). The
+# slipstream terms ``LOADED_INFLOW``, beside STERN_FLOW's: u' q times delta to delta^5, q times
+# the inflow angles (times 1, delta, delta^2), each alone and times the wake's.
 SLIPSTREAM = "q"
 _LOADED = tuple(("u", SLIPSTREAM) + ("delta",) * power for power in range(1, 6)) + _inflow_angle(
     ((SLIPSTREAM,),))
@@ -188,9 +186,9 @@ def term_library(depth_terms=("z", "zz", "t", "tt"), wind: bool = False,
     with ``wind`` the three wind features, alone (the wind acts above the water: no depth
     factor); with ``breakpoint`` the hull terms times the hinge s; with ``drift`` the
     large-drift terms (u'v', u'r' and the drift-angle rudder terms), which differ from the
-    polynomial's at third order in v' only; with ``race`` the :data:`RACE` terms and the stern
-    flow's (in deep-water form: no depth factor), :data:`STERN_FLOW` or, with
-    ``loaded_inflow``, :data:`LOADED_INFLOW`."""
+    polynomial's at third order in v' only; with ``race`` the :data:`RACE` and
+    :data:`STERN_FLOW` terms (in deep-water form: no depth factor), and with ``loaded_inflow``
+    the :data:`LOADED_INFLOW` terms beside them."""
     motion = [combo for order in range(4)
               for combo in itertools.combinations_with_replacement(MOTION, order)]
     hull_speed = [("u", "v"), ("u", "r")] if drift else []

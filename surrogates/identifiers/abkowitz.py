@@ -40,8 +40,9 @@ Shallow water, where the data span depths (z varying by ``DEPTH_SPREAD`` or more
   or None).
 
 The breakpoint is kept only where it lowers the summed cross-validated error of the three
-equations by ``PARSIMONY`` (10 %), the slipstream terms wherever a knee is found (the physics of
-every propeller-driven rudder), and each equation keeps each of two families, the large-drift
+equations by ``PARSIMONY`` (10 %); the slipstream terms, on a simulated plant's exact
+accelerations wherever a knee is found (the physics of every propeller-driven rudder), on
+measured data by the same rule; and each equation keeps each of two families, the large-drift
 terms (u'v', u'r' and the drift-angle rudder terms, which differ from the polynomial's at third
 order in v') and the propeller-race and stern-flow terms, only where leaving it out raises its
 own by as much (one refit without each family; a fit without both where an equation keeps

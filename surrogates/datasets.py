@@ -116,6 +116,11 @@ class Dataset:
         if not (self.sample_time > 0 and math.isfinite(self.sample_time)):
             raise ConfigurationError(f"sample_time must be > 0 s, got {self.sample_time}")
 
+    @property
+    def recorded(self) -> bool:
+        """Recorded measurements (a trial: no commands, noisy states), not a simulation."""
+        return self.commands is None
+
     def _arrays(self):
         arrays = [("time", self.time), ("states", self.states)]
         if self.water_depth is not None:

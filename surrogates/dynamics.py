@@ -12,7 +12,8 @@ Training targets: where the dataset records the plant's state rates (a recipe ru
 plant), the accelerations at the samples themselves (:func:`rate_pairs`); otherwise (recorded
 trials, a plant FMU) the mean accelerations between successive samples of each contiguous
 segment, attached to the midpoint state (:func:`midpoint_pairs`); no pair crosses a segment
-boundary.
+boundary. On recorded trials an identifier with a ``test_function`` (``abkowitz``) gets the
+weak form of the training runs as well (:mod:`surrogates.weak_form`) and fits its rows instead.
 """
 
 from __future__ import annotations
@@ -168,6 +169,10 @@ class DynamicSurrogate:
                 self._predictor(predict_scaled), validation, self.vehicle)
         extra = ({"input_names": self.vehicle.network_input_names}
                  if getattr(self.identifier, "needs_input_names", False) else {})
+        width = self._weak_form_width(train)
+        if width is not None:  # noisy trials: the weak form's rows
+            from .weak_form import WeakForm
+            extra["weak_form"] = WeakForm.of(train, self, width)
         if getattr(self.identifier, "rollout", ()):  # trajectory training (surrogates.rollout)
             from .rollout import TrajectoryLoss
             extra["trajectory"] = TrajectoryLoss(self, [run for segment in train
@@ -175,6 +180,23 @@ class DynamicSurrogate:
         self.identifier.fit(xs, ys, validation=held_out, monitor=monitor, progress=progress,
                             **extra)
         return self
+
+    def _weak_form_width(self, train):
+        """The identifier's test-function width where it fits the weak form of ``train``
+        (recorded trials), else None."""
+        width = getattr(self.identifier, "test_function", None)
+        return width if all(segment.recorded for segment in train) else None
+
+    def shortest_block(self, train) -> int:
+        """The fewest samples a contiguous piece of ``train`` must hold to give training rows:
+        the weak form's test-function support where it is used, else 2."""
+        width = self._weak_form_width(train)
+        if width is None:
+            return 2
+        from .weak_form import support_samples, test_function_width
+        runs = [run for segment in train for run in segment.runs()]
+        return support_samples(test_function_width(width, runs, self.vehicle),
+                               runs[0].sample_time)
 
     def learned_map(self, ops, predict_scaled):
         """features -> learned accelerations on the ``ops`` backend (numpy, ONNX graph symbols,

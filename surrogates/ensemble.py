@@ -3,7 +3,8 @@
 Members differ by their identifier's seed (``random_state``, where it has one) and by a block
 bootstrap of the training data: the training segments are cut into blocks of equal length
 (``BOOTSTRAP_BLOCKS`` of them over all the training samples, at least ``MIN_BLOCK`` samples
-each) and every member trains on as many blocks drawn with replacement. Whole blocks keep the
+each, on recorded trials four test-function supports of the weak form) and every member
+trains on as many blocks drawn with replacement. Whole blocks keep the
 successive samples a target is built from together and leave out a different part of the
 envelope for each member, so the members disagree where the data tell the dynamics least
 (Efron and Tibshirani 1993, the moving-block bootstrap; Lakshminarayanan et al. 2017 for
@@ -30,14 +31,18 @@ BOOTSTRAP_BLOCKS = 200
 MIN_BLOCK = 20  # samples
 
 
-def bootstrap_blocks(segments: list[Dataset], rng: np.random.Generator) -> list[Dataset]:
+def bootstrap_blocks(segments: list[Dataset], rng: np.random.Generator, shortest: int = 2
+                     ) -> list[Dataset]:
     """A block-bootstrap resample of ``segments`` (module docstring): as many blocks as the
-    segments hold, drawn with replacement, each a contiguous piece of one segment."""
+    segments hold, drawn with replacement, each a contiguous piece of one segment of at least
+    ``shortest`` samples (the weak form's test-function support on recorded trials: a block of
+    B samples gives B - shortest + 1 rows, so blocks are four times that long, three quarters
+    of their samples tested; at twice, members fit on too little of the trials and diverged)."""
     total = sum(len(s) for s in segments)
-    length = max(MIN_BLOCK, total // BOOTSTRAP_BLOCKS)
+    length = max(MIN_BLOCK, total // BOOTSTRAP_BLOCKS, 4 * shortest)
     blocks = [segment.segment(start, min(start + length, len(segment)))
               for segment in segments for start in range(0, len(segment), length)
-              if min(start + length, len(segment)) - start >= 2]
+              if min(start + length, len(segment)) - start >= max(shortest, 2)]
     if not blocks:
         raise ConfigurationError("the training segments are too short to resample")
     return [blocks[i] for i in rng.integers(0, len(blocks), len(blocks))]
@@ -83,9 +88,10 @@ def fit_ensemble(make_member, count: int, train: list[Dataset], validation: list
                                  f"{count!r}")
     members, blocks = [], 0
     for i in range(count):
-        resample = bootstrap_blocks(train, np.random.default_rng(seed + i))
-        blocks = len(resample)
         member = make_member(i)
+        resample = bootstrap_blocks(train, np.random.default_rng(seed + i),
+                                    member.shortest_block(train))
+        blocks = len(resample)
 
         def member_progress(fraction, message, i=i):
             if progress:

@@ -46,6 +46,29 @@ def test_training_reads_every_run_and_reports_the_conditioning(trained):
     assert f"{frozen} frozen position fixes interpolated" in line
 
 
+def test_abkowitz_fits_the_weak_form_of_the_trials_alone_and_in_an_ensemble(trained):
+    """The default model says it fitted the weak form (a test function of 2 L/U: the model's
+    7 m at its median speed, 0.6-1.2 m/s, gives 12-25 s); an ensemble of two from the same
+    trials, with the width set, trains (its bootstrap blocks hold whole test functions)."""
+    import onnx
+    folder, _ = trained
+    meta = {p.key: p.value for p in onnx.load(folder / "model.onnx").metadata_props}
+    weak = json.loads(meta["vesselfmu.identifier"])["summary"]["weak_form"]
+    assert 12.0 <= weak["test_function_width_s"] <= 25.0 and weak["rows"] > 10_000
+    done = vesselfmu("train", "--identifier", "abkowitz", "--vessel", "trials/vessel.toml",
+                     "--trial", "trials/random_*.csv", "--ensemble", "2", "--set",
+                     "test_function=15", "-o", "ensemble.onnx", cwd=folder)
+    assert done.returncode == 0, done.stderr
+    meta = {p.key: p.value for p in onnx.load(folder / "ensemble.onnx").metadata_props}
+    members = json.loads(meta["vesselfmu.identifier"])["summary"]["member_summaries"]
+    assert [m["weak_form"]["test_function_width_s"] for m in members] == [15.0, 15.0]
+    refused = vesselfmu("train", "--identifier", "abkowitz", "--vessel", "trials/vessel.toml",
+                        "--trial", "trials/random_*.csv", "--set", "test_function=-1", "-o",
+                        "refused.onnx", cwd=folder)
+    assert refused.returncode == 2 and "test_function must be" in refused.stderr
+    assert not (folder / "refused.onnx").exists()
+
+
 @pytest.fixture(scope="module")
 def fmus(trained):
     folder, _ = trained

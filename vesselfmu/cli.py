@@ -121,10 +121,10 @@ def _parameter(text: str) -> tuple[str, float]:
 def _hyper_parameter(text: str) -> tuple[str, object]:
     name, sep, value = text.partition("=")
     try:
-        parsed = json.loads(value)
+        parsed, valid = json.loads(value), True  # null is a value (e.g. depth_breakpoint=null)
     except json.JSONDecodeError:
-        parsed = None
-    if not sep or not name or parsed is None:
+        parsed, valid = None, False
+    if not sep or not name or not valid:
         raise argparse.ArgumentTypeError(f"expected NAME=JSON (e.g. hidden=[10,8,5]), got '{text}'")
     return name, tuple(parsed) if isinstance(parsed, list) else parsed
 

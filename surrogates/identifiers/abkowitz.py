@@ -51,6 +51,11 @@ family: the large-drift terms unless the other alone fits better by as much, the
 exact accelerations of a simulated plant resolve them, noisy trial recordings do not, and there
 they only add variance.
 
+Recorded trials (``test_function``, default "auto"): the regression's rows are the weak form of
+:mod:`surrogates.weak_form` (each equation tested against a smooth test function, integrated by
+parts: no derivative of noisy velocities) instead of per-sample accelerations; the depth
+breakpoint is then not searched and the added mass not fitted (both need single samples).
+
 Term selection: sequentially thresholded least squares (STLSQ, Brunton et al. 2016; the wind
 and added-mass terms always kept: small in one-step error beside the hull's, but a steady force
 or a factor on every force that a free run integrates) per equation on columns scaled to unit
@@ -504,6 +509,11 @@ class _AddedColumns:
         return total
 
 
+def _per_sample(columns: np.ndarray) -> np.ndarray:
+    """The regression's rows of per-sample columns: the samples themselves."""
+    return columns
+
+
 def _refined_minimum(scores, candidates: np.ndarray, points: int = BREAKPOINT_CANDIDATES,
                      refinements: int = REFINEMENTS) -> float:
     """The minimiser of ``scores`` (a function of an ascending array of points, one score
@@ -532,12 +542,12 @@ class Abkowitz(Identifier):
                                                    1e-2, 3e-2, 1e-1),
                  ridge: float = 1e-9, iterations: int = 10,
                  depth_terms=("z", "zz", "t", "tt"), added_mass_depth: bool = True,
-                 depth_breakpoint="auto", slipstream_knee="auto"):
+                 depth_breakpoint="auto", slipstream_knee="auto", test_function="auto"):
         self.folds, self.thresholds, self.ridge, self.iterations = (folds, thresholds, ridge,
                                                                     iterations)
         self.depth_terms = depth_terms
         self.added_mass_depth, self.depth_breakpoint = added_mass_depth, depth_breakpoint
-        self.slipstream_knee = slipstream_knee
+        self.slipstream_knee, self.test_function = slipstream_knee, test_function
 
     def _check_hyper_parameters(self):
         check_positive("folds", self.folds, integer=True)
@@ -563,15 +573,18 @@ class Abkowitz(Identifier):
         if not isinstance(self.added_mass_depth, bool):
             raise ConfigurationError("added_mass_depth must be true or false, got "
                                      f"{self.added_mass_depth!r}")
-        for name, meaning in (("depth_breakpoint", "the depth parameter z = T/(h - T) > 0 "
-                                                   "where the hinge starts"),
-                              ("slipstream_knee", "the ratio n'/u' > 0 at which the propeller "
-                                                  "loading's speed-up equals the inflow")):
+        for name, auto, meaning in (
+                ("depth_breakpoint", "searched", "the depth parameter z = T/(h - T) > 0 where "
+                                                 "the hinge starts"),
+                ("slipstream_knee", "searched", "the ratio n'/u' > 0 at which the propeller "
+                                                "loading's speed-up equals the inflow"),
+                ("test_function", "2 L/U", "the width > 0 [s] of the weak form's test function "
+                                           "on recorded trials")):
             value = getattr(self, name)
             if not (value is None or value == "auto" or (
                     isinstance(value, (int, float)) and not isinstance(value, bool)
                     and math.isfinite(value) and value > 0)):
-                raise ConfigurationError(f"{name} must be \"auto\" (searched), null (none) or "
+                raise ConfigurationError(f"{name} must be \"auto\" ({auto}), null (none) or "
                                          f"{meaning}, got {value!r}")
 
     # ------------------------------------------------------------------ fitting
@@ -698,18 +711,22 @@ class Abkowitz(Identifier):
         return LibraryFit(terms, breakpoint, knee, coef, mass, np.zeros_like(mass), coef != 0,
                           np.zeros_like(coef), chosen, cv_mse, len(terms) - len(active))
 
-    def _with_standard_errors(self, fit: LibraryFit, x, y) -> LibraryFit:
+    def _with_standard_errors(self, fit: LibraryFit, x, y, rows, correlated=1.0) -> LibraryFit:
         """``fit`` with the standard errors of its selected terms (formed for the fit that is
-        kept only: they need the selected columns over every sample)."""
+        kept only: they need the selected columns over every sample; ``rows`` maps per-sample
+        columns to the regression's rows, each of whose residuals is correlated with
+        ``correlated`` rows in all: the variance is inflated by that)."""
         used, terms, _ = fit.selected
-        design = library_matrix(NUMPY, x, self.columns_, terms, fit.breakpoint, fit.knee)
+        design = rows(library_matrix(NUMPY, x, self.columns_, terms, fit.breakpoint, fit.knee))
         z = x[:, self.columns_["z"]]
         errors, mass_error = np.zeros_like(fit.coef), np.zeros_like(fit.added_mass)
         for j, mu in enumerate(fit.added_mass):
-            rows = fit.support[used, j]
-            index = used[rows]
-            errors[index, j], mass_error[j] = self._standard_errors(
-                design[:, rows], y[:, j], fit.coef[index, j], z if mu else None, mu)
+            chosen = fit.support[used, j]
+            index = used[chosen]
+            errors[index, j], mass_error[j] = (math.sqrt(correlated) * e for e in
+                                               self._standard_errors(design[:, chosen], y[:, j],
+                                                                     fit.coef[index, j],
+                                                                     z if mu else None, mu))
         return dataclasses.replace(fit, standard_errors=errors, added_mass_error=mass_error)
 
     def _independent(self, gram, moments, targets) -> tuple[np.ndarray, bool]:
@@ -808,7 +825,7 @@ class Abkowitz(Identifier):
 
         return _refined_minimum(scores, candidates)
 
-    def _search_knee(self, x, scorer: "_AddedColumns"):
+    def _search_knee(self, x, scorer: "_AddedColumns", rows):
         """The slipstream knee k (:data:`SLIPSTREAM`) at which the library (``scorer``) and the
         slipstream terms :data:`KNEE_TERMS` fit the targets best by least squares: a grid
         geometric in k from a sixteenth of the data's 1st percentile of |n'|/u' to twice its
@@ -825,7 +842,7 @@ class Abkowitz(Identifier):
         def scores(points):
             out = []
             for knee in points:
-                columns = library_matrix(NUMPY, x, self.columns_, KNEE_TERMS, knee=knee)
+                columns = rows(library_matrix(NUMPY, x, self.columns_, KNEE_TERMS, knee=knee))
                 out.append(scorer.sse(columns.T @ columns, scorer.others.T @ columns))
             return out
 
@@ -850,9 +867,15 @@ class Abkowitz(Identifier):
                           arrays["added_mass"], np.zeros(len(EQUATIONS)), arrays["support"],
                           np.zeros_like(arrays["coef"]), thresholds, cv_mse, full.aliased)
 
-    def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None):
+    def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None,
+            weak_form=None):
+        """Fit on the per-sample pairs ``x``, ``y`` or, where ``weak_form`` (a
+        :class:`surrogates.weak_form.WeakForm` of the same training data: recorded trials) is
+        given, on its rows: every column and target of the regression is then the weak form's
+        (``x`` and ``y`` only give the summary's one-step error)."""
         self._check_hyper_parameters()
         x, y = self._check_training_data(x, y)
+        report = progress or (lambda fraction, message: None)
         names = tuple(input_names or ())
         missing = [column for column in INPUTS.values() if column not in names]
         if missing or y.shape[1] != len(EQUATIONS):
@@ -864,11 +887,17 @@ class Abkowitz(Identifier):
         wind = all(column in names for column in WIND_INPUTS.values())
         self.columns_ = {short: names.index(column) for short, column in
                          {**INPUTS, **(WIND_INPUTS if wind else {})}.items()}
-        z = x[:, self.columns_["z"]]
+        # The regression's inputs, targets and rows: per sample, or the weak form's. The weak
+        # form tests whole stretches of run, so the depth breakpoint (searched over the samples
+        # in order of depth) and the added mass (a column -z a_j of per-sample accelerations)
+        # are left out there (a fixed breakpoint is kept).
+        inputs, targets, rows = x, y, _per_sample
+        if weak_form is not None:
+            inputs, targets, rows = weak_form.inputs, weak_form.targets, weak_form.columns
+        z = inputs[:, self.columns_["z"]]
         depths = float(z.max() - z.min()) >= DEPTH_SPREAD
-        added_mass = self.added_mass_depth and depths
-        report = progress or (lambda fraction, message: None)
-        searched = self.depth_breakpoint == "auto" and depths
+        added_mass = self.added_mass_depth and depths and weak_form is None
+        searched = self.depth_breakpoint == "auto" and depths and weak_form is None
         fixed = (None if self.depth_breakpoint in ("auto", None) or not depths
                  else float(self.depth_breakpoint))
         knee_searched = self.slipstream_knee == "auto"
@@ -882,7 +911,7 @@ class Abkowitz(Identifier):
             return term_library(self.depth_terms, wind, hinge, drift, race, loaded_inflow)
 
         def fitted(terms, point, knee, index, label):
-            return self._fit_library(x, y, terms, point, knee, added_mass,
+            return self._fit_library(inputs, targets, terms, point, knee, added_mass,
                                      self._normal_equations(design, terms), stage(index, label))
 
         # The hinge's depth and the slipstream's knee are searched on the normal equations of the
@@ -895,24 +924,25 @@ class Abkowitz(Identifier):
         # their free runs. Each equation's propeller-race family, which holds it, is kept only
         # where it earns its place (below). Every library is drawn from one design.
         first = library(True, True, fixed is not None, knee is not None)
-        design = Design.of(library_matrix(NUMPY, x, self.columns_, first, fixed, knee), first, y,
-                           self.folds)
+        design = Design.of(rows(library_matrix(NUMPY, inputs, self.columns_, first, fixed, knee)),
+                           first, targets, self.folds)
         equations = self._normal_equations(design, first)
         candidate, without = None, None  # the searched breakpoint; the fit without the knee
         if searched or knee_searched:
-            scorer = self._added_columns(x, equations, added_mass)
+            scorer = self._added_columns(inputs, equations, added_mass)
             if searched:
-                candidate = self._search_breakpoint(x, scorer)
-            knee = self._search_knee(x, scorer) if knee_searched else knee
+                candidate = self._search_breakpoint(inputs, scorer)
+            knee = self._search_knee(inputs, scorer, rows) if knee_searched else knee
             del scorer
             report(knee_searched / stages, "knee searched")
             new = [term for term in library(True, True, candidate is not None, knee is not None)
                    if term not in design.index]
             if new:
                 design = design.extended(
-                    library_matrix(NUMPY, x, self.columns_, new, candidate, knee), new)
+                    rows(library_matrix(NUMPY, inputs, self.columns_, new, candidate, knee)), new)
             if knee_searched and knee is not None and not equations.exact:
-                without = self._fit_library(x, y, first, fixed, None, added_mass, equations)
+                without = self._fit_library(inputs, targets, first, fixed, None, added_mass,
+                                            equations)
         del equations
         fit = fitted(library(True, True, fixed is not None, knee is not None), fixed, knee,
                      knee_searched, "")
@@ -947,7 +977,9 @@ class Abkowitz(Identifier):
                                < PARSIMONY * fits[True, False].cv_mse[j] else (True, False))
         self.large_drift_, self.propeller_race_ = (tuple(k[i] for k in kept) for i in (0, 1))
         report(1.0, "families chosen")
-        fit = self._with_standard_errors(self._per_equation(fit, [fits[k] for k in kept]), x, y)
+        fit = self._with_standard_errors(
+            self._per_equation(fit, [fits[k] for k in kept]), inputs, targets, rows,
+            1.0 if weak_form is None else weak_form.correlated_rows)
         self.fit_ = fit
         residual = y - self._evaluate(NUMPY, x, fit)
         self.summary_ = {
@@ -962,6 +994,7 @@ class Abkowitz(Identifier):
             "depth_breakpoint": (None if fit.breakpoint is None else
                                  {"z": fit.breakpoint, "h_over_T": 1.0 + 1.0 / fit.breakpoint}),
             "slipstream_knee": fit.knee,
+            "weak_form": None if weak_form is None else weak_form.summary,
             "coefficients": self.coefficients()}
         return self
 

@@ -131,6 +131,9 @@ class DynamicSurrogate:
     ``fit(train, validation)`` takes lists of :class:`Dataset` segments; the identifier sees
     scaled network inputs and outputs, and a ``monitor`` that scores a candidate by free-run
     error on the validation segments (for early stopping and model selection on free-run error).
+    ``test_function_width``: the weak form's support [s] on recorded trials, "auto" (from
+    ``train``, :meth:`test_function_width`) or None (none); an ensemble's members take the whole
+    training data's.
     """
 
     def __init__(self, identifier, vehicle: Vehicle, actuators: dict, scaling: str | None = None):
@@ -148,7 +151,8 @@ class DynamicSurrogate:
         scale = self.vehicle.output_scale(NUMPY, x)
         return self.vehicle.network_inputs(NUMPY, x), y if scale is None else y / scale
 
-    def fit(self, train, validation=None, progress=None) -> "DynamicSurrogate":
+    def fit(self, train, validation=None, progress=None, test_function_width="auto"
+            ) -> "DynamicSurrogate":
         x, y = training_arrays(train, self.vehicle)
         self.envelope_ = training_envelope(x, self.vehicle)
         mirrored = self.vehicle.mirror(x, y)
@@ -169,10 +173,11 @@ class DynamicSurrogate:
                 self._predictor(predict_scaled), validation, self.vehicle)
         extra = ({"input_names": self.vehicle.network_input_names}
                  if getattr(self.identifier, "needs_input_names", False) else {})
-        width = self._weak_form_width(train)
-        if width is not None:  # noisy trials: the weak form's rows
+        seconds = (self.test_function_width(train) if test_function_width == "auto"
+                   else test_function_width)
+        if seconds is not None:  # noisy trials: the weak form's rows
             from .weak_form import WeakForm
-            extra["weak_form"] = WeakForm.of(train, self, width)
+            extra["weak_form"] = WeakForm.of(train, self, seconds)
         if getattr(self.identifier, "rollout", ()):  # trajectory training (surrogates.rollout)
             from .rollout import TrajectoryLoss
             extra["trajectory"] = TrajectoryLoss(self, [run for segment in train
@@ -181,22 +186,16 @@ class DynamicSurrogate:
                             **extra)
         return self
 
-    def _weak_form_width(self, train):
-        """The identifier's test-function width where it fits the weak form of ``train``
-        (recorded trials), else None."""
+    def test_function_width(self, train) -> float | None:
+        """The support [s] of the test function where the identifier fits the weak form of
+        ``train`` (recorded trials, an identifier with a ``test_function``), else None
+        (:func:`surrogates.weak_form.test_function_width`)."""
         width = getattr(self.identifier, "test_function", None)
-        return width if all(segment.recorded for segment in train) else None
-
-    def shortest_block(self, train) -> int:
-        """The fewest samples a contiguous piece of ``train`` must hold to give training rows:
-        the weak form's test-function support where it is used, else 2."""
-        width = self._weak_form_width(train)
-        if width is None:
-            return 2
-        from .weak_form import support_samples, test_function_width
-        runs = [run for segment in train for run in segment.runs()]
-        return support_samples(test_function_width(width, runs, self.vehicle),
-                               runs[0].sample_time)
+        if width is None or not all(segment.recorded for segment in train):
+            return None
+        from .weak_form import test_function_width
+        return test_function_width(width, [run for segment in train for run in segment.runs()],
+                                   self.vehicle)
 
     def learned_map(self, ops, predict_scaled):
         """features -> learned accelerations on the ``ops`` backend (numpy, ONNX graph symbols,

@@ -24,6 +24,7 @@ from vesselfmu.plants import ConfigurationError
 
 from .datasets import Dataset
 from .dynamics import DynamicSurrogate, training_arrays, training_envelope
+from .weak_form import support_samples
 
 # The most members an ensemble may have.
 MAXIMUM_MEMBERS = 50
@@ -89,15 +90,18 @@ def fit_ensemble(make_member, count: int, train: list[Dataset], validation: list
     members, blocks = [], 0
     for i in range(count):
         member = make_member(i)
-        resample = bootstrap_blocks(train, np.random.default_rng(seed + i),
-                                    member.shortest_block(train))
+        # The weak form's test function is the whole training data's, whatever the blocks.
+        seconds = member.test_function_width(train)
+        shortest = 2 if seconds is None else support_samples(seconds, train[0].sample_time)
+        resample = bootstrap_blocks(train, np.random.default_rng(seed + i), shortest)
         blocks = len(resample)
 
         def member_progress(fraction, message, i=i):
             if progress:
                 progress((i + fraction) / count, f"member {i + 1}/{count}: {message}")
 
-        members.append(member.fit(resample, validation, progress=member_progress))
+        members.append(member.fit(resample, validation, progress=member_progress,
+                                  test_function_width=seconds))
     vehicle = members[0].vehicle
     return EnsembleSurrogate(members, training_envelope(training_arrays(train, vehicle)[0],
                                                         vehicle), blocks)

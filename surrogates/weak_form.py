@@ -16,7 +16,10 @@ same least-squares problem on filtered rows (weak SINDy: Messenger and Bortz 202
 variable filter of classical identification, Young 1981). The test function is the bump
 (1 - tau^2)^TEST_FUNCTION_POWER on [-1, 1], one row per sample where the support fits in the
 run; its width defaults to WIDTH_IN_SHIP_TIMES times L/U (U the median speed of the training
-samples): a multiple of the vessel's own time scale, no full-scale constant.
+samples): a multiple of the vessel's own time scale, no full-scale constant; at most
+RUN_FRACTION of the median run's duration (a run of T seconds gives T - width of rows: short
+basin runs keep most of theirs), and where that leaves fewer than MINIMUM_SUPPORT samples the
+identifier fits midpoint differences instead.
 """
 
 from __future__ import annotations
@@ -25,7 +28,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import fftconvolve
 
 from vesselfmu.plants import ConfigurationError
 
@@ -35,6 +37,7 @@ from .vehicles import NUMPY
 TEST_FUNCTION_POWER = 4
 WIDTH_IN_SHIP_TIMES = 2.0  # the test function's support for "auto", in units of L/U
 MINIMUM_SUPPORT = 9  # samples: fewer would not resolve the bump and its slope
+RUN_FRACTION = 1.0 / 3.0  # the longest "auto" support, as a fraction of the median run
 
 
 def test_function(samples: int, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
@@ -48,14 +51,17 @@ def test_function(samples: int, sample_time: float) -> tuple[np.ndarray, np.ndar
     return phi * sample_time, slope * sample_time
 
 
-def test_function_width(width, runs, vehicle) -> float:
+def test_function_width(width, runs, vehicle) -> float | None:
     """The test function's support [s]: ``width`` itself, or for "auto" WIDTH_IN_SHIP_TIMES
-    times the vessel's length over the median speed of the ``runs``' samples."""
+    times the vessel's length over the median speed of the ``runs``' samples, at most
+    RUN_FRACTION of their median duration; None where that is below MINIMUM_SUPPORT samples."""
     if width != "auto":
         return float(width)
     speeds = np.concatenate([np.hypot(run.column("u"), run.column("v")) for run in runs])
     speed = max(float(np.median(speeds)), vehicle.minimum_speed)
-    return WIDTH_IN_SHIP_TIMES * vehicle.length / speed
+    duration = float(np.median([run.time[-1] - run.time[0] for run in runs]))
+    seconds = min(WIDTH_IN_SHIP_TIMES * vehicle.length / speed, RUN_FRACTION * duration)
+    return seconds if seconds >= (MINIMUM_SUPPORT - 1) * runs[0].sample_time else None
 
 
 def support_samples(seconds: float, sample_time: float) -> int:
@@ -81,14 +87,13 @@ class WeakForm:
     sample_time: float
 
     @classmethod
-    def of(cls, segments, surrogate, width) -> "WeakForm":
+    def of(cls, segments, surrogate, seconds: float) -> "WeakForm":
         """The weak form of the training ``segments`` (datasets of runs) with a test function
-        of ``width`` (:func:`test_function_width`) for the
+        of ``seconds`` (:func:`test_function_width`) for the
         :class:`surrogates.dynamics.DynamicSurrogate` ``surrogate`` (its scalers fitted)."""
         vehicle = surrogate.vehicle
         runs = [run for segment in segments for run in segment.runs()]
         sample_time = runs[0].sample_time
-        seconds = test_function_width(width, runs, vehicle)
         samples = support_samples(seconds, sample_time)
         phi, slope = test_function(samples, sample_time)
         learned = len(vehicle.learned)
@@ -135,6 +140,13 @@ class WeakForm:
     def summary(self) -> dict:
         return {"test_function_width_s": round(self.width, 3), "rows": int(len(self.targets)),
                 "samples": int(len(self.inputs))}
+
+
+def fftconvolve(*arguments, **options):
+    """scipy.signal.fftconvolve, imported where used (scipy.signal takes ~1 s to import, and the
+    commands that never train should not pay it)."""
+    from scipy.signal import fftconvolve as convolve
+    return convolve(*arguments, **options)
 
 
 def _tested(run: Dataset, vehicle, slope: np.ndarray, phi: np.ndarray, learned: int):

@@ -95,7 +95,7 @@ def test_a_sway_equation_is_recovered_from_noisy_velocities():
     run = _recorded(time, {"u": np.full_like(time, speed), "v": sway + noise,
                            "x": speed * time, "rudder_angle": np.array([rudder(t) for t in time]),
                            "shaft_speed": np.full_like(time, 700.0)})
-    weak = WeakForm.of([run], surrogate, "auto")
+    weak = WeakForm.of([run], surrogate, surrogate.test_function_width([run]))
     assert weak.width == pytest.approx(2.0 * length / speed, rel=0.01)  # 2 L/U
     names = vehicle.network_input_names
     inputs = weak.inputs
@@ -111,3 +111,21 @@ def test_a_sway_equation_is_recovered_from_noisy_velocities():
     direct = np.linalg.lstsq(columns * (total ** 2 / length)[:, None],
                              np.diff(v) / SAMPLE_TIME, rcond=None)[0]
     assert abs(direct[0] / a - 1.0) > 0.05
+
+
+def test_short_runs_shorten_the_test_function_or_leave_it_out():
+    """A support of 2 L/U (12.7 s for the 7 m model at 1.1 m/s), at most a third of the median
+    run: basin runs of 24 s keep two thirds of their samples as rows; runs of 2 s cannot hold
+    nine samples of a bump and are fitted per sample."""
+    surrogate = _surrogate()
+    length = surrogate.vehicle.length
+
+    def runs(seconds):
+        time = np.arange(0.0, seconds + 1e-9, SAMPLE_TIME)
+        return [_recorded(time, {"u": np.full_like(time, 1.1), "x": 1.1 * time})]
+
+    assert surrogate.test_function_width(runs(300.0)) == pytest.approx(2.0 * length / 1.1)
+    assert surrogate.test_function_width(runs(24.0)) == pytest.approx(8.0)
+    assert surrogate.test_function_width(runs(2.0)) is None
+    surrogate.identifier.test_function = None
+    assert surrogate.test_function_width(runs(300.0)) is None

@@ -1,7 +1,7 @@
 """Does an ensemble's spread tell where the surrogate's error is? Tanker, the main job's campaign.
 
     python -m benchmarks.bench_ensemble [--identifiers abkowitz hybrid mlp-lbfgs] [--members 5]
-                                        [--output benchmarks/results/ensemble.json]
+                                        [--data-seeds 0] [--output benchmarks/results/ensemble.json]
 
 Per identifier: an ensemble of ``--members`` trained on the main job's tanker dataset (recipe
 ``random``, 30,000 samples; members differ by seed and block bootstrap, surrogates/ensemble.py),
@@ -10,7 +10,8 @@ zig-zag 10/10 and 20/20, both sides, deep, h/T 2.0 and 1.2) through validation.c
 run and channel u, v, r the spread (max over the replay of the members' standard deviation /
 max|y|) against the replay error (max|e| / max|y|), and Spearman's rank correlation of the two
 over the runs (validation/uncertainty.py; goal >= 0.7). Also the training time and the worst
-replay error of the ensemble's mean per channel.
+replay error of the ensemble's mean per channel. ``--data-seeds``: the dataset's draws (the
+recipe's seed; the main job's is 0), each identifier on each.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from benchmarks.results_file import record_output, write_results
 SAMPLES = 30000
 
 
-def measure(identifier: str, members: int, data, plant_fmu, folder: Path) -> dict:
+def measure(identifier: str, members: int, data, plant_fmu, folder: Path, seed: int) -> dict:
     plant = get_plant("tanker")
     started = time.perf_counter()
     trained = train_surrogate(identifier, data, plant=plant, ensemble=members)
@@ -50,7 +51,8 @@ def measure(identifier: str, members: int, data, plant_fmu, folder: Path) -> dic
              "replay_max_relative_error": {k: v["max_relative_error"]
                                            for k, v in c["series_errors"].items()}}
             for c in comparisons]
-    return {"identifier": identifier, "members": members, "training_s": training_seconds,
+    return {"identifier": identifier, "data_seed": seed, "members": members,
+            "training_s": training_seconds,
             "test_metrics": trained.metrics["test"], "runs": runs,
             "spread_error_correlation": spread_error_correlation(comparisons)}
 
@@ -60,37 +62,42 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--identifiers", nargs="+", default=["abkowitz", "hybrid", "mlp-lbfgs"])
     parser.add_argument("--members", type=int, default=5)
+    parser.add_argument("--data-seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--output", default="benchmarks/results/ensemble.json")
     args = parser.parse_args(argv)
     plant = get_plant("tanker")
-    data = make_dataset("random", plant=plant, samples=SAMPLES)
     rows = []
     with tempfile.TemporaryDirectory(prefix="vesselfmu-bench-") as scratch:
         plant_fmu = build_plant_fmu(plant, Path(scratch) / "tanker.fmu")
-        for identifier in args.identifiers:
-            print(f"  {identifier}: ensemble of {args.members} on {SAMPLES} samples ...",
-                  flush=True)
-            rows.append(measure(identifier, args.members, data, plant_fmu, Path(scratch)))
-    print("\n| identifier | members | training [s] | Spearman u | v | r | pooled | runs |\n"
-          "|---|---|---|---|---|---|---|---|")
+        for seed in args.data_seeds:
+            data = make_dataset("random", plant=plant, samples=SAMPLES, seed=seed)
+            for identifier in args.identifiers:
+                print(f"  {identifier}: ensemble of {args.members} on {SAMPLES} samples (data "
+                      f"seed {seed}) ...", flush=True)
+                rows.append(measure(identifier, args.members, data, plant_fmu, Path(scratch),
+                                    seed))
+    print("\n| identifier | data seed | members | training [s] | Spearman u | v | r | pooled | "
+          "runs |\n|---|---|---|---|---|---|---|---|---|")
     for row in rows:
         rho = row["spread_error_correlation"] or {"per_channel": {}, "pooled": None, "runs": 0}
 
         def cell(value):
             return "n/a" if value is None else f"{value:.3f}"
-        print(f"| {row['identifier']} | {row['members']} | {row['training_s']:.1f} | "
+        print(f"| {row['identifier']} | {row['data_seed']} | {row['members']} | "
+              f"{row['training_s']:.1f} | "
               + " | ".join(cell(rho["per_channel"].get(c)) for c in ("u", "v", "r"))
               + f" | {cell(rho['pooled'])} | {rho['runs']} |")
-    print("\n| identifier | run | u spread / error [%] | v spread / error [%] | "
-          "r spread / error [%] |\n|---|---|---|---|---|")
+    print("\n| identifier | data seed | run | u spread / error [%] | v spread / error [%] | "
+          "r spread / error [%] |\n|---|---|---|---|---|---|")
     for row in rows:
         for run in row["runs"]:
             errors, spreads = run["replay_max_relative_error"], run["spread_percent"]
             if run["failures"]["replay"]:
-                print(f"| {row['identifier']} | {run['scenario']} | diverged: "
-                      f"{run['failures']['replay']} | | |")
+                print(f"| {row['identifier']} | {row['data_seed']} | {run['scenario']} | "
+                      f"diverged: {run['failures']['replay']} | | |")
                 continue
-            print(f"| {row['identifier']} | {run['scenario']} | " + " | ".join(
+            print(f"| {row['identifier']} | {row['data_seed']} | {run['scenario']} | "
+                  + " | ".join(
                 f"{spreads.get(c, float('nan')):.3g} / {errors[c]:.3g}" for c in ("u", "v", "r"))
                 + " |")
     print("\nworst replay max|e|/max|y| [%] of the ensemble mean per channel:")
@@ -101,10 +108,12 @@ def main(argv=None) -> int:
                 continue
             for channel, value in run["replay_max_relative_error"].items():
                 worst[channel] = max(worst.get(channel, 0.0), value)
-        print(f"  {row['identifier']}: " + ", ".join(f"{k} {v:.2f}" for k, v in worst.items())
+        print(f"  {row['identifier']} (data seed {row['data_seed']}): "
+              + ", ".join(f"{k} {v:.2f}" for k, v in worst.items())
               + (f"; diverged: {', '.join(diverged)}" if diverged else ""))
     write_results({"machine": platform.platform(), "python": platform.python_version(),
-                   "samples": SAMPLES, "rows": rows}, args.output)
+                   "samples": SAMPLES, "data_seeds": args.data_seeds, "rows": rows},
+                  args.output)
     return 0
 
 

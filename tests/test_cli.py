@@ -282,6 +282,9 @@ def test_train_on_a_trial_says_it_reads_the_trial(tmp_path):
     (("--identifier", "mdrbfn", "--recipe", "sine"), "unknown recipe 'sine'"),
     (("--identifier", "mlp-lm", "--set", "hiden=[3]"), "unknown hyper-parameter"),
     (("--identifier", "mlp-lm", "--set", "hidden"), "NAME=JSON"),
+    (("--identifier", "abkowitz", "--set", "test_function=-1"), "test_function must be"),
+    (("--identifier", "abkowitz", "--set", "test_function=null", "--set", "folds=1"),
+     "folds must be at least 2"),  # null is a value, not a parse error
 ])
 def test_train_refuses_unknown_names_with_exit_2_and_no_file(tmp_path, arguments, message):
     done = cli("train", *arguments, "-o", tmp_path / "m.onnx", cwd=tmp_path)

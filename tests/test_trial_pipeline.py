@@ -62,11 +62,6 @@ def test_abkowitz_fits_the_weak_form_of_the_trials_alone_and_in_an_ensemble(trai
     meta = {p.key: p.value for p in onnx.load(folder / "ensemble.onnx").metadata_props}
     members = json.loads(meta["vesselfmu.identifier"])["summary"]["member_summaries"]
     assert [m["weak_form"]["test_function_width_s"] for m in members] == [15.0, 15.0]
-    refused = vesselfmu("train", "--identifier", "abkowitz", "--vessel", "trials/vessel.toml",
-                        "--trial", "trials/random_*.csv", "--set", "test_function=-1", "-o",
-                        "refused.onnx", cwd=folder)
-    assert refused.returncode == 2 and "test_function must be" in refused.stderr
-    assert not (folder / "refused.onnx").exists()
 
 
 @pytest.fixture(scope="module")

@@ -173,15 +173,15 @@ class DynamicSurrogate:
                 self._predictor(predict_scaled), validation, self.vehicle)
         extra = ({"input_names": self.vehicle.network_input_names}
                  if getattr(self.identifier, "needs_input_names", False) else {})
-        seconds = (self.test_function_width(train) if test_function_width == "auto"
+        runs = [run for segment in train for run in segment.runs()]
+        seconds = (self.test_function_width(runs) if test_function_width == "auto"
                    else test_function_width)
         if seconds is not None:  # noisy trials: the weak form's rows
             from .weak_form import WeakForm
-            extra["weak_form"] = WeakForm.of(train, self, seconds)
+            extra["weak_form"] = WeakForm.of(runs, self, seconds)
         if getattr(self.identifier, "rollout", ()):  # trajectory training (surrogates.rollout)
             from .rollout import TrajectoryLoss
-            extra["trajectory"] = TrajectoryLoss(self, [run for segment in train
-                                                        for run in segment.runs()]).loss
+            extra["trajectory"] = TrajectoryLoss(self, runs).loss
         self.identifier.fit(xs, ys, validation=held_out, monitor=monitor, progress=progress,
                             **extra)
         return self

@@ -24,7 +24,6 @@ identifier fits midpoint differences instead.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,15 +83,13 @@ class WeakForm:
     targets: np.ndarray
     ratios: np.ndarray
     width: float
-    sample_time: float
 
     @classmethod
-    def of(cls, segments, surrogate, seconds: float) -> "WeakForm":
-        """The weak form of the training ``segments`` (datasets of runs) with a test function
-        of ``seconds`` (:func:`test_function_width`) for the
+    def of(cls, runs, surrogate, seconds: float) -> "WeakForm":
+        """The weak form of the training ``runs`` (datasets of one run each) with a test
+        function of ``seconds`` (:func:`test_function_width`) for the
         :class:`surrogates.dynamics.DynamicSurrogate` ``surrogate`` (its scalers fitted)."""
         vehicle = surrogate.vehicle
-        runs = [run for segment in segments for run in segment.runs()]
         sample_time = runs[0].sample_time
         samples = support_samples(seconds, sample_time)
         phi, slope = test_function(samples, sample_time)
@@ -120,7 +117,7 @@ class WeakForm:
             raise ConfigurationError("the weak form needs output scales in a constant ratio "
                                      "between the equations")
         return cls(np.concatenate(inputs), scale[:, 0], spans, phi,
-                   np.concatenate(targets) / ratios, ratios, seconds, sample_time)
+                   np.concatenate(targets) / ratios, ratios, seconds)
 
     def columns(self, values: np.ndarray) -> np.ndarray:
         """The weak rows (M, k) of per-sample model columns ``values`` (N, k): each column times
@@ -163,6 +160,4 @@ def _tested(run: Dataset, vehicle, slope: np.ndarray, phi: np.ndarray, learned: 
     known = vehicle.known_acceleration(NUMPY, run.states, environment)
     if known is not None:
         target = target - fftconvolve(known, phi[::-1, None], mode="valid", axes=0)
-    if not math.isfinite(float(np.sum(target))):
-        raise ConfigurationError("a training run has non-finite velocities")
     return features, scale, target

@@ -15,8 +15,10 @@ pythonfmu surrogate FMU runs), and numpy with one operation per node
 (:mod:`benchmarks.numpy_step_graph`), each checked against onnxruntime first. Models: the main
 job's default identifier (abkowitz), an mlp-lbfgs (64, 64) and an abkowitz ensemble of five,
 trained on small datasets (their accuracy is irrelevant here, their graphs are those of any
-model of their kind). The tanker plant three ways: pythonfmu stepping its compiled C equations
-(the default), pythonfmu on the Python plant, and native.
+model of their kind); the (64, 64) network also as a native FMU in single precision
+(``--precision float32``), with how far its 10/10 zig-zag departs from the double one. The
+tanker plant three ways: pythonfmu stepping its compiled C equations (the default), pythonfmu
+on the Python plant, and native.
 """
 
 from __future__ import annotations
@@ -44,7 +46,9 @@ from vesselfmu.pipelines.main_job import run_main_job
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.fmu_runner import FmuFile
 from vesselfmu.surrogates.training import save, train_surrogate
-from vesselfmu.validation.cosim import SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS
+from vesselfmu.validation.cosim import (SURFACE_VESSEL_INPUTS, SURFACE_VESSEL_OUTPUTS,
+                                       ScenarioRunner)
+from vesselfmu.validation.scenarios import ZigZag
 
 from benchmarks.numpy_step_graph import numpy_step
 from benchmarks.results_file import record_output, write_results
@@ -59,6 +63,8 @@ PYTHONFMU_FLOOR = "empty pythonfmu FMU (floor)"
 PLANT = "tanker plant (pythonfmu, compiled plant)"
 NATIVE_PLANT = "tanker plant (native)"
 NATIVE_FLOOR = "empty native FMU (native floor)"
+NETWORK = "mlp-lbfgs (64, 64)"
+SINGLE = f"{NETWORK} (native, float32)"
 GOALS = {"pythonfmu surrogate": 2.0, "plant": 3.0, "native in fmpy": 1.2,
          "native in the C master [us]": 2.0, "p99 / p50": 3.0,
          "native plant in the C master [us]": 2.0}
@@ -165,6 +171,19 @@ def c_master_microseconds(master: Path, fmu: Path, folder: Path) -> float:
     return statistics.median(timings)
 
 
+def single_precision_departure(double: Path, single: Path) -> dict:
+    """max|single - double| / max|double| per channel over a 10/10 zig-zag to starboard flown on
+    the network's float64 and float32 native FMUs (the cost of single precision)."""
+    scenario = ZigZag(rudder=10.0, heading=10.0, side="starboard")
+    runs = []
+    for path in (double, single):
+        with ScenarioRunner(path) as runner:
+            runs.append(runner.run(scenario).series)
+    return {name: float(np.max(np.abs(runs[1][name] - runs[0][name]))
+                        / np.max(np.abs(runs[0][name]))) for name in SURFACE_VESSEL_OUTPUTS
+            if name in ("u", "v", "r", "x", "y", "psi")}
+
+
 def graph_microseconds(model: bytes, folder: Path) -> dict:
     """One call of the step graph [us, median] by each evaluator, after checking each against
     onnxruntime on the same inputs."""
@@ -213,7 +232,7 @@ def train_models(folder: Path) -> dict:
     data = make_dataset("random", samples=5000)
     models = {}
     for name, identifier, hyper, ensemble in (
-            ("abkowitz", "abkowitz", {}, 1), ("mlp-lbfgs (64, 64)", "mlp-lbfgs",
+            ("abkowitz", "abkowitz", {}, 1), (NETWORK, "mlp-lbfgs",
                                                {"hidden": (64, 64), "max_epochs": 10}, 1),
             ("abkowitz ensemble of 5", "abkowitz", {}, 5)):
         trained = train_surrogate(identifier, data, hyper_parameters=hyper, ensemble=ensemble)
@@ -249,8 +268,12 @@ def main(argv=None) -> dict:
                     model, folder / f"{stem}_ort.fmu", compiled_step=False)
             natives[f"{name} (native)"] = build_surrogate_fmu(
                 model, folder / f"{stem}_native.fmu", native=True)
-        natives[NATIVE_FLOOR] = build_empty_native_fmu(natives["mlp-lbfgs (64, 64) (native)"],
+        natives[SINGLE] = build_surrogate_fmu(models[NETWORK], folder / "network_single.fmu",
+                                              native=True, precision="float32")
+        natives[NATIVE_FLOOR] = build_empty_native_fmu(natives[f"{NETWORK} (native)"],
                                                        folder / "empty_native.fmu")
+        results["float32_departure"] = single_precision_departure(
+            natives[f"{NETWORK} (native)"], natives[SINGLE])
         latencies = step_latencies({**fmus, **natives}, folder)
         results["fmpy_loop"] = {name: summary(samples) for name, samples in latencies.items()}
         master = compile_master(folder)
@@ -295,10 +318,14 @@ def report(results: dict) -> None:
              "tanker plant (compiled plant) over the pythonfmu floor":
              (loop[PLANT]["over_floor"], GOALS["plant"]),
              "native (64, 64) over the native floor in fmpy":
-             (loop["mlp-lbfgs (64, 64) (native)"]["over_floor"], GOALS["native in fmpy"]),
+             (loop[f"{NETWORK} (native)"]["over_floor"], GOALS["native in fmpy"]),
              "native (64, 64) in the C master [us]":
-             (results["c_master_us_per_step"]["mlp-lbfgs (64, 64) (native)"],
+             (results["c_master_us_per_step"][f"{NETWORK} (native)"],
               GOALS["native in the C master [us]"]),
+             "native (64, 64), float32, over the native floor in fmpy":
+             (loop[SINGLE]["over_floor"], GOALS["native in fmpy"]),
+             "native (64, 64), float32, in the C master [us]":
+             (results["c_master_us_per_step"][SINGLE], GOALS["native in the C master [us]"]),
              "worst p99 / p50 over the FMUs":
              (max(r["p99_us"] / r["p50_us"] for r in loop.values()), GOALS["p99 / p50"]),
              "native tanker plant in the C master [us] (issue 22)":
@@ -310,6 +337,9 @@ def report(results: dict) -> None:
               f"{'met' if value <= goal else 'not met'}")
     results["goal_figures"] = {name: {"value": v, "goal": g, "met": v <= g}
                                for name, (v, g) in goals.items()}
+    departure = ", ".join(f"{k} {v:.1e}" for k, v in results["float32_departure"].items())
+    print(f"\nfloat32 against float64 native (64, 64), 10/10 zig-zag, max|e| / max|y|: "
+          f"{departure}")
     if "main_job_wall_time_s" in results:
         print(f"\nmain job (vesselfmu run, tanker): {results['main_job_wall_time_s']:.1f} s wall")
 

@@ -222,7 +222,8 @@ def read_surrogate(model: str | Path | bytes) -> tuple[bytes, SurrogateMetadata]
 
 def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: bool = False,
                         force: bool = False, compiled_step: bool = True, progress=None,
-                        platforms=DEFAULT_PLATFORMS, fmi_version: str = "2.0") -> Path:
+                        platforms=DEFAULT_PLATFORMS, fmi_version: str = "2.0",
+                        precision: str = "float64") -> Path:
     """Build the co-simulation FMU of a trained surrogate from its ONNX file (or the serialised
     model, as a pipeline that has just trained it passes it) and its metadata.
 
@@ -230,7 +231,8 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
     units) plus the output ``in_envelope``. ``native`` builds it as compiled C instead of on
     pythonfmu and onnxruntime (:mod:`vesselfmu.fmu_build.native`; dynamic surrogates only), with
     binaries for ``platforms`` (those whose compiler is installed), as FMI ``fmi_version``
-    ("2.0", or "3.0" with ``native`` only). An
+    ("2.0", or "3.0" with ``native`` only), its step graph in ``precision`` ("float64", or
+    "float32" with ``native`` only: :func:`.native.parse_precision`). An
     existing ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
 
     A dynamic pythonfmu surrogate also carries its step graph compiled to C for this machine
@@ -239,11 +241,14 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
     fit, the slave uses onnxruntime. Without a compiler ``progress`` (default: stderr) says so.
     """
     fmi_version = _check_fmi_version(fmi_version, native)
+    if precision != "float64" and not native:
+        raise ConfigurationError(f"precision {precision} needs --native: a pythonfmu FMU runs "
+                                 "the step graph in double (allowed without --native: float64)")
     check_output(output, FMU_OUTPUT, force)
     model, meta = read_surrogate(model)
     if native:
         return build_native_surrogate_fmu(model, meta, output, force, platforms, progress,
-                                          fmi_version)
+                                          fmi_version, precision)
     plant = meta.imitated_plant()
     name = meta.identifier["name"]
     if meta.kind == CAPTIVE:

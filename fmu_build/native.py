@@ -80,15 +80,35 @@ def parse_fmi_version(text) -> str:
     return version
 
 
+# What a native surrogate's precision adds to its model card's runtime line and to its digest
+# (float64: nothing, so that the FMUs built before the option keep their identifiers).
+PRECISION_NOTES = {"float64": "", "float32": "; the network's matrix products and tanh layers "
+                   "in single precision, the rest in double"}
+PRECISION_TAGS = {"float64": "", "float32": "float32"}
+
+
+def parse_precision(text) -> str:
+    """The precision of a native step graph: "float64" (every operation in double, the ONNX
+    graph's numbers to rounding) or "float32" (the network's matrix products and tanh in
+    single precision: half the weights' memory and twice the SIMD width, at a relative error
+    of about 1e-7 in the learned accelerations); ConfigurationError naming the allowed ones."""
+    from .onnx_to_c import PRECISIONS
+
+    if text not in PRECISIONS:
+        raise ConfigurationError(f"precision must be one of {', '.join(PRECISIONS)}, "
+                                 f"got '{text}'")
+    return text
+
+
 def shell_define(fmi_version: str) -> str:
     """model.h's line naming the shell the slave source includes (FMI_SHELL)."""
     return f"#define FMI_SHELL {_c_string(FMI_SHELLS[fmi_version].name)}"
 
 
 def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str,
-                 fmi_version: str = "2.0") -> str:
-    """model.h: the variable table, the vehicle layout, surrogate constants and the translated
-    step graph; the shell for ``fmi_version``."""
+                 fmi_version: str = "2.0", precision: str = "float64") -> str:
+    """model.h: the variable table, the vehicle layout, surrogate constants and the step graph
+    translated in ``precision``; the shell for ``fmi_version``."""
     import onnx  # onnx and .onnx_to_c here: building a plant FMU imports no onnx (~1 s)
 
     from .onnx_to_c import translate
@@ -172,7 +192,7 @@ def model_header(model: bytes, meta: SurrogateMetadata, variables, guid: str,
         _array("char *const", "FEATURE_NAMES", (_c_string(n) for n in features)),
         _array("double", "ENVELOPE_LOW", (repr(float(envelope[n][0])) for n in features)),
         _array("double", "ENVELOPE_HIGH", (repr(float(envelope[n][1])) for n in features)),
-        "", translate(onnx.load_from_string(model))]
+        "", translate(onnx.load_from_string(model), precision=precision)]
     return "\n".join(lines)
 
 
@@ -201,11 +221,14 @@ def compiled_step_resources(model: bytes) -> tuple[dict[str, bytes], dict]:
 
 def build_native_surrogate_fmu(model: bytes, meta: SurrogateMetadata, output,
                                force: bool = False, platforms=DEFAULT_PLATFORMS,
-                               progress=None, fmi_version: str = "2.0") -> Path:
+                               progress=None, fmi_version: str = "2.0",
+                               precision: str = "float64") -> Path:
     """Build the native FMU of a dynamic surrogate (ONNX bytes and metadata) at ``output``, with
     binaries for ``platforms`` (those whose compiler is here; ``progress`` says which not), as
-    FMI ``fmi_version`` ("2.0" or "3.0", :func:`parse_fmi_version`)."""
+    FMI ``fmi_version`` ("2.0" or "3.0", :func:`parse_fmi_version`), the step graph in
+    ``precision`` (:func:`parse_precision`)."""
     fmi_version = parse_fmi_version(fmi_version)
+    precision = parse_precision(precision)
     if meta.kind == CAPTIVE:
         raise ConfigurationError("native FMUs are built for dynamic surrogates only; build "
                                  "force (captive) surrogates without --native")
@@ -219,15 +242,16 @@ def build_native_surrogate_fmu(model: bytes, meta: SurrogateMetadata, output,
     shell_path = FMI_SHELLS[fmi_version]
     slave, shell = SLAVE_SOURCE.read_bytes(), shell_path.read_bytes()
     # The shell is hashed: an FMI 3.0 FMU's identifier and token differ from the 2.0 FMU's.
-    digest = hashlib.sha256(model + slave + shell + release.encode()).hexdigest()
+    digest = hashlib.sha256(model + slave + shell + release.encode()
+                            + PRECISION_TAGS[precision].encode()).hexdigest()
     guid = str(uuid.UUID(digest[:32]))
     model_identifier = (f"vesselfmu_{plant.name}_{name.replace('-', '_')}_"
                         f"{IDENTIFIER_TAGS[fmi_version]}_{digest[:12]}")
-    header = model_header(model, meta, variables, guid, fmi_version).encode()
+    header = model_header(model, meta, variables, guid, fmi_version, precision).encode()
     sources = {SLAVE_SOURCE.name: slave, shell_path.name: shell, "model.h": header}
     card = cards.surrogate_card(meta, plant, params,
                                 f"none: compiled C (FMI {fmi_version} API and the translated "
-                                "step graph), libc and libm only")
+                                f"step graph{PRECISION_NOTES[precision]}), libc and libm only")
     return package_native(
         model_identifier=model_identifier, guid=guid,
         model_name=f"vesselfmu {name} surrogate of {plant.name} (native)",

@@ -10,6 +10,11 @@ refused with the operator's name, so a graph never compiles into something diffe
 
 The generated function has one pointer argument per graph input and output, in graph order:
 ``void NAME(const double *input_0, ..., double *output_0, ...)``.
+
+Precision "float64" (the default) computes every node in double: the ONNX graph's numbers to
+rounding. "float32" computes the products by constant matrices (the network's layers) and
+tanh in single precision and the rest in double: the weights take half the memory and a vector
+holds twice the lanes, for a rounding of about 1e-7 relative in the network's outputs.
 """
 
 from __future__ import annotations
@@ -40,14 +45,28 @@ CLONES = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) 
 #endif
 #if defined(__GNUC__)
 #define INLINED inline __attribute__((always_inline))
+#define ALIGNED __attribute__((aligned(32)))
+#define VECTORS 1
+typedef double vesselfmu_doubles __attribute__((vector_size(32)));
+typedef float vesselfmu_floats __attribute__((vector_size(32)));
 #else
 #define INLINED inline
+#define ALIGNED
+#define VECTORS 0
 #endif"""
 
 
-# Columns of a matrix product summed side by side (16: four AVX2 registers of sums; wider
-# blocks spill registers, narrower ones leave the adder waiting on its own latency).
+# Columns of a matrix product by a variable matrix summed side by side (16: four AVX2 registers
+# of sums; wider blocks spill registers, narrower ones leave the adder waiting on its own
+# latency).
 BLOCK = 16
+# A product by a constant matrix (the network's weights) is written on 32-byte vectors (GCC's
+# vector extension: 4 doubles or 8 floats; plain loops over the same lanes elsewhere, the same
+# sums): its columns padded with zeros to whole vectors, VECTOR_BLOCK vectors of sums held in
+# registers across the k loop (eight of sixteen AVX2 registers: enough sums in flight to hide
+# the adder's latency, and none spilled, as GCC's own vectorisation of wider blocks does).
+VECTOR_BYTES = 32
+VECTOR_BLOCK = 8
 
 
 def _tanh_source() -> str:
@@ -97,6 +116,52 @@ def _tanh_source() -> str:
 TANH = _tanh_source()
 
 
+def _single_tanh_source() -> str:
+    """C of tanh over an array of doubles computed in single precision (float32 lanes: twice
+    the SIMD width of double), the same method as :func:`_tanh_source` at float's precision:
+    expm1(r) to degree 8 (truncation below 1e-9 relative), Cody and Waite's ln 2 split at 16
+    bits, tanh = +-1 in float beyond |x| = 9.5. The input is rounded to float, the result
+    returned as double. Tested against numpy's tanh: within two float roundings."""
+    taylor = ", ".join(repr(1.0 / math.factorial(order)) + "f" for order in range(8, 0, -1))
+    return "\n".join([
+        "static INLINED void vesselfmu_tanh_single(const double *x, double *y, long n) {",
+        f"  static const float taylor[8] = {{{taylor}}};",
+        "  const float shift = 12582912.0f;  /* 1.5 * 2^23: rounds to an integer */",
+        "  for (long start = 0; start < n; start += 64) {",
+        "    const long m = n - start < 64 ? n - start : 64;",
+        "    float value[64], reduced[64], rounded[64], series[64];",
+        "    for (long j = 0; j < m; ++j) {",
+        "      value[j] = (float)x[start + j];",
+        "      const float size = fabsf(value[j]);",
+        "      const float twice = 2.0f * (size > 9.5f ? 9.5f : size);  /* a NaN stays */",
+        "      rounded[j] = twice * 1.44269504f + shift;",
+        "      const float count = rounded[j] - shift;",
+        "      reduced[j] = (twice - count * 0.693145751953125f) - count * 1.42860677e-06f;",
+        "      series[j] = taylor[0];",
+        "    }",
+        "    for (int order = 1; order < 8; ++order) {",
+        "      const float coefficient = taylor[order];",
+        "      for (long j = 0; j < m; ++j) series[j] = coefficient + reduced[j] * series[j];",
+        "    }",
+        "    for (long j = 0; j < m; ++j) {",
+        "      uint32_t bits;",
+        "      memcpy(&bits, &rounded[j], sizeof bits);",
+        "      bits = (bits + 127u) << 23;",
+        "      float power;",
+        "      memcpy(&power, &bits, sizeof power);",
+        "      const float q = power * (reduced[j] * series[j]) + (power - 1.0f);",
+        "      y[start + j] = (double)copysignf(q / (q + 2.0f), value[j]);",
+        "    }",
+        "  }",
+        "}"])
+
+
+SINGLE_TANH = _single_tanh_source()
+# The precisions of a translation: everything in double, or the network's matrix products with
+# constant weights and its tanh layers in single precision (the rest stays double).
+PRECISIONS = ("float64", "float32")
+
+
 def _literal(value: float) -> str:
     if not math.isfinite(value):
         raise ConfigurationError(f"the graph holds a non-finite constant ({value})")
@@ -112,7 +177,11 @@ def _strides(shape) -> list[int]:
 
 
 class _Translator:
-    def __init__(self, model: onnx.ModelProto):
+    def __init__(self, model: onnx.ModelProto, precision: str = "float64"):
+        if precision not in PRECISIONS:
+            raise ConfigurationError(f"unknown precision '{precision}'; allowed: "
+                                     f"{', '.join(PRECISIONS)}")
+        self.single = precision == "float32"
         model = onnx.ModelProto.FromString(model.SerializeToString())
         for value in list(model.graph.input) + list(model.graph.output):
             dims = value.type.tensor_type.shape.dim
@@ -137,7 +206,10 @@ class _Translator:
         for name, array in self.constants.items():
             self.shapes[name] = list(array.shape)
         self.symbols: dict[str, str] = {}
-        self.shared: dict[tuple, str] = {}  # a float64 constant's (shape, bytes): its array
+        # A float64 constant's (shape, bytes), or a weight matrix's ("weights", shape, bytes):
+        # its array.
+        self.shared: dict[tuple, str] = {}
+        self.real = "float" if self.single else "double"  # the weights' C type
         self.lines: list[str] = []
         self.statics: list[str] = []
 
@@ -158,6 +230,24 @@ class _Translator:
                                     f"[{max(values.size, 1)}] = {{{body}}};")
             self.symbols[name] = self.shared[key]
         return self.symbols[name]
+
+    def weights(self, name: str) -> tuple[str, int]:
+        """The array of the constant matrix ``name`` in the translation's precision, its columns
+        padded with zeros to whole vectors and aligned for vector loads; and its padded width
+        (one array per distinct constant, apart from the plain arrays of :meth:`symbol`)."""
+        matrix = self.constants[name].astype(np.float32 if self.single else np.float64)
+        lanes = VECTOR_BYTES // matrix.itemsize
+        padded = -(-matrix.shape[1] // lanes) * lanes
+        key = ("weights", matrix.shape, matrix.tobytes())
+        if key not in self.shared:
+            values = np.zeros((matrix.shape[0], padded), matrix.dtype)
+            values[:, :matrix.shape[1]] = matrix
+            suffix = "f" if self.single else ""
+            body = ", ".join(_literal(v) + suffix for v in values.reshape(-1))
+            self.shared[key] = f"w{len(self.shared)}"
+            self.statics.append(f"static const {self.real} ALIGNED {self.shared[key]}"
+                                f"[{values.size}] = {{{body}}};")
+        return self.shared[key], padded
 
     def integers(self, name: str) -> list[int]:
         if name not in self.constants:
@@ -196,7 +286,8 @@ class _Translator:
         if op == "Tanh":
             target, x = self.declare(out), self.symbol(inputs[0])
             size = max(1, int(np.prod(self.shapes[out])))
-            self.lines.append(f"  vesselfmu_tanh({x}, {target}, {size});")
+            function = "vesselfmu_tanh_single" if self.single else "vesselfmu_tanh"
+            self.lines.append(f"  {function}({x}, {target}, {size});")
         elif op in UNARY:
             target, x = self.declare(out), self.symbol(inputs[0])
             shape = self.shapes[out]
@@ -212,8 +303,11 @@ class _Translator:
             (rows, inner), (inner_b, columns) = self.shapes[inputs[0]], self.shapes[inputs[1]]
             if len(self.shapes[inputs[0]]) != 2 or inner != inner_b:
                 raise ConfigurationError("MatMul is supported for 2-D operands only")
-            a, b = self.symbol(inputs[0]), self.symbol(inputs[1])
-            target = self.declare(out)
+            a, target = self.symbol(inputs[0]), self.declare(out)
+            if inputs[1] in self.constants:
+                self.weights_matmul(a, inputs[1], target, rows, inner, columns)
+                return
+            b = self.symbol(inputs[1])
             # Each output summed over k in order from 0.0, the columns in blocks of BLOCK held in
             # a local array (registers) across the k loop: a block's outputs are independent
             # sums the compiler vectorises, and nothing is stored until a block is done.
@@ -256,6 +350,46 @@ class _Translator:
             raise ConfigurationError(f"operator {op} is not supported by the native translator; "
                                      f"supported: {', '.join(sorted(UNARY) + sorted(BINARY))}, "
                                      "MatMul, Slice, Concat, Unsqueeze, ReduceSum")
+
+    def weights_matmul(self, a: str, matrix: str, target: str, rows: int, inner: int,
+                       columns: int) -> None:
+        """A @ B with B the constant ``matrix``: each output summed over k in order from 0, on
+        vectors of lanes, in blocks of VECTOR_BLOCK vectors; in single precision A's row is
+        rounded to float first and the sums widened back to double."""
+        b, padded = self.weights(matrix)
+        real, vector = self.real, f"vesselfmu_{self.real}s"
+        lanes = VECTOR_BYTES // (4 if self.single else 8)
+        zero = "0.0f" if self.single else "0.0"
+        self.lines += [f"  for (int i0 = 0; i0 < {rows}; ++i0) {{",
+                       f"    {real} ALIGNED row_{target}[{inner}], sums[{padded}];",
+                       f"    for (int k = 0; k < {inner}; ++k) "
+                       f"row_{target}[k] = ({real}){a}[i0 * {inner} + k];"]
+        for first in range(0, padded, VECTOR_BLOCK * lanes):
+            count = min(VECTOR_BLOCK, (padded - first) // lanes)
+            names = [f"sum{v}" for v in range(count)]
+            self.lines += [
+                "#if VECTORS",
+                "    {",
+                f"      {vector} {', '.join(f'{name} = {{{zero}}}' for name in names)};",
+                f"      for (int k = 0; k < {inner}; ++k) {{",
+                f"        const {real} scale = row_{target}[k];",
+                f"        const {vector} *row = (const {vector} *)({b} + k * {padded} "
+                f"+ {first});"]
+            self.lines += [f"        {name} += scale * row[{v}];" for v, name in enumerate(names)]
+            self.lines += ["      }"]
+            self.lines += [f"      memcpy(sums + {first + v * lanes}, &{name}, sizeof {name});"
+                           for v, name in enumerate(names)]
+            self.lines += [
+                "    }",
+                "#else",
+                f"    for (int j = {first}; j < {first + count * lanes}; ++j) sums[j] = {zero};",
+                f"    for (int k = 0; k < {inner}; ++k)",
+                f"      for (int j = {first}; j < {first + count * lanes}; ++j)",
+                f"        sums[j] += row_{target}[k] * {b}[k * {padded} + j];",
+                "#endif"]
+        self.lines += [f"    for (int j = 0; j < {columns}; ++j) "
+                       f"{target}[i0 * {columns} + j] = (double)sums[j];",
+                       "  }"]
 
     def slice(self, inputs, out) -> None:
         """A constant slice: its extent is the inferred output shape, its origin ``starts``."""
@@ -303,13 +437,16 @@ class _Translator:
             self.lines.append(f"  for (int k = 0; k < {size}; ++k) out_{self.symbol(value.name)}"
                               f"[k] = {self.symbol(value.name)}[k];")
         signature = f"CLONED static void {function}({', '.join(arguments + outputs)})"
-        return "\n".join([CLONES, TANH] + self.statics + [signature + " {"] + self.lines
+        tanh = [TANH, SINGLE_TANH] if self.single else [TANH]
+        return "\n".join([CLONES, *tanh] + self.statics + [signature + " {"] + self.lines
                          + ["}", ""])
 
 
-def translate(model: onnx.ModelProto, function: str = "step_graph") -> str:
-    """C source of ``function`` computing the graph's outputs from its inputs (batch of one)."""
-    return _Translator(model).translate(function)
+def translate(model: onnx.ModelProto, function: str = "step_graph",
+              precision: str = "float64") -> str:
+    """C source of ``function`` computing the graph's outputs from its inputs (batch of one), in
+    ``precision`` (:data:`PRECISIONS`)."""
+    return _Translator(model, precision).translate(function)
 
 
 # The exported entry point of a compiled step library and the symbol holding the SHA-256 of the

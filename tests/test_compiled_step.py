@@ -1,6 +1,7 @@
 """The pythonfmu surrogate FMU's compiled step graph (C through ctypes) against onnxruntime on the
 same ONNX file: step by step, over a flown manoeuvre, and the fall-back to onnxruntime where the
-library does not fit; the vectorisable tanh of the C translation against numpy's."""
+library does not fit; the vectorisable tanh of the C translation (double and single precision)
+against numpy's."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import pytest
 
 from vesselfmu.fmu_build import native, toolchains
 from vesselfmu.fmu_build.builder import build_surrogate_fmu
-from vesselfmu.fmu_build.onnx_to_c import CLONES, TANH
+from vesselfmu.fmu_build.onnx_to_c import CLONES, SINGLE_TANH, TANH
 from vesselfmu.fmu_build.runtime.step_graph import CompiledStepGraph, OnnxStepGraph
 from vesselfmu.validation.cosim import ScenarioRunner
 from vesselfmu.validation.scenarios import Approach, ZigZag
@@ -116,15 +117,22 @@ def test_a_library_that_does_not_fit_falls_back_to_onnxruntime_and_says_why(
     np.testing.assert_allclose(outputs[0], outputs[1], rtol=1e-12, atol=1e-15)
 
 
-def test_the_c_tanh_equals_numpy_to_a_few_ulp(tmp_path):
-    source = tmp_path / "tanh.c"
-    source.write_text(CLONES + "\n" + TANH + '\n__attribute__((visibility("default"))) '
+def _tanh_library(folder, function: str):
+    """The translation's tanh ``function`` compiled alone with the FMU's flags, as a function
+    each(x, y, n) over arrays of n doubles."""
+    source = folder / f"{function}.c"
+    source.write_text(CLONES + "\n" + TANH + "\n" + SINGLE_TANH
+                      + '\n__attribute__((visibility("default"))) '
                       "void each(const double *x, double *y, long n) {\n"
-                      "  vesselfmu_tanh(x, y, n);\n}\n")
-    library = tmp_path / "tanh.so"
+                      f"  {function}(x, y, n);\n}}\n")
+    library = folder / f"{function}.so"
     subprocess.run([toolchains.compiler(), *toolchains.COMPILER_FLAGS, "-o", str(library),
                     str(source), "-lm"], check=True)
-    each = ctypes.CDLL(str(library)).each
+    return ctypes.CDLL(str(library)).each
+
+
+def test_the_c_tanh_equals_numpy_to_a_few_ulp(tmp_path):
+    each = _tanh_library(tmp_path, "vesselfmu_tanh")
     x = np.concatenate([np.linspace(-30.0, 30.0, 600_001), np.geomspace(1e-300, 40.0, 20_001),
                         -np.geomspace(1e-300, 40.0, 20_001), [0.0, -0.0, np.inf, -np.inf,
                                                               5e-324, -5e-324]])
@@ -140,3 +148,21 @@ def test_the_c_tanh_equals_numpy_to_a_few_ulp(tmp_path):
              ctypes.c_long(size))
         assert np.isnan(values[size // 2])
         np.testing.assert_allclose(np.delete(values, size // 2), np.tanh(0.5), rtol=5e-15)
+
+
+def test_the_single_precision_c_tanh_is_within_two_float_roundings_of_numpy(tmp_path):
+    each = _tanh_library(tmp_path, "vesselfmu_tanh_single")
+    x = np.concatenate([np.linspace(-30.0, 30.0, 600_001), np.geomspace(1e-40, 40.0, 20_001),
+                        -np.geomspace(1e-40, 40.0, 20_001), [0.0, -0.0, np.inf, -np.inf]])
+    y = np.empty_like(x)
+    each(ctypes.c_void_p(x.ctypes.data), ctypes.c_void_p(y.ctypes.data), ctypes.c_long(len(x)))
+    expected = np.tanh(x.astype(np.float32).astype(np.float64))  # of the input as a float
+    error = np.abs(y - expected) / np.abs(expected + (expected == 0))
+    assert np.max(error) < 2 * float(np.finfo(np.float32).eps)
+    assert np.max(np.abs(y - np.tanh(x))) > 1e-9  # single precision indeed
+    assert np.array_equal(np.signbit(y), np.signbit(expected))  # -0.0 stays -0.0
+    values = np.full(65, 0.5)
+    values[32] = np.nan
+    each(ctypes.c_void_p(values.ctypes.data), ctypes.c_void_p(values.ctypes.data),
+         ctypes.c_long(65))
+    assert np.isnan(values[32]) and np.allclose(np.delete(values, 32), np.tanh(0.5), rtol=3e-7)

@@ -21,6 +21,8 @@ from vesselfmu.plants import ConfigurationError
 from vesselfmu.surrogates.datasets import STATE_NAMES
 from vesselfmu.surrogates.dynamics import free_run
 from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
+from vesselfmu.validation.cosim import ScenarioRunner
+from vesselfmu.validation.scenarios import Approach, ZigZag
 
 from .command import vesselfmu
 from .fmu_driver import initialise, instantiate, open_fmu, read
@@ -178,6 +180,44 @@ def test_native_fmu_is_compiled_c_and_equals_the_python_fmu(model_file):
         runs.append(np.array(rows))
     scale = np.max(np.abs(runs[0]), axis=0) + 1e-12
     assert np.max(np.abs(runs[0] - runs[1]) / scale) < 1e-12
+
+
+def test_a_float32_native_fmu_tracks_the_float64_one_and_says_so(model_file, native_surrogate_fmu,
+                                                                  tmp_path):
+    """--precision float32 through the CLI: the network in single precision, so a 20/20
+    zig-zag departs from the double-precision FMU by float rounding grown over the run (bounded
+    at 1e-4 of each channel's range, a hundredth of the surrogate's own error goal; a wrong
+    weight layout is of order 1), yet is not the same FMU; without --native it is refused."""
+    single = tmp_path / "single.fmu"
+    done = vesselfmu("build-surrogate", str(model_file), "-o", str(single), "--native",
+                     "--precision", "float32", "--platforms", "linux64", "--no-references",
+                     cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    with zipfile.ZipFile(single) as archive:
+        card = json.loads(archive.read("resources/model_card.json"))
+        header = archive.read("sources/model.h").decode()
+        identifier = ElementTree.fromstring(archive.read("modelDescription.xml")).find(
+            "CoSimulation").get("modelIdentifier")
+    assert "single precision" in json.dumps(card)
+    assert "static const float ALIGNED" in header
+    with zipfile.ZipFile(native_surrogate_fmu) as archive:
+        assert identifier != ElementTree.fromstring(archive.read("modelDescription.xml")).find(
+            "CoSimulation").get("modelIdentifier")
+    scenario = ZigZag(rudder=20.0, heading=20.0, side="starboard",
+                      approach=Approach(shaft_speed=70))
+    runs = []
+    for path in (native_surrogate_fmu, single):
+        with ScenarioRunner(path) as runner:
+            runs.append(runner.run(scenario).series)
+    assert len(runs[0]) == len(runs[1]) > 1000 and np.ptp(runs[0]["psi"]) > 0.3
+    for name in ("u", "v", "r", "x", "y", "psi"):
+        scale = float(np.max(np.abs(runs[0][name])))
+        difference = float(np.max(np.abs(runs[0][name] - runs[1][name])))
+        assert 0.0 < difference <= 1e-4 * scale, (name, difference, scale)
+    refused = vesselfmu("build-surrogate", str(model_file), "-o", str(tmp_path / "x.fmu"),
+                        "--precision", "float32", "--no-references", cwd=tmp_path)
+    assert refused.returncode == 2 and "needs --native" in refused.stderr
+    assert "Traceback" not in refused.stderr and not (tmp_path / "x.fmu").exists()
 
 
 def test_native_build_refuses_captive_models_and_missing_compilers(model_file, monkeypatch):

@@ -247,6 +247,11 @@ def parser() -> argparse.ArgumentParser:
     surrogate.add_argument("model", help="ONNX file written by 'vesselfmu train'")
     _output_options(surrogate, "FMU file to write (.fmu)")
     _native_options(surrogate, "the step graph")
+    surrogate.add_argument("--precision", default="float64", choices=("float64", "float32"),
+                           help="with --native, the step graph's arithmetic (default float64: "
+                                "the ONNX graph's numbers to rounding; float32: the network's "
+                                "matrix products and tanh in single precision, faster, about "
+                                "1e-7 relative in the learned accelerations)")
     _reference_option(surrogate)
     validate = commands.add_parser(
         "validate", help="co-simulate a surrogate FMU against its plant FMU, or replay recorded "
@@ -669,7 +674,8 @@ def _build_surrogate(arguments) -> None:
     built = build_surrogate_fmu(arguments.model, arguments.output, native=arguments.native,
                                 force=arguments.force,
                                 platforms=toolchains.parse_platforms(arguments.platforms),
-                                fmi_version=native.parse_fmi_version(arguments.fmi_version))
+                                fmi_version=native.parse_fmi_version(arguments.fmi_version),
+                                precision=arguments.precision)
     if not arguments.no_references:
         reference_job.with_references(built, model=arguments.model, progress=_note)
     print(built)

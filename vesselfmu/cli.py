@@ -8,7 +8,7 @@
                                                       identify a surrogate, export ONNX
   vesselfmu train --identifier abkowitz --vessel vessel.toml --trial runs/ -o model.onnx
                                                       identify one from recorded trials
-  vesselfmu build-surrogate model.onnx -o tanker_mdrbfn.fmu [--native]
+  vesselfmu build-surrogate model.onnx -o tanker_mdrbfn.fmu [--native [--precision float32]]
                                                       build a surrogate FMU (--native: compiled C,
                                                       no Python or onnxruntime on the host)
   vesselfmu validate PLANT.fmu SURROGATE.fmu [--max-error psi=2 ...] [--thresholds t.toml]

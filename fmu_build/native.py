@@ -82,14 +82,14 @@ def parse_fmi_version(text) -> str:
 
 # What a native surrogate's precision adds to its model card's runtime line and to its digest
 # (float64: nothing, so that the FMUs built before the option keep their identifiers).
-PRECISION_NOTES = {"float64": "", "float32": "; the network's matrix products and tanh layers "
-                   "in single precision, the rest in double"}
+PRECISION_NOTES = {"float64": "", "float32": "; the products by its weight matrices and tanh "
+                   "layers in single precision, the rest in double"}
 PRECISION_TAGS = {"float64": "", "float32": "float32"}
 
 
 def parse_precision(text) -> str:
     """The precision of a native step graph: "float64" (every operation in double, the ONNX
-    graph's numbers to rounding) or "float32" (the network's matrix products and tanh in
+    graph's numbers to rounding) or "float32" (the products by weight matrices and tanh in
     single precision: half the weights' memory and twice the SIMD width, at a relative error
     of about 1e-7 in the learned accelerations); ConfigurationError naming the allowed ones."""
     from .onnx_to_c import PRECISIONS

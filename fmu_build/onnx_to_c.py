@@ -12,9 +12,10 @@ The generated function has one pointer argument per graph input and output, in g
 ``void NAME(const double *input_0, ..., double *output_0, ...)``.
 
 Precision "float64" (the default) computes every node in double: the ONNX graph's numbers to
-rounding. "float32" computes the products by constant matrices (the network's layers) and
-tanh in single precision and the rest in double: the weights take half the memory and a vector
-holds twice the lanes, for a rounding of about 1e-7 relative in the network's outputs.
+rounding. "float32" computes the products by constant matrices (a network's layers, a
+regression's coefficients) and tanh in single precision and the rest in double: the weights
+take half the memory and a vector holds twice the lanes, for a rounding of about 1e-7 relative
+in the learned accelerations.
 """
 
 from __future__ import annotations
@@ -157,8 +158,8 @@ def _single_tanh_source() -> str:
 
 
 SINGLE_TANH = _single_tanh_source()
-# The precisions of a translation: everything in double, or the network's matrix products with
-# constant weights and its tanh layers in single precision (the rest stays double).
+# The precisions of a translation: everything in double, or the products by constant matrices
+# and the tanh layers in single precision (the rest stays double).
 PRECISIONS = ("float64", "float32")
 
 

@@ -186,7 +186,7 @@ def test_a_float32_native_fmu_tracks_the_float64_one_and_says_so(model_file, nat
                                                                   tmp_path):
     """--precision float32 through the CLI: the network in single precision, so a 20/20
     zig-zag departs from the double-precision FMU by float rounding grown over the run (bounded
-    at 1e-4 of each channel's range, a hundredth of the surrogate's own error goal; a wrong
+    at 1e-4 of each channel's largest magnitude, a hundredth of the 1 % error goal; a wrong
     weight layout is of order 1), yet is not the same FMU; without --native it is refused."""
     single = tmp_path / "single.fmu"
     done = vesselfmu("build-surrogate", str(model_file), "-o", str(single), "--native",

@@ -249,8 +249,8 @@ def parser() -> argparse.ArgumentParser:
     _native_options(surrogate, "the step graph")
     surrogate.add_argument("--precision", default="float64", choices=("float64", "float32"),
                            help="with --native, the step graph's arithmetic (default float64: "
-                                "the ONNX graph's numbers to rounding; float32: the network's "
-                                "matrix products and tanh in single precision, faster, about "
+                                "the ONNX graph's numbers to rounding; float32: the products by "
+                                "weight matrices and tanh in single precision, faster, about "
                                 "1e-7 relative in the learned accelerations)")
     _reference_option(surrogate)
     validate = commands.add_parser(

@@ -32,7 +32,7 @@ from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
 from . import cards, runtime
 from .archive import FMU_OUTPUT, write_fmu
 from .native import (build_native_surrogate_fmu, compiled_plant_resources, compiled_step_resources,
-                     parse_fmi_version)
+                     parse_fmi_version, parse_precision)
 from .toolchains import DEFAULT_PLATFORMS
 from .native_plant import build_native_plant_fmu
 from .model_description import DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, model_description_xml
@@ -241,7 +241,7 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
     fit, the slave uses onnxruntime. Without a compiler ``progress`` (default: stderr) says so.
     """
     fmi_version = _check_fmi_version(fmi_version, native)
-    if precision != "float64" and not native:
+    if parse_precision(precision) != "float64" and not native:
         raise ConfigurationError(f"precision {precision} needs --native: a pythonfmu FMU runs "
                                  "the step graph in double (allowed without --native: float64)")
     check_output(output, FMU_OUTPUT, force)

@@ -68,6 +68,12 @@ BLOCK = 16
 # the adder's latency, and none spilled, as GCC's own vectorisation of wider blocks does).
 VECTOR_BYTES = 32
 VECTOR_BLOCK = 8
+# Node outputs of this many values or more (a network's layers) are placed in one arena by
+# their lifetimes, so that the step's stack frame holds the layers alive at once rather than
+# every layer of the four RK4 stages (hosts may step FMUs on threads with small stacks, and the
+# frame shares the L1 cache with the weights). Smaller ones stay local arrays, which the
+# compiler keeps in registers.
+ARENA_TENSOR = 16
 
 
 def _tanh_source() -> str:
@@ -213,6 +219,12 @@ class _Translator:
         self.real = "float" if self.single else "double"  # the weights' C type
         self.lines: list[str] = []
         self.statics: list[str] = []
+        # Layer-sized node outputs share one arena: its size so far, each live tensor's (size,
+        # offset), the free offsets by size, and each tensor's last use (a node index).
+        self.arena = 0
+        self.placed: dict[str, tuple[int, int]] = {}
+        self.free: dict[int, list[int]] = {}
+        self.last_use: dict[str, int] = {}
 
     def symbol(self, name: str) -> str:
         if name not in self.symbols:
@@ -256,10 +268,28 @@ class _Translator:
         return [int(v) for v in self.constants[name].reshape(-1)]
 
     def declare(self, name: str) -> str:
+        """Declare the node output ``name``: a local array, or for a layer-sized tensor a place
+        in the arena that it shares with tensors no longer needed (:meth:`release`)."""
         symbol = self.symbol(name)
         size = max(1, int(np.prod(self.shapes[name])))
-        self.lines.append(f"  double {symbol}[{size}];")
+        if size < ARENA_TENSOR:
+            self.lines.append(f"  double {symbol}[{size}];")
+            return symbol
+        slots = self.free.setdefault(size, [])
+        if slots:
+            offset = slots.pop()
+        else:
+            offset, self.arena = self.arena, self.arena + -(-size // 4) * 4
+        self.placed[name] = (size, offset)
+        self.lines.append(f"  double *const {symbol} = arena + {offset};")
         return symbol
+
+    def release(self, index: int, node: onnx.NodeProto) -> None:
+        """Give back the arena places of the inputs whose last use is node ``index``."""
+        for name in set(node.input):
+            if name in self.placed and self.last_use.get(name) == index:
+                size, offset = self.placed.pop(name)
+                self.free[size].append(offset)
 
     def loops(self, shape, body: str) -> None:
         """A loop nest i0, i1, ... over ``shape`` around ``body`` (which may use the indices)."""
@@ -430,8 +460,13 @@ class _Translator:
     def translate(self, function: str) -> str:
         arguments = [f"const double *{self.symbol(i.name)}" for i in self.graph.input]
         outputs = []
-        for node in self.graph.node:
+        ends = len(self.graph.node)  # the graph's outputs live to the end
+        self.last_use = {name: index for index, node in enumerate(self.graph.node)
+                         for name in node.input}
+        self.last_use.update({value.name: ends for value in self.graph.output})
+        for index, node in enumerate(self.graph.node):
             self.node(node)
+            self.release(index, node)
         for value in self.graph.output:
             outputs.append(f"double *out_{self.symbol(value.name)}")
             size = max(1, int(np.prod(self.shapes[value.name])))
@@ -439,8 +474,9 @@ class _Translator:
                               f"[k] = {self.symbol(value.name)}[k];")
         signature = f"CLONED static void {function}({', '.join(arguments + outputs)})"
         tanh = [TANH, SINGLE_TANH] if self.single else [TANH]
-        return "\n".join([CLONES, *tanh] + self.statics + [signature + " {"] + self.lines
-                         + ["}", ""])
+        arena = [f"  double ALIGNED arena[{max(self.arena, 1)}];"]
+        return "\n".join([CLONES, *tanh] + self.statics + [signature + " {"] + arena
+                          + self.lines + ["}", ""])
 
 
 def translate(model: onnx.ModelProto, function: str = "step_graph",

@@ -126,8 +126,8 @@ TANH = _tanh_source()
 def _single_tanh_source() -> str:
     """C of tanh over an array of doubles computed in single precision (float32 lanes: twice
     the SIMD width of double), the same method as :func:`_tanh_source` at float's precision:
-    expm1(r) to degree 8 (truncation below 1e-9 relative), Cody and Waite's ln 2 split at 16
-    bits, tanh = +-1 in float beyond |x| = 9.5. The input is rounded to float, the result
+    expm1(r) to degree 8 (truncation below 1e-9 relative), Cody and Waite's ln 2 with a high
+    part of 15 bits (exact times the count), tanh = +-1 in float beyond |x| = 9.5. The input is rounded to float, the result
     returned as double. Tested against numpy's tanh: within two float roundings."""
     taylor = ", ".join(repr(1.0 / math.factorial(order)) + "f" for order in range(8, 0, -1))
     return "\n".join([

@@ -180,8 +180,8 @@ def single_precision_departure(double: Path, single: Path) -> dict:
         with ScenarioRunner(path) as runner:
             runs.append(runner.run(scenario).series)
     return {name: float(np.max(np.abs(runs[1][name] - runs[0][name]))
-                        / np.max(np.abs(runs[0][name]))) for name in SURFACE_VESSEL_OUTPUTS
-            if name in ("u", "v", "r", "x", "y", "psi")}
+                        / np.max(np.abs(runs[0][name])))
+            for name in ("u", "v", "r", "x", "y", "psi")}
 
 
 def graph_microseconds(model: bytes, folder: Path) -> dict:

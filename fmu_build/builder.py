@@ -32,8 +32,8 @@ from vesselfmu.surrogates.model_metadata import CAPTIVE, SurrogateMetadata
 from . import cards, runtime
 from .archive import FMU_OUTPUT, write_fmu
 from .native import (build_native_surrogate_fmu, compiled_plant_resources, compiled_step_resources,
-                     parse_fmi_version, parse_precision)
-from .toolchains import DEFAULT_PLATFORMS
+                     parse_fmi_version)
+from .toolchains import DEFAULT_PLATFORMS, parse_precision
 from .native_plant import build_native_plant_fmu
 from .model_description import DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, model_description_xml
 from .runtime import interface
@@ -232,7 +232,7 @@ def build_surrogate_fmu(model: str | Path | bytes, output: str | Path, native: b
     pythonfmu and onnxruntime (:mod:`vesselfmu.fmu_build.native`; dynamic surrogates only), with
     binaries for ``platforms`` (those whose compiler is installed), as FMI ``fmi_version``
     ("2.0", or "3.0" with ``native`` only), its step graph in ``precision`` ("float64", or
-    "float32" with ``native`` only: :func:`.native.parse_precision`). An
+    "float32" with ``native`` only: :func:`.toolchains.parse_precision`). An
     existing ``output`` that is not a vesselfmu FMU is replaced only with ``force``.
 
     A dynamic pythonfmu surrogate also carries its step graph compiled to C for this machine

@@ -36,7 +36,7 @@ from .model_description import (DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, FMI_VERSIO
                                 model_description_xml)
 from .runtime import interface
 from .toolchains import (BUILD_DESCRIPTION, DEFAULT_PLATFORMS, build_description,
-                         compile_library, platform_binaries, platform_folder)
+                         compile_library, parse_precision, platform_binaries, platform_folder)
 from .runtime.surrogate_slave import (DIVERGED_SLACK, ENVELOPE_ROUNDING, ENVELOPE_SLACK,
                                       MINIMUM_SPEED, parse_bound)
 
@@ -80,24 +80,9 @@ def parse_fmi_version(text) -> str:
     return version
 
 
-# What a native surrogate's precision adds to its model card's runtime line and to its digest
-# (float64: nothing, so that the FMUs built before the option keep their identifiers).
+# What a native surrogate's precision adds to its model card's runtime line.
 PRECISION_NOTES = {"float64": "", "float32": "; the products by its weight matrices and tanh "
                    "layers in single precision, the rest in double"}
-PRECISION_TAGS = {"float64": "", "float32": "float32"}
-
-
-def parse_precision(text) -> str:
-    """The precision of a native step graph: "float64" (every operation in double, the ONNX
-    graph's numbers to rounding) or "float32" (the products by weight matrices and tanh in
-    single precision: half the weights' memory and twice the SIMD width, at a relative error
-    of about 1e-7 in the learned accelerations); ConfigurationError naming the allowed ones."""
-    from .onnx_to_c import PRECISIONS
-
-    if text not in PRECISIONS:
-        raise ConfigurationError(f"precision must be one of {', '.join(PRECISIONS)}, "
-                                 f"got '{text}'")
-    return text
 
 
 def shell_define(fmi_version: str) -> str:
@@ -242,8 +227,9 @@ def build_native_surrogate_fmu(model: bytes, meta: SurrogateMetadata, output,
     shell_path = FMI_SHELLS[fmi_version]
     slave, shell = SLAVE_SOURCE.read_bytes(), shell_path.read_bytes()
     # The shell is hashed: an FMI 3.0 FMU's identifier and token differ from the 2.0 FMU's.
-    digest = hashlib.sha256(model + slave + shell + release.encode()
-                            + PRECISION_TAGS[precision].encode()).hexdigest()
+    # float64 adds nothing: the FMUs built before the option keep their identifiers.
+    tag = "" if precision == "float64" else precision
+    digest = hashlib.sha256(model + slave + shell + release.encode() + tag.encode()).hexdigest()
     guid = str(uuid.UUID(digest[:32]))
     model_identifier = (f"vesselfmu_{plant.name}_{name.replace('-', '_')}_"
                         f"{IDENTIFIER_TAGS[fmi_version]}_{digest[:12]}")

@@ -21,12 +21,15 @@ in the learned accelerations.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import onnx
 from onnx import numpy_helper, shape_inference
 
 from vesselfmu.plants import ConfigurationError
+
+from .toolchains import parse_precision
 
 UNARY = {"Neg": "-({x})", "Sqrt": "sqrt({x})", "Exp": "exp({x})", "Sin": "sin({x})",
          "Cos": "cos({x})", "Sigmoid": "1.0 / (1.0 + exp(-({x})))", "Relu": "fmax({x}, 0.0)",
@@ -76,97 +79,93 @@ VECTOR_BLOCK = 8
 ARENA_TENSOR = 16
 
 
-def _tanh_source() -> str:
-    """C of tanh over an array, in arithmetic only and one operation at a time across a block of
-    values, so that a layer's tanh vectorises with many independent lanes in flight (libm's tanh
-    is a call each; a polynomial per value in turn waits on its own latency). tanh|x| = q / (q + 2)
-    with q = expm1(2|x|) = 2^n expm1(r) + (2^n - 1), 2|x| = n ln 2 + r, |r| <= ln 2 / 2 (Cody and
-    Waite's two-part ln 2, so that r is exact), expm1(r) by its Taylor series to degree 13
-    (truncation below 2e-17 relative), 2^n from the exponent's bits; the sign copied back. Beyond
-    |x| = 19.5 tanh is +-1 in double precision. A NaN stays NaN. In place is allowed (x == y).
-    Tested against numpy's tanh."""
-    taylor = ", ".join(repr(1.0 / math.factorial(order)) for order in range(13, 0, -1))
+@dataclass(frozen=True)
+class _TanhArithmetic:
+    """How :func:`_tanh_source` computes in one C type: the function's name, the type, its
+    unsigned integer of the same width, the suffix and cast of its literals, fabs and copysign,
+    the Taylor degree of expm1(r), 1.5 times 2 to the mantissa's width (adding it rounds to an
+    integer), the exponent's bias and shift, |x| beyond which tanh is +-1 in the type, log2(e),
+    and ln 2 in two parts (the high part with few enough bits that its product with the count
+    is exact)."""
+
+    name: str
+    real: str
+    bits: str
+    suffix: str
+    cast: str
+    fabs: str
+    copysign: str
+    degree: int
+    shift: str
+    bias: int
+    exponent_shift: int
+    saturation: str
+    log2_e: str
+    ln2_high: str
+    ln2_low: str
+
+
+# double: expm1 to degree 13 (truncation below 2e-17 relative); float (the input rounded to
+# float, the result returned as double): degree 8 (below 1e-9), ln 2's high part of 15 bits.
+_TANH_DOUBLE = _TanhArithmetic(
+    "vesselfmu_tanh", "double", "uint64_t", "", "", "fabs", "copysign", 13,
+    "6755399441055744.0", 1023, 52, "19.5", "1.4426950408889634", "0.6931471803691238",
+    "1.9082149292705877e-10")
+_TANH_SINGLE = _TanhArithmetic(
+    "vesselfmu_tanh_single", "float", "uint32_t", "f", "(float)", "fabsf", "copysignf", 8,
+    "12582912.0f", 127, 23, "9.5f", "1.44269504f", "0.693145751953125f",
+    "1.42860677e-06f")
+
+
+def _tanh_source(a: _TanhArithmetic) -> str:
+    """C of tanh over an array of doubles, in ``a``'s arithmetic only and one operation at a
+    time across a block of values, so that a layer's tanh vectorises with many independent lanes
+    in flight (libm's tanh is a call each; a polynomial per value in turn waits on its own
+    latency). tanh|x| = q / (q + 2) with q = expm1(2|x|) = 2^n expm1(r) + (2^n - 1),
+    2|x| = n ln 2 + r, |r| <= ln 2 / 2 (Cody and Waite's two-part ln 2, so that r is exact),
+    expm1(r) by its Taylor series, 2^n from the exponent's bits; the sign copied back. A NaN
+    stays NaN. In place is allowed (x == y). Tested against numpy's tanh."""
+    r, f = a.real, a.suffix
+    taylor = ", ".join(repr(1.0 / math.factorial(order)) + f
+                       for order in range(a.degree, 0, -1))
     return "\n".join([
-        "#include <math.h>", "#include <stdint.h>", "#include <string.h>",
-        "static INLINED void vesselfmu_tanh(const double *x, double *y, long n) {",
-        f"  static const double taylor[13] = {{{taylor}}};",
-        "  const double shift = 6755399441055744.0;  /* 1.5 * 2^52: rounds to an integer */",
+        f"static INLINED void {a.name}(const double *x, double *y, long n) {{",
+        f"  static const {r} taylor[{a.degree}] = {{{taylor}}};",
+        f"  const {r} shift = {a.shift};  /* 1.5 * 2^{a.exponent_shift}: rounds to an integer */",
         "  for (long start = 0; start < n; start += 64) {",
         "    const long m = n - start < 64 ? n - start : 64;",
-        "    double value[64], reduced[64], rounded[64], series[64];",
+        f"    {r} value[64], reduced[64], rounded[64], series[64];",
         "    for (long j = 0; j < m; ++j) {",
-        "      value[j] = x[start + j];",
-        "      const double size = fabs(value[j]);",
-        "      const double twice = 2.0 * (size > 19.5 ? 19.5 : size);  /* a NaN stays */",
-        "      rounded[j] = twice * 1.4426950408889634 + shift;",
-        "      const double count = rounded[j] - shift;",
-        "      reduced[j] = (twice - count * 0.6931471803691238) - count * 1.9082149292705877e-10;",
+        f"      value[j] = {a.cast}x[start + j];",
+        f"      const {r} size = {a.fabs}(value[j]);",
+        f"      const {r} twice = 2.0{f} * (size > {a.saturation} ? {a.saturation} : size);"
+        "  /* a NaN stays */",
+        f"      rounded[j] = twice * {a.log2_e} + shift;",
+        f"      const {r} count = rounded[j] - shift;",
+        f"      reduced[j] = (twice - count * {a.ln2_high}) - count * {a.ln2_low};",
         "      series[j] = taylor[0];",
         "    }",
-        "    for (int order = 1; order < 13; ++order) {",
-        "      const double coefficient = taylor[order];",
+        f"    for (int order = 1; order < {a.degree}; ++order) {{",
+        f"      const {r} coefficient = taylor[order];",
         "      for (long j = 0; j < m; ++j) series[j] = coefficient + reduced[j] * series[j];",
         "    }",
         "    for (long j = 0; j < m; ++j) {",
-        "      uint64_t bits;",
+        f"      {a.bits} bits;",
         "      memcpy(&bits, &rounded[j], sizeof bits);",
-        "      bits = (bits + 1023u) << 52;",
-        "      double power;",
+        f"      bits = (bits + {a.bias}u) << {a.exponent_shift};",
+        f"      {r} power;",
         "      memcpy(&power, &bits, sizeof power);",
-        "      const double q = power * (reduced[j] * series[j]) + (power - 1.0);",
-        "      y[start + j] = copysign(q / (q + 2.0), value[j]);",
+        f"      const {r} q = power * (reduced[j] * series[j]) + (power - 1.0{f});",
+        f"      y[start + j] = {'(double)' if a.cast else ''}"
+        f"{a.copysign}(q / (q + 2.0{f}), value[j]);",
         "    }",
         "  }",
         "}"])
 
 
-TANH = _tanh_source()
-
-
-def _single_tanh_source() -> str:
-    """C of tanh over an array of doubles computed in single precision (float32 lanes: twice
-    the SIMD width of double), the same method as :func:`_tanh_source` at float's precision:
-    expm1(r) to degree 8 (truncation below 1e-9 relative), Cody and Waite's ln 2 with a high
-    part of 15 bits (exact times the count), tanh = +-1 in float beyond |x| = 9.5. The input is rounded to float, the result
-    returned as double. Tested against numpy's tanh: within two float roundings."""
-    taylor = ", ".join(repr(1.0 / math.factorial(order)) + "f" for order in range(8, 0, -1))
-    return "\n".join([
-        "static INLINED void vesselfmu_tanh_single(const double *x, double *y, long n) {",
-        f"  static const float taylor[8] = {{{taylor}}};",
-        "  const float shift = 12582912.0f;  /* 1.5 * 2^23: rounds to an integer */",
-        "  for (long start = 0; start < n; start += 64) {",
-        "    const long m = n - start < 64 ? n - start : 64;",
-        "    float value[64], reduced[64], rounded[64], series[64];",
-        "    for (long j = 0; j < m; ++j) {",
-        "      value[j] = (float)x[start + j];",
-        "      const float size = fabsf(value[j]);",
-        "      const float twice = 2.0f * (size > 9.5f ? 9.5f : size);  /* a NaN stays */",
-        "      rounded[j] = twice * 1.44269504f + shift;",
-        "      const float count = rounded[j] - shift;",
-        "      reduced[j] = (twice - count * 0.693145751953125f) - count * 1.42860677e-06f;",
-        "      series[j] = taylor[0];",
-        "    }",
-        "    for (int order = 1; order < 8; ++order) {",
-        "      const float coefficient = taylor[order];",
-        "      for (long j = 0; j < m; ++j) series[j] = coefficient + reduced[j] * series[j];",
-        "    }",
-        "    for (long j = 0; j < m; ++j) {",
-        "      uint32_t bits;",
-        "      memcpy(&bits, &rounded[j], sizeof bits);",
-        "      bits = (bits + 127u) << 23;",
-        "      float power;",
-        "      memcpy(&power, &bits, sizeof power);",
-        "      const float q = power * (reduced[j] * series[j]) + (power - 1.0f);",
-        "      y[start + j] = (double)copysignf(q / (q + 2.0f), value[j]);",
-        "    }",
-        "  }",
-        "}"])
-
-
-SINGLE_TANH = _single_tanh_source()
-# The precisions of a translation: everything in double, or the products by constant matrices
-# and the tanh layers in single precision (the rest stays double).
-PRECISIONS = ("float64", "float32")
+TANH = "\n".join(["#include <math.h>", "#include <stdint.h>", "#include <string.h>",
+                  _tanh_source(_TANH_DOUBLE)])
+SINGLE_TANH = _tanh_source(_TANH_SINGLE)
 
 
 def _literal(value: float) -> str:
@@ -185,10 +184,7 @@ def _strides(shape) -> list[int]:
 
 class _Translator:
     def __init__(self, model: onnx.ModelProto, precision: str = "float64"):
-        if precision not in PRECISIONS:
-            raise ConfigurationError(f"unknown precision '{precision}'; allowed: "
-                                     f"{', '.join(PRECISIONS)}")
-        self.single = precision == "float32"
+        self.single = parse_precision(precision) == "float32"
         model = onnx.ModelProto.FromString(model.SerializeToString())
         for value in list(model.graph.input) + list(model.graph.output):
             dims = value.type.tensor_type.shape.dim
@@ -482,7 +478,7 @@ class _Translator:
 def translate(model: onnx.ModelProto, function: str = "step_graph",
               precision: str = "float64") -> str:
     """C source of ``function`` computing the graph's outputs from its inputs (batch of one), in
-    ``precision`` (:data:`PRECISIONS`)."""
+    ``precision`` (:func:`.toolchains.parse_precision`)."""
     return _Translator(model, precision).translate(function)
 
 

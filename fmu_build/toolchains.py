@@ -1,6 +1,7 @@
 """Compiling native libraries: the C compiler of this machine and the cross compilers of the
-other FMI platforms a native FMU carries (Debian's packages), the flags, one library per
-platform, and the sources' build description.
+other FMI platforms a native FMU carries (Debian's packages), the flags, the precisions a
+translated step graph computes in, one library per platform, and the sources' build
+description.
 
 The flags are ISO C99 at -O3 with no fused multiply-add contraction, so that every platform
 computes the same numbers as the Python reference to rounding; a platform whose cross compiler
@@ -76,6 +77,22 @@ def parse_platforms(text: str) -> tuple[str, ...]:
         raise ConfigurationError(f"unknown platform(s) {', '.join(unknown) or '(none given)'}; "
                                  f"allowed: {', '.join(TOOLCHAINS)}")
     return names
+
+
+# The arithmetic of a translated step graph (:mod:`.onnx_to_c`): everything in double, or the
+# products by constant matrices and the tanh layers in single precision (the rest double).
+PRECISIONS = ("float64", "float32")
+
+
+def parse_precision(text) -> str:
+    """The precision of a native step graph: "float64" (every operation in double, the ONNX
+    graph's numbers to rounding) or "float32" (the products by weight matrices and tanh in
+    single precision: half the weights' memory and twice the SIMD width, at a relative error
+    of about 1e-7 in the learned accelerations); ConfigurationError naming the allowed ones."""
+    if text not in PRECISIONS:
+        raise ConfigurationError(f"precision must be one of {', '.join(PRECISIONS)}, "
+                                 f"got '{text}'")
+    return text
 
 
 def compiler() -> str:

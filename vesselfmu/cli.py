@@ -247,7 +247,7 @@ def parser() -> argparse.ArgumentParser:
     surrogate.add_argument("model", help="ONNX file written by 'vesselfmu train'")
     _output_options(surrogate, "FMU file to write (.fmu)")
     _native_options(surrogate, "the step graph")
-    surrogate.add_argument("--precision", default="float64", choices=("float64", "float32"),
+    surrogate.add_argument("--precision", default="float64", choices=toolchains.PRECISIONS,
                            help="with --native, the step graph's arithmetic (default float64: "
                                 "the ONNX graph's numbers to rounding; float32: the products by "
                                 "weight matrices and tanh in single precision, faster, about "

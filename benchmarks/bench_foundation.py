@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import onnx
+from onnx.inliner import inline_local_functions
 from pythonfmu import FmuBuilder
 
 from vesselfmu.fmu_build import native, toolchains
@@ -194,8 +195,9 @@ def graph_microseconds(model: bytes, folder: Path) -> dict:
         (folder / name).parent.mkdir(parents=True, exist_ok=True)
         (folder / name).write_bytes(data)
     library = entry["libraries"][toolchains.platform_folder()]["path"]
-    compiled = CompiledStepGraph(str(folder / library), entry["function"], entry["digest_symbol"],
-                                 hashlib.sha256(model).hexdigest(), entry["sizes"])
+    compiled = CompiledStepGraph(str(folder / library), entry["function"], entry["advance"],
+                                 entry["digest_symbol"], hashlib.sha256(model).hexdigest(),
+                                 entry["sizes"])
     onnxruntime = OnnxStepGraph(str(folder), "model.onnx")
     by_numpy = numpy_step(onnx.load_from_string(model))
     state_size, command_size, _, actuator_size = entry["sizes"][:4]
@@ -217,7 +219,9 @@ def graph_microseconds(model: bytes, folder: Path) -> dict:
             evaluate()
             samples.append(time.perf_counter_ns() - started)
         timings[name] = statistics.median(samples) / 1e3
-    return {"nodes": len(onnx.load_from_string(model).graph.node), "us": timings}
+    inlined = inline_local_functions(onnx.load_from_string(model))
+    return {"nodes": sum(node.op_type != "Constant" for node in inlined.graph.node),
+            "us": timings}
 
 
 def summary(samples: list) -> dict:

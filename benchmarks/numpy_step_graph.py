@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import onnx
 from onnx import numpy_helper, shape_inference
+from onnx.inliner import inline_local_functions
 
 OPERATIONS = {"Add": "{0} + {1}", "Sub": "{0} - {1}", "Mul": "{0} * {1}", "Div": "{0} / {1}",
               "Max": "np.maximum({0}, {1})", "Min": "np.minimum({0}, {1})", "Neg": "-{0}",
@@ -24,8 +25,9 @@ def _constant_list(constants, name, default):
 
 
 def numpy_step(model: onnx.ModelProto):
-    """A Python function of the graph's inputs (batch of one) returning its outputs."""
-    model = onnx.ModelProto.FromString(model.SerializeToString())
+    """A Python function of the graph's inputs (batch of one) returning its outputs (the
+    model-local functions inlined: one operation per node as onnxruntime runs them)."""
+    model = inline_local_functions(model)
     for value in list(model.graph.input) + list(model.graph.output):
         batch = value.type.tensor_type.shape.dim[0]
         batch.Clear()
@@ -44,6 +46,9 @@ def numpy_step(model: onnx.ModelProto):
     lines = [f"def step({', '.join(symbol(i.name) for i in model.graph.input)}):"]
     for node in model.graph.node:
         inputs, out = list(node.input), symbol(node.output[0])
+        if node.op_type == "Constant":
+            namespace[out] = constants[node.output[0]] = numpy_helper.to_array(node.attribute[0].t)
+            continue
         if node.op_type in OPERATIONS:
             expression = OPERATIONS[node.op_type].format(*(symbol(i) for i in inputs))
         elif node.op_type == "Slice":

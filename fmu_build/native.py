@@ -189,7 +189,8 @@ def compiled_step_resources(model: bytes) -> tuple[dict[str, bytes], dict]:
     ctypes (:mod:`vesselfmu.fmu_build.runtime.step_graph`): (resources/ members: the C source and
     the library, the config entry). ConfigurationError when there is no C compiler or this is not
     64-bit Linux."""
-    from .onnx_to_c import LIBRARY_DIGEST, LIBRARY_FUNCTION, library_source  # (onnx)
+    from .onnx_to_c import (  # (onnx)
+        LIBRARY_ADVANCE, LIBRARY_DIGEST, LIBRARY_FUNCTION, library_source)
 
     folder = platform_folder()
     digest = hashlib.sha256(model).hexdigest()
@@ -198,7 +199,8 @@ def compiled_step_resources(model: bytes) -> tuple[dict[str, bytes], dict]:
     members = {STEP_SOURCE: source.encode(),
                library: compile_library({"step_graph.c": source.encode()}, "step_graph.so",
                                         main="step_graph.c", what="the compiled step graph")}
-    entry = {"function": LIBRARY_FUNCTION, "digest_symbol": LIBRARY_DIGEST,
+    entry = {"function": LIBRARY_FUNCTION, "advance": LIBRARY_ADVANCE,
+             "digest_symbol": LIBRARY_DIGEST,
              "model_sha256": digest, "sizes": sizes, "source": STEP_SOURCE,
              "libraries": {folder: {"path": library, "machine": platform.machine()}}}
     return members, entry

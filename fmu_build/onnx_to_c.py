@@ -1,11 +1,15 @@
-"""Translate a vesselfmu step graph (ONNX, float64) into one dependency-free C function.
+"""Translate a vesselfmu step graph (ONNX, float64) into dependency-free C.
 
 The graph is specialised to a batch of one (every shape static, from ONNX shape inference) and
 each node becomes a loop nest over its output (a Tanh: one call over the layer); each distinct
-initializer becomes one ``static const`` array.
+initializer becomes one ``static const`` array. A model-local function (a model's state rate,
+which the four RK4 stages call) becomes one C function out of line, called by each stage: the
+step's code is then about a quarter of the size, which is what a host reloads into the
+instruction cache when it has done other work between steps.
 Supported: the operators our exporters emit (element-wise Add, Sub, Mul, Div, Max, Min with
 numpy broadcasting; Neg, Sqrt, Exp, Sin, Cos, Sigmoid, Tanh, Relu, Identity; MatMul of 2-D
-tensors; Slice, Concat, Unsqueeze and ReduceSum with constant parameters). Anything else is
+tensors; Slice, Concat, Unsqueeze and ReduceSum with constant parameters; Constant; calls of
+model-local functions made of these). Anything else is
 refused with the operator's name, so a graph never compiles into something different.
 
 The generated function has one pointer argument per graph input and output, in graph order:
@@ -40,7 +44,8 @@ BINARY = {"Add": "{a} + {b}", "Sub": "{a} - {b}", "Mul": "{a} * {b}", "Div": "{a
 
 # The step compiled twice where GCC can dispatch at load time (ifunc: Linux, x86-64): for AVX2
 # and for any x86-64; without fused multiply-add (ISO C, no contraction) both give the same bits.
-# The helpers it calls are inlined into it, so that each clone has them for its instruction set.
+# The helpers it calls are inlined into it, so that each clone has them for its instruction set;
+# the model-local functions are cloned alike and kept out of line.
 CLONES = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) \\
     && defined(__linux__)
 #define CLONED __attribute__((target_clones("avx2", "default")))
@@ -49,12 +54,14 @@ CLONES = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) 
 #endif
 #if defined(__GNUC__)
 #define INLINED inline __attribute__((always_inline))
+#define OUTLINED __attribute__((noinline))
 #define ALIGNED __attribute__((aligned(32)))
 #define VECTORS 1
 typedef double vesselfmu_doubles __attribute__((vector_size(32)));
 typedef float vesselfmu_floats __attribute__((vector_size(32)));
 #else
 #define INLINED inline
+#define OUTLINED
 #define ALIGNED
 #define VECTORS 0
 #endif"""
@@ -183,8 +190,14 @@ def _strides(shape) -> list[int]:
 
 
 class _Translator:
-    def __init__(self, model: onnx.ModelProto, precision: str = "float64"):
+    """One graph (the step graph, or a model-local function's body) into one C function.
+    ``parent``: the translator of the graph that calls this function; the constants, the static
+    arrays and the functions' sources are shared with it (one array per distinct constant in
+    the whole file)."""
+
+    def __init__(self, model: onnx.ModelProto, precision: str = "float64", parent=None):
         self.single = parse_precision(precision) == "float32"
+        self.precision = precision
         model = onnx.ModelProto.FromString(model.SerializeToString())
         for value in list(model.graph.input) + list(model.graph.output):
             dims = value.type.tensor_type.shape.dim
@@ -197,9 +210,23 @@ class _Translator:
             raise ConfigurationError(f"cannot infer the graph's shapes: {error}") from None
         self.graph = model.graph
         self.constants = {i.name: numpy_helper.to_array(i) for i in self.graph.initializer}
+        # Constant nodes (a model-local function's weights, an inlined function's) are constants
+        # like initializers; the other nodes are translated in order.
+        self.nodes = []
+        for node in self.graph.node:
+            if node.op_type == "Constant":
+                value = next((a for a in node.attribute if a.name == "value"), None)
+                if value is None:
+                    raise ConfigurationError("a Constant node without a tensor value is not "
+                                             "supported by the native translator")
+                self.constants[node.output[0]] = numpy_helper.to_array(value.t)
+            else:
+                self.nodes.append(node)
         self.shapes = {}
         for value in list(self.graph.input) + list(self.graph.value_info) + list(
                 self.graph.output):
+            if value.name in self.constants:  # shaped by its array below, of any type
+                continue
             dims = value.type.tensor_type.shape.dim
             if not all(d.HasField("dim_value") for d in dims):
                 raise ConfigurationError(f"tensor '{value.name}' has no static shape")
@@ -210,11 +237,17 @@ class _Translator:
             self.shapes[name] = list(array.shape)
         self.symbols: dict[str, str] = {}
         # A float64 constant's (shape, bytes), or a weight matrix's ("weights", shape, bytes):
-        # its array.
-        self.shared: dict[tuple, str] = {}
+        # its array; the static arrays; the C sources of the model-local functions called, and
+        # each one's (domain, name) -> (C name, input shapes).
+        self.shared: dict[tuple, str] = parent.shared if parent else {}
+        self.statics: list[str] = parent.statics if parent else []
+        self.function_sources: list[str] = parent.function_sources if parent else []
+        self.translated: dict[tuple, tuple] = parent.translated if parent else {}
+        self.functions = {(f.domain, f.name): f for f in model.functions}
+        if parent:
+            self.functions = {**parent.functions, **self.functions}
         self.real = "float" if self.single else "double"  # the weights' C type
         self.lines: list[str] = []
-        self.statics: list[str] = []
         # Layer-sized node outputs share one arena: its size so far, each live tensor's (size,
         # offset), the free offsets by size, and each tensor's last use (a node index).
         self.arena = 0
@@ -228,11 +261,12 @@ class _Translator:
             if constant is None or constant.dtype != np.float64:
                 self.symbols[name] = f"t{len(self.symbols)}"
                 return self.symbols[name]
-            # One array per distinct constant: the exporters repeat the network's weights in
-            # every RK4 stage (a quarter of the data to load and to compile).
+            # One array per distinct constant: a graph may repeat them (a network evaluated
+            # twice for the mirror image; step graphs exported with the state rate written out
+            # in each RK4 stage).
             key = (constant.shape, constant.tobytes())
             if key not in self.shared:
-                self.shared[key] = f"t{len(self.symbols)}"
+                self.shared[key] = f"c{len(self.shared)}"
                 values = constant.reshape(-1)
                 body = ", ".join(_literal(v) for v in values) if values.size else "0.0"
                 self.statics.append(f"static const double {self.shared[key]}"
@@ -310,7 +344,12 @@ class _Translator:
         op, out = node.op_type, node.output[0]
         attributes = {a.name: onnx.helper.get_attribute_value(a) for a in node.attribute}
         inputs = list(node.input)
-        if op == "Tanh":
+        if (node.domain, op) in self.functions:
+            function = self.function(node)
+            target = self.declare(out)
+            self.lines.append(f"  {function}({', '.join(self.symbol(i) for i in inputs)}, "
+                              f"{target});")
+        elif op == "Tanh":
             target, x = self.declare(out), self.symbol(inputs[0])
             size = max(1, int(np.prod(self.shapes[out])))
             function = "vesselfmu_tanh_single" if self.single else "vesselfmu_tanh"
@@ -377,6 +416,32 @@ class _Translator:
             raise ConfigurationError(f"operator {op} is not supported by the native translator; "
                                      f"supported: {', '.join(sorted(UNARY) + sorted(BINARY))}, "
                                      "MatMul, Slice, Concat, Unsqueeze, ReduceSum")
+
+    def function(self, node: onnx.NodeProto) -> str:
+        """The C name of the model-local function that ``node`` calls, translated on its first
+        call (its body as a graph of the call's input shapes)."""
+        key = (node.domain, node.op_type)
+        shapes = [self.shapes[name] for name in node.input]
+        if key in self.translated:
+            name, first = self.translated[key]
+            if first != shapes:
+                raise ConfigurationError(f"function {node.op_type} is called with the input "
+                                         f"shapes {shapes} and {first}")
+            return name
+        body = self.functions[key]
+        if len(body.output) != 1:
+            raise ConfigurationError(f"function {node.op_type} must have one output")
+        graph = onnx.helper.make_graph(
+            body.node, body.name,
+            [onnx.helper.make_tensor_value_info(name, onnx.TensorProto.DOUBLE, shape)
+             for name, shape in zip(body.input, shapes)],
+            [onnx.helper.make_tensor_value_info(body.output[0], onnx.TensorProto.DOUBLE,
+                                                self.shapes[node.output[0]])])
+        model = onnx.helper.make_model(graph, opset_imports=body.opset_import)
+        name = f"function_{len(self.translated)}"
+        self.translated[key] = (name, shapes)
+        self.function_sources.append(_Translator(model, self.precision, parent=self).body(name))
+        return name
 
     def weights_matmul(self, a: str, matrix: str, target: str, rows: int, inner: int,
                        columns: int) -> None:
@@ -453,14 +518,17 @@ class _Translator:
         self.loops(shape_in, f"{target}[{target_index}] += "
                    f"{x}[{self.index(shape_in, shape_in)}];")
 
-    def translate(self, function: str) -> str:
+    def body(self, function: str) -> str:
+        """The C function ``function`` (static, kept out of line, a clone per instruction set)
+        computing the graph's outputs from its inputs; the static arrays and the functions it
+        calls go to the shared lists."""
         arguments = [f"const double *{self.symbol(i.name)}" for i in self.graph.input]
         outputs = []
-        ends = len(self.graph.node)  # the graph's outputs live to the end
-        self.last_use = {name: index for index, node in enumerate(self.graph.node)
+        ends = len(self.nodes)  # the graph's outputs live to the end
+        self.last_use = {name: index for index, node in enumerate(self.nodes)
                          for name in node.input}
         self.last_use.update({value.name: ends for value in self.graph.output})
-        for index, node in enumerate(self.graph.node):
+        for index, node in enumerate(self.nodes):
             self.node(node)
             self.release(index, node)
         for value in self.graph.output:
@@ -468,11 +536,17 @@ class _Translator:
             size = max(1, int(np.prod(self.shapes[value.name])))
             self.lines.append(f"  for (int k = 0; k < {size}; ++k) out_{self.symbol(value.name)}"
                               f"[k] = {self.symbol(value.name)}[k];")
-        signature = f"CLONED static void {function}({', '.join(arguments + outputs)})"
-        tanh = [TANH, SINGLE_TANH] if self.single else [TANH]
+        signature = (f"CLONED static OUTLINED void {function}"
+                     f"({', '.join(arguments + outputs)})")
         arena = [f"  double ALIGNED arena[{max(self.arena, 1)}];"]
-        return "\n".join([CLONES, *tanh] + self.statics + [signature + " {"] + arena
-                          + self.lines + ["}", ""])
+        return "\n".join([signature + " {"] + arena + self.lines + ["}", ""])
+
+    def translate(self, function: str) -> str:
+        """The whole C source: helpers, static arrays, the model-local functions, then
+        ``function`` itself."""
+        main = self.body(function)
+        tanh = [TANH, SINGLE_TANH] if self.single else [TANH]
+        return "\n".join([CLONES, *tanh] + self.statics + self.function_sources + [main])
 
 
 def translate(model: onnx.ModelProto, function: str = "step_graph",
@@ -482,19 +556,26 @@ def translate(model: onnx.ModelProto, function: str = "step_graph",
     return _Translator(model, precision).translate(function)
 
 
-# The exported entry point of a compiled step library and the symbol holding the SHA-256 of the
-# ONNX file it was translated from (a host checks it against the model beside the library).
+# The exported entry points of a compiled step library (one step; a host's communication step of
+# sub-steps with the envelope test) and the symbol holding the SHA-256 of the ONNX file it was
+# translated from (a host checks it against the model beside the library).
 LIBRARY_FUNCTION = "vesselfmu_step_graph"
+LIBRARY_ADVANCE = "vesselfmu_step_graph_advance"
 LIBRARY_DIGEST = "vesselfmu_model_sha256"
 
 
 def library_source(model_bytes: bytes, digest: str) -> tuple[str, list[int]]:
-    """C source of a shared library exporting :data:`LIBRARY_FUNCTION` and :data:`LIBRARY_DIGEST`,
-    for a Python host to call through ctypes; and the flat size of each graph input and output.
+    """C source of a shared library exporting :data:`LIBRARY_FUNCTION`, :data:`LIBRARY_ADVANCE`
+    and :data:`LIBRARY_DIGEST`, for a Python host to call through ctypes; and the flat size of
+    each graph input and output.
 
-    The function takes one buffer holding the graph's inputs and then its outputs, each flat and
-    in graph order (the arguments of :func:`translate`'s function, packed): one pointer to pass
-    is the cheapest ctypes call.
+    Both functions take one buffer holding the graph's inputs and then its outputs, each flat and
+    in graph order (the arguments of :func:`translate`'s function, packed), then the lower and
+    upper bounds of the features (``next_features``' size each): one pointer to pass is the
+    cheapest ctypes call. :data:`LIBRARY_ADVANCE` takes a count too: that many steps of ``dt``,
+    each from the state the last one reached (a communication step's sub-steps), then 1 when
+    every feature of the last step lies within its bounds, else 0 (a NaN is outside): the loop
+    and the test a slave would otherwise run in Python around each step.
     """
     translator = _Translator(onnx.load_from_string(model_bytes))
     body = translator.translate("step_graph")
@@ -502,11 +583,27 @@ def library_source(model_bytes: bytes, digest: str) -> tuple[str, list[int]]:
     sizes = [max(1, int(np.prod(translator.shapes[v.name]))) for v in values]
     offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(int).tolist()
     forwarded = ", ".join(f"buffer + {offset}" for offset in offsets)
+    offset = dict(zip((v.name for v in values), offsets))
+    size = dict(zip((v.name for v in values), sizes))
     export = ('#if defined(_WIN32)\n#define EXPORT __declspec(dllexport)\n#else\n'
               '#define EXPORT __attribute__((visibility("default")))\n#endif')
+    advance = [
+        f"EXPORT int {LIBRARY_ADVANCE}(double *buffer, long long count) {{",
+        f"  double *state = buffer + {offset['state']};",
+        f"  const double *next = buffer + {offset['next_state']};",
+        f"  const double *features = buffer + {offset['next_features']};",
+        f"  const double *low = buffer + {sum(sizes)}, *high = low + {size['next_features']};",
+        "  for (long long i = 0; i < count; ++i) {",
+        f"    step_graph({forwarded});",
+        f"    for (int k = 0; k < {size['state']}; ++k) state[k] = next[k];",
+        "  }",
+        f"  for (int k = 0; k < {size['next_features']}; ++k)",
+        "    if (!(low[k] <= features[k] && features[k] <= high[k])) return 0;",
+        "  return 1;", "}", ""]
     source = "\n".join([
         "/* The step graph of a vesselfmu surrogate, generated from its ONNX file. */",
         "#include <math.h>", "", export, "", body,
         f'EXPORT const char {LIBRARY_DIGEST}[] = "{digest}";', "",
-        f"EXPORT void {LIBRARY_FUNCTION}(double *buffer) {{ step_graph({forwarded}); }}", ""])
+        f"EXPORT void {LIBRARY_FUNCTION}(double *buffer) {{ step_graph({forwarded}); }}", "",
+        *advance])
     return source, sizes

@@ -16,7 +16,8 @@ Graph outputs:
 
 Inside: the vehicle's formulas (:mod:`surrogates.vehicles`, written once for numpy and for this
 graph), input scaling, the identifier's network, output scaling, kinematics and actuator
-dynamics, exactly as :class:`surrogates.dynamics.DynamicSurrogate`. Metadata (metadata_props,
+dynamics, exactly as :class:`surrogates.dynamics.DynamicSurrogate`. A model's state rate is a
+model-local function (domain ``vesselfmu``) that the four RK4 stages call. Metadata (metadata_props,
 JSON values) describe names, units, envelope, recipe and metrics
 (:mod:`surrogates.model_metadata`).
 """
@@ -30,6 +31,9 @@ from onnx import TensorProto, helper, numpy_helper
 from .model_metadata import SurrogateMetadata
 
 OPSET = 20
+# The domain of the model-local functions (a model's state rate, called by each RK4 stage).
+FUNCTION_DOMAIN = "vesselfmu"
+RATE_INPUTS = ("x", "command", "actuator")
 
 
 class Graph:
@@ -51,6 +55,13 @@ class Graph:
         output = self._name(op_type.lower())
         names = [self.const(i) if isinstance(i, np.ndarray) else i for i in inputs]
         self.nodes.append(helper.make_node(op_type, names, [output], **attributes))
+        return output
+
+    def call(self, function: str, *inputs: str) -> str:
+        """A call of the model-local function ``function`` (domain FUNCTION_DOMAIN)."""
+        output = self._name(function)
+        self.nodes.append(helper.make_node(function, list(inputs), [output],
+                                           domain=FUNCTION_DOMAIN))
         return output
 
     def matmul(self, x: str, matrix) -> str:
@@ -151,14 +162,31 @@ def _accelerations(graph: Graph, ops: SymbolOps, surrogate):
         graph, surrogate.identifier.onnx_forward(graph, scaled.name)))
 
 
-def _member_step(graph: Graph, ops: SymbolOps, member, state, command, dt, actuator):
+def _rate_function(member, name: str) -> onnx.FunctionProto:
+    """The state rate of one model as a model-local ONNX function ``name`` (inputs x, command,
+    actuator; output rate), its constants as Constant nodes: written once and called by each
+    RK4 stage, so that the file and a compiled translation hold it once, not four times."""
+    body = Graph()
+    ops = SymbolOps(body)
+    x, command, actuator = (Symbol(body, n) for n in RATE_INPUTS)
+    rate = member.vehicle.state_rate(ops, x, command, actuator, _accelerations(body, ops, member))
+    body.nodes.append(helper.make_node("Identity", [rate.name], ["rate"]))
+    constants = [helper.make_node("Constant", [], [tensor.name], value=tensor)
+                 for tensor in body.initializers]
+    return helper.make_function(FUNCTION_DOMAIN, name, list(RATE_INPUTS), ["rate"],
+                                constants + body.nodes, [helper.make_opsetid("", OPSET)])
+
+
+def _member_step(graph: Graph, ops: SymbolOps, member, state, command, dt, actuator,
+                 functions: list):
     """One model's RK4 step of ``state`` as graph nodes: (next state, state rate, features of
-    the next state)."""
+    the next state); its state rate is appended to ``functions``."""
     vehicle = member.vehicle
-    accelerations = _accelerations(graph, ops, member)
+    name = f"state_rate_{len(functions)}"
+    functions.append(_rate_function(member, name))
 
     def rate(x):
-        return vehicle.state_rate(ops, x, command, actuator, accelerations)
+        return Symbol(graph, graph.call(name, x.name, command.name, actuator.name))
 
     state = vehicle.direct_actuators(ops, state, command, actuator)
     k1 = rate(state)
@@ -170,11 +198,11 @@ def _member_step(graph: Graph, ops: SymbolOps, member, state, command, dt, actua
     return step, k1, vehicle.features(ops, step, vehicle.environment(ops, command))
 
 
-def step_graph(surrogate) -> onnx.GraphProto:
+def step_graph(surrogate) -> tuple[onnx.GraphProto, list[onnx.FunctionProto]]:
     """The RK4 step graph of a fitted :class:`DynamicSurrogate`, or of an ensemble's members
     side by side (member i's states in columns i S ... (i + 1) S - 1 of ``state``,
     ``next_state`` and ``state_derivative``, its features in columns i F ... of
-    ``next_features``)."""
+    ``next_features``); and the model-local functions it calls (each member's state rate)."""
     graph = Graph()
     ops = SymbolOps(graph)
     vehicle = surrogate.vehicle
@@ -183,12 +211,13 @@ def step_graph(surrogate) -> onnx.GraphProto:
     members = surrogate.members
     state, command = Symbol(graph, "state"), Symbol(graph, "command")
     dt, actuator = Symbol(graph, "dt"), Symbol(graph, "actuator")
+    functions: list[onnx.FunctionProto] = []
     if len(members) == 1:
-        outputs = _member_step(graph, ops, members[0], state, command, dt, actuator)
+        outputs = _member_step(graph, ops, members[0], state, command, dt, actuator, functions)
     else:
         parts = [_member_step(graph, ops, member,
                               ops.columns(state, i * states, (i + 1) * states), command, dt,
-                              actuator) for i, member in enumerate(members)]
+                              actuator, functions) for i, member in enumerate(members)]
         outputs = [ops.concat(*column) for column in zip(*parts)]
     for source, name in zip(outputs, ("next_state", "state_derivative", "next_features")):
         graph.nodes.append(helper.make_node("Identity", [source.name], [name]))
@@ -202,7 +231,7 @@ def step_graph(surrogate) -> onnx.GraphProto:
         [tensor("state", count * states), tensor("command", commands), tensor("dt", 1),
          tensor("actuator", len(vehicle.actuator_names))],
         [tensor("next_state", count * states), tensor("state_derivative", count * states),
-         tensor("next_features", count * features)], graph.initializers)
+         tensor("next_features", count * features)], graph.initializers), functions
 
 
 def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha256: str,
@@ -210,8 +239,10 @@ def export_model(surrogate, *, identifier_name: str, recipe: dict, dataset_sha25
                  vessel: dict | None = None) -> bytes:
     """Serialized ONNX model (checked with full_check) with vesselfmu metadata
     (:class:`surrogates.model_metadata.SurrogateMetadata`)."""
-    model = helper.make_model(step_graph(surrogate), producer_name="vesselfmu",
-                              opset_imports=[helper.make_opsetid("", OPSET)])
+    graph, functions = step_graph(surrogate)
+    model = helper.make_model(graph, producer_name="vesselfmu", functions=functions,
+                              opset_imports=[helper.make_opsetid("", OPSET),
+                                             helper.make_opsetid(FUNCTION_DOMAIN, 1)])
     model.ir_version = 9
     vehicle = surrogate.vehicle
     SurrogateMetadata(

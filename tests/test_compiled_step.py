@@ -14,10 +14,11 @@ import zipfile
 import numpy as np
 import onnx
 import pytest
+from onnx.inliner import inline_local_functions
 
 from vesselfmu.fmu_build import native, toolchains
 from vesselfmu.fmu_build.builder import build_surrogate_fmu
-from vesselfmu.fmu_build.onnx_to_c import CLONES, SINGLE_TANH, TANH
+from vesselfmu.fmu_build.onnx_to_c import CLONES, SINGLE_TANH, TANH, translate
 from vesselfmu.fmu_build.runtime.step_graph import CompiledStepGraph, OnnxStepGraph
 from vesselfmu.validation.cosim import ScenarioRunner
 from vesselfmu.validation.scenarios import Approach, ZigZag
@@ -34,9 +35,9 @@ def _library(tmp_path, model: bytes):
         (tmp_path / name).write_bytes(data)
     (tmp_path / "model.onnx").write_bytes(model)
     library = entry["libraries"][toolchains.platform_folder()]["path"]
-    return CompiledStepGraph(str(tmp_path / library), entry["function"], entry["digest_symbol"],
-                             entry["model_sha256"], entry["sizes"]), OnnxStepGraph(
-                                 str(tmp_path), "model.onnx")
+    return CompiledStepGraph(str(tmp_path / library), entry["function"], entry["advance"],
+                             entry["digest_symbol"], entry["model_sha256"],
+                             entry["sizes"]), OnnxStepGraph(str(tmp_path), "model.onnx")
 
 
 def test_the_compiled_step_equals_onnxruntime_across_the_envelope(model_file, tmp_path):
@@ -54,6 +55,63 @@ def test_the_compiled_step_equals_onnxruntime_across_the_envelope(model_file, tm
         expected = reference.run(state, command, dt, actuator)
         for a, b in zip(got, expected):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * np.max(np.abs(b)))
+
+
+def test_the_state_rate_function_compiles_to_the_bits_of_its_inlined_graph(model_file, tmp_path):
+    """The exported step graph calls its state rate (a model-local function) in each RK4 stage;
+    the translation keeps it one C function and gives the same bits as the graph with the
+    function inlined by onnx's own inliner (every node written out, as onnxruntime runs it)."""
+    model = onnx.load(model_file)
+    calls = [node for node in model.graph.node if node.domain == "vesselfmu"]
+    assert len(model.functions) == 1 and len(calls) == 4
+    source = translate(model)
+    assert source.count("static OUTLINED void function_0(") == 1
+    assert source.count("function_0(") == 1 + 4
+    inlined = inline_local_functions(model)
+    assert not inlined.functions
+    by_function, _ = _library(tmp_path / "function", model_file.read_bytes())
+    by_nodes, _ = _library(tmp_path / "inlined", inlined.SerializeToString())
+    random = np.random.default_rng(11)
+    for _ in range(50):
+        state = random.uniform(-1.0, 1.0, 8) * [12, 2, 0.02, 5e3, 5e3, 7, 0.6, 80]
+        command = random.uniform(-1.0, 1.0, 3) * [0.6, 90, 0] + [0, 0, 60]
+        actuator = random.uniform(0.5, 2.0, len(by_nodes.actuator))
+        for a, b in zip(by_function.run(state, command, 0.7, actuator),
+                        by_nodes.run(state, command, 0.7, actuator)):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_the_compiled_sub_steps_and_envelope_test_equal_onnxruntime(model_file, tmp_path):
+    """advance: several steps, each from the last one's state, then whether every feature lies in
+    its bounds; bounds around the state reached, one at a time moved past it (either side, by a
+    relative 1e-9), and a NaN state (outside)."""
+    compiled, reference = _library(tmp_path, model_file.read_bytes())
+    state = np.array([7.0, 0.3, -0.002, 10.0, -20.0, 0.4, 0.2, 70.0])  # u v r x y psi delta n
+    command, actuator = np.array([0.3, 75.0, 60.0]), np.ones(len(compiled.actuator))
+    by_steps = state
+    for _ in range(7):
+        by_steps, _, features = reference.run(by_steps, command, 0.2, actuator)
+    margin = 1e-9 * np.maximum(np.abs(features), 1.0)
+    low, high = features - margin, features + margin
+    for evaluator in (compiled, reference):
+        evaluator.watch(low, high)
+        reached, got, inside = evaluator.advance(state, command, 0.2, actuator, 7)
+        np.testing.assert_allclose(reached, by_steps, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got, features, rtol=1e-12, atol=1e-12)
+        assert inside is True
+    for k in range(len(features)):
+        for moved_low, moved_high in ((low.copy(), high), (low, high.copy())):
+            bound = moved_low if moved_high is high else moved_high
+            bound[k] = features[k] + (2 if bound is moved_low else -2) * margin[k]
+            answers = []
+            for evaluator in (compiled, reference):
+                evaluator.watch(moved_low, moved_high)
+                answers.append(evaluator.advance(state, command, 0.2, actuator, 7)[2])
+            assert answers == [False, False], (k, answers)
+    for evaluator in (compiled, reference):
+        evaluator.watch(low, high)
+        assert evaluator.advance(np.full(len(state), np.nan), command, 0.2, actuator, 1)[2] \
+            is False
 
 
 def test_a_zigzag_on_the_compiled_fmu_equals_the_onnxruntime_fmu(model_file, tmp_path):

@@ -33,6 +33,7 @@ class OnnxStepGraph:
 
     def __init__(self, resources: str, file_name: str):
         self.session = open_session(resources, file_name)
+        self.low = self.high = None
 
     def run(self, state: np.ndarray, command: np.ndarray, dt: float, actuator: np.ndarray):
         """(next_state, state_derivative, next_features), each a new 1-D array."""
@@ -42,42 +43,76 @@ class OnnxStepGraph:
                                           "actuator": actuator[None, :]})
         return tuple(output[0] for output in outputs)
 
+    def watch(self, low, high) -> None:
+        """The bounds of each feature that :meth:`advance` tests."""
+        self.low, self.high = np.array(low, dtype=float), np.array(high, dtype=float)
+
+    def advance(self, state, command, dt: float, actuator, count: int):
+        """(state, features, inside) after ``count`` steps of ``dt``, each from the state the
+        last one reached; inside: every feature of the last step within the bounds given to
+        :meth:`watch` (a NaN is outside)."""
+        for _ in range(count):
+            state, _, features = self.run(state, command, dt, actuator)
+        inside = bool(np.all(self.low <= features) and np.all(features <= self.high))
+        return state, features, inside
+
 
 class CompiledStepGraph:
     """The step graph compiled to a shared library, called through ctypes on one buffer (the
-    graph's inputs, then its outputs, flat) that the arrays below are views of."""
+    graph's inputs, then its outputs, flat, then the features' bounds) that the arrays below are
+    views of (:func:`vesselfmu.fmu_build.onnx_to_c.library_source`)."""
 
     kind = "compiled C"
 
-    def __init__(self, path: str, function: str, digest_symbol: str, digest: str, sizes):
+    def __init__(self, path: str, function: str, advance: str, digest_symbol: str, digest: str,
+                 sizes):
         library = ctypes.CDLL(path)
         exported = (ctypes.c_char * (len(digest) + 1)).in_dll(library, digest_symbol).value
         if exported.decode() != digest:
             raise ModelResourceError("the compiled step library was not built from this FMU's "
                                      "model (digest mismatch)")
-        self.library = library  # kept: the function lives as long as the library
+        self.library = library  # kept: the functions live as long as the library
         self.function = getattr(library, function)
         self.function.restype = None
         self.function.argtypes = [ctypes.c_void_p]
-        self.buffer = np.zeros(sum(sizes))
+        self.advance_function = getattr(library, advance)
+        self.advance_function.restype = ctypes.c_int
+        self.advance_function.argtypes = [ctypes.c_void_p, ctypes.c_longlong]
+        features = sizes[-1]  # next_features, the graph's last output
+        self.buffer = np.zeros(sum(sizes) + 2 * features)
         self.address = self.buffer.ctypes.data
-        bounds = np.cumsum([0, *sizes])
+        bounds = np.cumsum([0, *sizes, features, features])
         views = [self.buffer[low:high] for low, high in zip(bounds[:-1], bounds[1:])]
         self.state, self.command, self.dt, self.actuator = views[:len(INPUTS)]
-        self.outputs = tuple(views[len(INPUTS):])
+        self.outputs = tuple(views[len(INPUTS):-2])
+        self.low, self.high = views[-2:]
         self.actuator_set = None  # the actuator settings last copied into the buffer
 
-    def run(self, state, command, dt: float, actuator):
-        """(next_state, state_derivative, next_features): views of the buffer, valid until the
-        next call (copy what is kept)."""
+    def _load(self, state, command, dt: float, actuator) -> None:
         self.state[:] = state
         self.command[:] = command
         self.dt[0] = dt
         if actuator is not self.actuator_set:  # the settings change only between runs
             self.actuator[:] = actuator
             self.actuator_set = actuator
+
+    def run(self, state, command, dt: float, actuator):
+        """(next_state, state_derivative, next_features): views of the buffer, valid until the
+        next call (copy what is kept)."""
+        self._load(state, command, dt, actuator)
         self.function(self.address)
         return self.outputs
+
+    def watch(self, low, high) -> None:
+        """The bounds of each feature that :meth:`advance` tests."""
+        self.low[:], self.high[:] = low, high
+
+    def advance(self, state, command, dt: float, actuator, count: int):
+        """As :meth:`OnnxStepGraph.advance`, in one call of the library; the state is a new
+        array, the features a view valid until the next call."""
+        self._load(state, command, dt, actuator)
+        inside = self.advance_function(self.address, count)
+        return self.state.copy(), self.outputs[2], inside == 1
 
 
 def _compiled(resources: str, config: dict, model_path: str):
@@ -99,7 +134,8 @@ def _compiled(resources: str, config: dict, model_path: str):
         return None, "the compiled step was not built from this FMU's model (digest mismatch)"
     try:
         return CompiledStepGraph(os.path.join(resources, entry["path"]), compiled["function"],
-                                 compiled["digest_symbol"], digest, compiled["sizes"]), None
+                                 compiled["advance"], compiled["digest_symbol"], digest,
+                                 compiled["sizes"]), None
     except (OSError, AttributeError, ValueError, ModelResourceError) as error:
         return None, f"the compiled step library cannot be loaded: {error}"
 

@@ -8,7 +8,9 @@ bounds on inputs). The step graph's evaluator is opened per instance at instanti
 communication step is split into equal sub-steps of at most ``max_integration_step`` seconds,
 one call of the graph each (the graph holds the whole RK4 step: features, scaling, network,
 kinematics and actuators), compiled C through ctypes where the FMU carries a library for the host,
-else onnxruntime (:mod:`.step_graph`). ``start_on_equilibrium`` true starts on the surrogate's own
+else onnxruntime (:mod:`.step_graph`); a single model's sub-steps and the envelope test of the
+state reached take one call of the compiled library (the slave's Python is most of a pythonfmu
+step's cost). ``start_on_equilibrium`` true starts on the surrogate's own
 straight-line equilibrium (bisection on its surge acceleration) for the inputs set before
 initialisation ends, v = r = 0 (a non-zero initial velocity then fails the initialisation);
 false starts exactly at the initial velocities, any finite values (a surrogate's equations hold
@@ -94,6 +96,8 @@ class SurrogateSlave(VesselSlave):
                            for low, high in self.envelope] * self.members
         self.inside_high = [high + envelope_slack(low, high)
                             for low, high in self.envelope] * self.members
+        if self.step_graph is not None:
+            self.step_graph.watch(self.inside_low, self.inside_high)
         self.input_bounds = [(self.input_names.index(bound["name"]), bound)
                              for bound in self.vehicle["input_bounds"]]
         self.actuators = np.array([self.config["actuators"][name]
@@ -252,10 +256,12 @@ class SurrogateSlave(VesselSlave):
         count = max(1, math.ceil(step / self.values[MAX_STEP_NAME] * (1.0 - 1e-9)))
         dt = step / count
         if self.members == 1:  # the common case, kept short: a bridge simulator steps it often
-            for _ in range(count):
-                next_state, _, features = self._run(state, commands, dt)
-                state = next_state.copy()
-            self._check_envelope(features)
+            state, features, inside = self.step_graph.advance(state, commands, dt,
+                                                              self.actuators, count)
+            if inside:
+                self.inside = True
+            else:  # which feature, and the warning on leaving
+                self._check_envelope(features)
             return state
         alive = self.alive.copy()
         for _ in range(count):

@@ -1,9 +1,8 @@
 """From recorded trials to a validated surrogate FMU, through the installed command as a user
 runs it: make-trials (a KVLCC2 model in wind, with sensor noise, frozen fixes and astern
 segments), train from several trials with the vessel's own description, build the FMU (Python
-and native), validate it against the held-out zig-zags and turning circles. The turning-circle
-bound is issue 20's goal; the zig-zag bound says only that the pipeline works (the goal's
-measurement over seeds is in benchmarks/results/trials.json)."""
+and native), validate it against the held-out zig-zags and turning circles. The bounds are
+issue 20's goals, here on one draw (over draws: benchmarks/results/trials.json)."""
 
 from __future__ import annotations
 
@@ -53,8 +52,15 @@ def test_abkowitz_fits_the_weak_form_of_the_trials_alone_and_in_an_ensemble(trai
     import onnx
     folder, _ = trained
     meta = {p.key: p.value for p in onnx.load(folder / "model.onnx").metadata_props}
-    weak = json.loads(meta["vesselfmu.identifier"])["summary"]["weak_form"]
+    summary = json.loads(meta["vesselfmu.identifier"])["summary"]
+    weak = summary["weak_form"]
     assert 12.0 <= weak["test_function_width_s"] <= 25.0 and weak["rows"] > 10_000
+    # measured data with a validation run: the ridge is the candidate whose validation free run
+    # erred least, the same for every equation
+    scores = summary["ridge_free_run_nrmse"]
+    finite = {float(ridge): error for ridge, error in scores.items() if error is not None}
+    assert len(scores) == 4 and finite
+    assert set(summary["ridges"].values()) == {min(finite, key=finite.get)}
     done = vesselfmu("train", "--identifier", "abkowitz", "--vessel", "trials/vessel.toml",
                      "--trial", "trials/random_*.csv", "--ensemble", "2", "--set",
                      "test_function=15", "-o", "ensemble.onnx", cwd=folder)
@@ -98,9 +104,8 @@ def test_held_out_runs_replay_within_the_goals(fmus, fmu):
     summary = report["summary"]
     assert summary["runs"] == 6 and summary["diverged"] == 0
     assert {r["manoeuvre"]["kind"] for r in report["runs"]} == {"zigzag", "turning_circle"}
-    # the pipeline works end to end (a broken one leaves the track by many lengths or
-    # diverges); issue 20's goal, 0.5 L, is measured over seeds by benchmarks/bench_trials.py
-    assert summary["zigzag"]["median_final_position_error_L"] <= 1.5
+    # issue 20's goal on this draw (over draws: benchmarks/bench_trials.py)
+    assert summary["zigzag"]["median_final_position_error_L"] <= 0.5
     for run in report["runs"]:
         if run["manoeuvre"]["kind"] == "turning_circle":
             for index in ("advance_per_length", "tactical_diameter_per_length"):

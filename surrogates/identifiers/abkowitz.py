@@ -48,8 +48,9 @@ order in v') and the propeller-race and stern-flow terms, only where leaving it 
 own by as much (one refit without each family; a fit without both where an equation keeps
 neither, and where that fit is worse by as much than the full one, the equation keeps one
 family: the large-drift terms unless the other alone fits better by as much, the two overlap):
-exact accelerations of a simulated plant resolve them, noisy trial recordings do not, and there
-they only add variance.
+exact accelerations of a simulated plant resolve them; on noisy trial recordings they resolve
+only as far as the ridge (below) damps the noise along their near-collinear combinations, and
+beyond that they only add variance.
 
 Recorded trials (``test_function``, default "auto"): the regression's rows are the weak form of
 :mod:`surrogates.weak_form` (each equation tested against a smooth test function, integrated by
@@ -63,7 +64,20 @@ RMS, with a small ridge for near-collinear columns (u'n' and n'; a column is lef
 combination of earlier ones to 1e-7 of its squared norm, 1e-9 on exact data, see
 ``COLLINEAR``); the threshold per equation is
 the one of a grid with the lowest mean squared error over contiguous blocks of the data held out
-in turn (cross-validation on segments: the rows are the training segments in order). The normal
+in turn (cross-validation on segments: the rows are the training segments in order).
+
+The ridge (``ridge``, default "auto"; a number fixes it): on a simulated plant's exact
+accelerations the small floor ``RIDGE_FLOOR``. On measured data the library's near-collinear
+families (n', u'n' and the stern-flow terms) fit the recording's noise along their nearly
+aliased combinations unless damped, and undamped the cross-validation judges a family by that
+noise and leaves out the physics it holds (KVLCC2's rudder and stern flow), and what the
+smaller library misses is taken up by the terms always kept (a wind moment that correlates
+with it in the training runs). So the ridge is chosen too: with validation runs (the
+``monitor``: free-run error over whole held-out runs), the whole selection (thresholds and
+families) is made at each of ``RIDGE_CANDIDATES`` and the candidate whose free run errs least
+is kept, since the one-step rows rank fits of one conditioning but not how their errors
+accumulate over a run; without them (or where every candidate diverges), per equation
+together with the threshold by the same cross-validation over ``RIDGES``. The normal
 equations are formed once per block and library (each equation's added-mass column borders
 them), and each fold's solutions are kept by support, which STLSQ revisits across thresholds, so
 the whole search takes seconds; a general package (pysindy) re-forms them at every iteration and
@@ -122,6 +136,18 @@ REFINEMENTS = 3
 # The slipstream knee's grid (geometric over the data's n'/u' and beyond), refined twice on half
 # as many points: the fit varies slowly with the knee.
 KNEE_CANDIDATES, KNEE_REFINEMENTS = 12, 2
+# The ridge of ``ridge="auto"``, times the mean diagonal of the unit-RMS Gram matrix: searched
+# per equation together with the STLSQ threshold on measured data, from the floor (a guard
+# against rounding on near-collinear columns) up: the library's near-collinear families fit
+# the noise of a recording along their nearly aliased combinations unless damped, and a
+# ridge chosen by the cross-validation that chooses the threshold damps them just enough to
+# keep what the data resolve. On exact data the floor only.
+RIDGE_FLOOR = 1e-9
+RIDGES = (RIDGE_FLOOR, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+# Where validation runs are given, the ridges tried by the free run instead: the threshold's
+# cross-validation on one-step rows ranks libraries of one conditioning, not how their errors
+# accumulate in a free run.
+RIDGE_CANDIDATES = (RIDGE_FLOOR, 1e-5, 1e-4, 1e-3)
 # A family of terms (the breakpoint's hinge, over the three equations; large drift and the
 # propeller race, per equation) is kept only where it lowers the cross-validated error to this
 # fraction of the library's without it.
@@ -467,6 +493,7 @@ class LibraryFit:
     thresholds: list
     cv_mse: list
     aliased: int
+    ridges: list  # per equation, the ridge its selection chose
 
     @functools.cached_property
     def selected(self) -> tuple[np.ndarray, tuple, np.ndarray]:
@@ -540,7 +567,7 @@ class Abkowitz(Identifier):
 
     def __init__(self, folds: int = 5, thresholds=(0.0, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3,
                                                    1e-2, 3e-2, 1e-1),
-                 ridge: float = 1e-9, iterations: int = 10,
+                 ridge="auto", iterations: int = 10,
                  depth_terms=("z", "zz", "t", "tt"), added_mass_depth: bool = True,
                  depth_breakpoint="auto", slipstream_knee="auto", test_function="auto"):
         self.folds, self.thresholds, self.ridge, self.iterations = (folds, thresholds, ridge,
@@ -554,9 +581,12 @@ class Abkowitz(Identifier):
         check_positive("iterations", self.iterations, integer=True)
         if self.folds < 2:
             raise ConfigurationError(f"folds must be at least 2, got {self.folds}")
-        if not (isinstance(self.ridge, (int, float)) and math.isfinite(self.ridge)
-                and self.ridge >= 0):
-            raise ConfigurationError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
+        if not (self.ridge == "auto" or (
+                isinstance(self.ridge, (int, float)) and not isinstance(self.ridge, bool)
+                and math.isfinite(self.ridge) and self.ridge >= 0)):
+            raise ConfigurationError(f"ridge must be \"auto\" (searched with the threshold on "
+                                     f"measured data) or a finite number >= 0, got "
+                                     f"{self.ridge!r}")
         terms = self.depth_terms
         if not (isinstance(terms, (list, tuple)) and all(
                 isinstance(t, str) and t and set(t) <= set(DEPTH_FACTORS) for t in terms)
@@ -588,22 +618,39 @@ class Abkowitz(Identifier):
                                          f"{meaning}, got {value!r}")
 
     # ------------------------------------------------------------------ fitting
-    def _ridged(self, block: np.ndarray) -> np.ndarray:
-        """``block`` (a Gram matrix of unit-RMS columns) with the ridge, ``ridge`` times its
-        mean diagonal, added to its diagonal in place."""
-        block.flat[::len(block) + 1] += self.ridge * np.trace(block) / len(block)
+    @property
+    def _floor(self) -> float:
+        """The ridge of every least-squares solve but the selection's: the fixed ``ridge``, or
+        :data:`RIDGE_FLOOR` for "auto"."""
+        return RIDGE_FLOOR if self.ridge == "auto" else float(self.ridge)
+
+    def _ridges(self, exact: bool, ridge: float | None = None) -> tuple:
+        """The ridges the selection searches: ``ridge`` where given (a candidate of
+        :meth:`fit`), else :data:`RIDGES` for "auto" on measured data (the floor alone on a
+        simulated plant's exact accelerations, where the small differences between
+        near-collinear terms are the signal), else the fixed ``ridge``."""
+        if ridge is not None:
+            return (ridge,)
+        return RIDGES if self.ridge == "auto" and not exact else (self._floor,)
+
+    def _ridged(self, block: np.ndarray, ridge: float | None = None) -> np.ndarray:
+        """``block`` (a Gram matrix of unit-RMS columns) with the ridge (``ridge``, default the
+        floor, times its mean diagonal) added to its diagonal in place."""
+        ridge = self._floor if ridge is None else ridge
+        block.flat[::len(block) + 1] += ridge * np.trace(block) / len(block)
         return block
 
-    def _solve(self, gram, moment, support, memo=None):
-        """Ridge solution on the columns in ``support`` (normalised units); ``memo`` (a dict)
-        keeps the solutions of one Gram matrix by support, which STLSQ revisits."""
+    def _solve(self, gram, moment, support, memo=None, ridge: float | None = None):
+        """Ridge solution on the columns in ``support`` (normalised units; ``ridge`` default
+        the floor); ``memo`` (a dict) keeps the solutions of one Gram matrix and ridge by
+        support, which STLSQ revisits."""
         key = support.tobytes()
         if memo is not None and key in memo:
             return memo[key]
         coef = np.zeros(len(moment))
         index = np.flatnonzero(support)
         if index.size:
-            block = self._ridged(gram[np.ix_(index, index)])  # a copy, ridged in place
+            block = self._ridged(gram[np.ix_(index, index)], ridge)  # a copy, ridged in place
             try:  # symmetric positive definite: Cholesky, half the work of a general solve
                 coef[index] = cho_solve(cho_factor(block, check_finite=False),
                                         moment[index], check_finite=False)
@@ -613,7 +660,7 @@ class Abkowitz(Identifier):
             memo[key] = coef
         return coef
 
-    def _stlsq(self, gram, moment, threshold, kept_always, start, memo=None):
+    def _stlsq(self, gram, moment, threshold, kept_always, start, memo=None, ridge=None):
         """STLSQ from ``start``, the solution on every column (the same for every threshold)."""
         support = np.ones(len(moment), dtype=bool)
         coef = start
@@ -622,36 +669,41 @@ class Abkowitz(Identifier):
             if np.array_equal(kept, support):
                 break
             support = kept
-            coef = self._solve(gram, moment, support, memo)
+            coef = self._solve(gram, moment, support, memo, ridge)
         return coef
 
-    def _select(self, blocks, kept_always):
-        """STLSQ of one equation with the threshold chosen by cross-validation on ``blocks``, a
-        list of (columns, target, Gram, moment) of contiguous stretches of the data:
-        (coefficients, threshold, CV MSE), all in normalised units."""
+    def _select(self, blocks, kept_always, ridges):
+        """STLSQ of one equation with the threshold and the ridge (of ``ridges``) chosen
+        together by cross-validation on ``blocks``, a list of (columns, target, Gram, moment)
+        of contiguous stretches of the data: (coefficients, threshold, ridge, CV MSE), all in
+        normalised units."""
         total_gram = sum(b[2] for b in blocks)
         total_moment = sum(b[3] for b in blocks)
         every = np.ones(len(total_moment), dtype=bool)
         folds = [(total_gram - gram, total_moment - moment) for _, _, gram, moment in blocks]
-        folds = [(gram, moment, self._solve(gram, moment, every), {})
-                 for gram, moment in folds]
         # A held-out block's squared error from its own Gram matrix and moment: |A c - t|^2 =
         # c'(A'A)c - 2 c'(A't) + t't, a few hundred operations where A c would take N times as
         # many (normalised units: t't is of the order of the rows, the error many digits above
         # the rounding).
         squares = [float(target @ target) for _, target, _, _ in blocks]
-        scores = []
-        for threshold in self.thresholds:
-            error = 0.0
-            for (_, _, held_gram, held_moment), square, (gram, moment, start, memo) in zip(
-                    blocks, squares, folds):
-                fitted = self._stlsq(gram, moment, threshold, kept_always, start, memo)
-                error += float(fitted @ held_gram @ fitted - 2.0 * fitted @ held_moment) + square
-            scores.append(error / sum(len(b[1]) for b in blocks))
-        best = int(np.argmin(scores))
-        start = self._solve(total_gram, total_moment, every)
-        return (self._stlsq(total_gram, total_moment, self.thresholds[best], kept_always, start),
-                float(self.thresholds[best]), scores[best])
+        rows = sum(len(b[1]) for b in blocks)
+        scores = {}  # (ridge, threshold) -> CV MSE
+        for ridge in ridges:
+            starts = [(gram, moment, self._solve(gram, moment, every, None, ridge), {})
+                      for gram, moment in folds]
+            for threshold in self.thresholds:
+                error = 0.0
+                for (_, _, held_gram, held_moment), square, (gram, moment, start, memo) in zip(
+                        blocks, squares, starts):
+                    fitted = self._stlsq(gram, moment, threshold, kept_always, start, memo,
+                                         ridge)
+                    error += (float(fitted @ held_gram @ fitted - 2.0 * fitted @ held_moment)
+                              + square)
+                scores[ridge, threshold] = error / rows
+        ridge, threshold = min(scores, key=scores.get)  # the first of equal scores: least ridge
+        start = self._solve(total_gram, total_moment, every, None, ridge)
+        return (self._stlsq(total_gram, total_moment, threshold, kept_always, start, None,
+                            ridge), float(threshold), float(ridge), scores[ridge, threshold])
 
     def _normal_equations(self, design: Design, terms) -> NormalEquations:
         """The normal equations of the library ``terms`` (each a column of ``design``): the
@@ -667,10 +719,11 @@ class Abkowitz(Identifier):
                                exact)
 
     def _fit_library(self, x, y, terms, breakpoint, knee, added_mass,
-                     equations: NormalEquations, progress=None) -> LibraryFit:
+                     equations: NormalEquations, progress=None, ridge=None) -> LibraryFit:
         """Select and fit ``terms`` (with the hinge at ``breakpoint``, the slipstream knee
         ``knee``; their normal equations ``equations``; with each equation's added-mass growth
-        where ``added_mass``) on inputs ``x`` and accelerations ``y``."""
+        where ``added_mass``; at ``ridge``, or the ridges of :meth:`_ridges`) on inputs ``x``
+        and accelerations ``y``."""
         normal, rms, grams, active = (equations.normal, equations.rms, equations.grams,
                                       equations.active)
         targets, target_rms = equations.design.targets, equations.design.target_rms
@@ -682,7 +735,7 @@ class Abkowitz(Identifier):
         z = x[:, self.columns_["z"]]
         coef = np.zeros((len(terms), len(EQUATIONS)))
         mass = np.zeros(len(EQUATIONS))
-        chosen, cv_mse = [], []
+        chosen, ridges, cv_mse = [], [], []
         for j, equation in enumerate(EQUATIONS):
             for with_mass in ((True, False) if added_mass else (False,)):
                 target, kept = targets[:, j], wind
@@ -694,7 +747,8 @@ class Abkowitz(Identifier):
                     blocks = [_bordered(columns, extra[s], target, gram, moment)
                               for s, (columns, target, gram, moment) in zip(stretches, blocks)]
                     kept = np.append(wind, True)
-                fitted, threshold, score = self._select(blocks, kept)
+                fitted, threshold, chosen_ridge, score = self._select(
+                    blocks, kept, self._ridges(equations.exact, ridge))
                 if not with_mass:
                     break
                 mu = fitted[-1] * target_rms[j] / extra_rms
@@ -704,12 +758,13 @@ class Abkowitz(Identifier):
                     break
             coef[active, j] = fitted * target_rms[j] / rms[active]
             chosen.append(threshold)
+            ridges.append(chosen_ridge)
             cv_mse.append(score)
             if progress:
                 progress((j + 1) / len(EQUATIONS), f"{equation}: threshold {threshold:g}, "
                          f"{np.count_nonzero(fitted)} terms")
         return LibraryFit(terms, breakpoint, knee, coef, mass, np.zeros_like(mass), coef != 0,
-                          np.zeros_like(coef), chosen, cv_mse, len(terms) - len(active))
+                          np.zeros_like(coef), chosen, cv_mse, len(terms) - len(active), ridges)
 
     def _with_standard_errors(self, fit: LibraryFit, x, y, rows, correlated=1.0) -> LibraryFit:
         """``fit`` with the standard errors of its selected terms (formed for the fit that is
@@ -726,7 +781,8 @@ class Abkowitz(Identifier):
             errors[index, j], mass_error[j] = (math.sqrt(correlated) * e for e in
                                                self._standard_errors(design[:, chosen], y[:, j],
                                                                      fit.coef[index, j],
-                                                                     z if mu else None, mu))
+                                                                     z if mu else None, mu,
+                                                                     fit.ridges[j]))
         return dataclasses.replace(fit, standard_errors=errors, added_mass_error=mass_error)
 
     def _independent(self, gram, moments, targets) -> tuple[np.ndarray, bool]:
@@ -744,8 +800,9 @@ class Abkowitz(Identifier):
             return independent_columns(gram, COLLINEAR_EXACT), True
         return active, False
 
-    def _standard_errors(self, columns, y, coef, z, mu):
-        """OLS standard errors of one equation's coefficients (and of mu where z is given)."""
+    def _standard_errors(self, columns, y, coef, z, mu, ridge):
+        """Least-squares standard errors of one equation's coefficients (and of mu where z is
+        given) with the equation's ``ridge``."""
         if z is not None:
             columns = np.hstack([columns, (-z * y)[:, None]])
             coef = np.append(coef, mu)
@@ -756,7 +813,7 @@ class Abkowitz(Identifier):
         scale = np.sqrt(np.mean(columns ** 2, axis=0))
         scale = np.where(scale > 0, scale, 1.0)
         inverse = np.linalg.inv((columns / scale).T @ (columns / scale)
-                                + self.ridge * len(y) * np.eye(coef.size))
+                                + ridge * len(y) * np.eye(coef.size))
         errors = np.sqrt(np.maximum(np.diag(inverse) * variance, 0.0)) / scale
         return (errors[:-1], float(errors[-1])) if z is not None else (errors, 0.0)
 
@@ -789,7 +846,7 @@ class Abkowitz(Identifier):
             bases.append((factor, solved, float(target @ target - moment @ solved)))
             others += [target[:, None]] + ([extra] if added_mass else [])
         return _AddedColumns(np.hstack(others), bases, design.shape[1],
-                             2 if added_mass else 1, self.ridge)
+                             2 if added_mass else 1, self._floor)
 
     def _search_breakpoint(self, x, scorer: "_AddedColumns"):
         """The hinge start z_s at which the library (``scorer``: the first fit's, with its
@@ -853,7 +910,7 @@ class Abkowitz(Identifier):
         """Equation j as ``chosen[j]`` fitted it (each a fit of a sub-library of ``full``'s
         terms, ``full`` itself included), on ``full``'s terms."""
         arrays = {name: getattr(full, name).copy() for name in ("coef", "support", "added_mass")}
-        thresholds, cv_mse = list(full.thresholds), list(full.cv_mse)
+        thresholds, cv_mse, ridges = list(full.thresholds), list(full.cv_mse), list(full.ridges)
         for j, fit in enumerate(chosen):
             if fit is full:
                 continue
@@ -862,10 +919,11 @@ class Abkowitz(Identifier):
                 arrays[name][:, j] = 0
                 arrays[name][rows, j] = getattr(fit, name)[:, j]
             arrays["added_mass"][j] = fit.added_mass[j]
-            thresholds[j], cv_mse[j] = fit.thresholds[j], fit.cv_mse[j]
+            thresholds[j], cv_mse[j], ridges[j] = fit.thresholds[j], fit.cv_mse[j], fit.ridges[j]
         return LibraryFit(full.terms, full.breakpoint, full.knee, arrays["coef"],
                           arrays["added_mass"], np.zeros(len(EQUATIONS)), arrays["support"],
-                          np.zeros_like(arrays["coef"]), thresholds, cv_mse, full.aliased)
+                          np.zeros_like(arrays["coef"]), thresholds, cv_mse, full.aliased,
+                          ridges)
 
     def fit(self, x, y, validation=None, monitor=None, progress=None, input_names=None,
             weak_form=None):
@@ -910,9 +968,10 @@ class Abkowitz(Identifier):
         def library(drift, race, hinge, loaded_inflow):
             return term_library(self.depth_terms, wind, hinge, drift, race, loaded_inflow)
 
-        def fitted(terms, point, knee, index, label):
+        def fitted(terms, point, knee, index, label, ridge=None):
             return self._fit_library(inputs, targets, terms, point, knee, added_mass,
-                                     self._normal_equations(design, terms), stage(index, label))
+                                     self._normal_equations(design, terms), stage(index, label),
+                                     ridge)
 
         # The hinge's depth and the slipstream's knee are searched on the normal equations of the
         # library without them; the hinge is kept only where it lowers the summed
@@ -927,7 +986,8 @@ class Abkowitz(Identifier):
         design = Design.of(rows(library_matrix(NUMPY, inputs, self.columns_, first, fixed, knee)),
                            first, targets, self.folds)
         equations = self._normal_equations(design, first)
-        candidate, without = None, None  # the searched breakpoint; the fit without the knee
+        exact = equations.exact
+        candidate, unknee = None, False  # the searched breakpoint; whether to try no knee
         if searched or knee_searched:
             scorer = self._added_columns(inputs, equations, added_mass)
             if searched:
@@ -940,46 +1000,70 @@ class Abkowitz(Identifier):
             if new:
                 design = design.extended(
                     rows(library_matrix(NUMPY, inputs, self.columns_, new, candidate, knee)), new)
-            if knee_searched and knee is not None and not equations.exact:
-                without = self._fit_library(inputs, targets, first, fixed, None, added_mass,
-                                            equations)
+            unknee = knee_searched and knee is not None and not exact
         del equations
-        fit = fitted(library(True, True, fixed is not None, knee is not None), fixed, knee,
-                     knee_searched, "")
-        if without is not None and not sum(fit.cv_mse) < PARSIMONY * sum(without.cv_mse):
-            fit, knee = without, None
-        if candidate is not None:
-            hinged = fitted(library(True, True, True, knee is not None), candidate, knee,
-                            knee_searched + 1, "breakpoint, ")
-            if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
-                fit = hinged
-        # Each equation keeps the large-drift and the propeller-race terms only where leaving
-        # the family out raises its cross-validated error beyond 1/PARSIMONY of the full
-        # library's: on noisy data (recorded trials) they resolve nothing and only add variance
-        # to a free run.
-        hinge, point = fit.breakpoint is not None, fit.breakpoint
-        fits = {(True, True): fit}
-        for index, (drift, race) in enumerate(((False, True), (True, False))):
-            fits[drift, race] = fitted(
-                library(drift, race, hinge, knee is not None), point, knee, stages - 3 + index,
-                "small drift, " if race else "no propeller race, ")
-        kept = [(a < PARSIMONY * b, a < PARSIMONY * c) for a, b, c in
-                zip(fit.cv_mse, fits[False, True].cv_mse, fits[True, False].cv_mse)]
-        if (False, False) in kept:
-            fits[False, False] = fitted(library(False, False, hinge, False), point, knee,
-                                        stages - 1, "classic, ")
-            # The two families overlap (the stern-flow terms hold drift-angle rudder terms):
-            # an equation that can do without either but not without both keeps the smaller,
-            # the large-drift terms, unless the propeller race alone fits better by as much.
-            for j, error in enumerate(fit.cv_mse):
-                if kept[j] == (False, False) and error < PARSIMONY * fits[False, False].cv_mse[j]:
-                    kept[j] = ((False, True) if fits[False, True].cv_mse[j]
-                               < PARSIMONY * fits[True, False].cv_mse[j] else (True, False))
-        self.large_drift_, self.propeller_race_ = (tuple(k[i] for k in kept) for i in (0, 1))
+
+        def selected(knee, ridge=None):
+            """The fit of the libraries, families and terms chosen at ``ridge`` (None: the
+            ridges of :meth:`_ridges`), and which equations keep the large-drift and the
+            propeller-race terms."""
+            without = (self._fit_library(inputs, targets, first, fixed, None, added_mass,
+                                         self._normal_equations(design, first), None, ridge)
+                       if unknee else None)  # the fit without the knee
+            fit = fitted(library(True, True, fixed is not None, knee is not None), fixed, knee,
+                         knee_searched, "", ridge)
+            if without is not None and not sum(fit.cv_mse) < PARSIMONY * sum(without.cv_mse):
+                fit, knee = without, None
+            if candidate is not None:
+                hinged = fitted(library(True, True, True, knee is not None), candidate, knee,
+                                knee_searched + 1, "breakpoint, ", ridge)
+                if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
+                    fit = hinged
+            # Each equation keeps the large-drift and the propeller-race terms only where
+            # leaving the family out raises its cross-validated error beyond 1/PARSIMONY of the
+            # full library's: on noisy data (recorded trials), beyond what the ridge lets them
+            # resolve, they only add variance to a free run.
+            hinge, point = fit.breakpoint is not None, fit.breakpoint
+            fits = {(True, True): fit}
+            for index, (drift, race) in enumerate(((False, True), (True, False))):
+                fits[drift, race] = fitted(
+                    library(drift, race, hinge, knee is not None), point, knee,
+                    stages - 3 + index, "small drift, " if race else "no propeller race, ",
+                    ridge)
+            kept = [(a < PARSIMONY * b, a < PARSIMONY * c) for a, b, c in
+                    zip(fit.cv_mse, fits[False, True].cv_mse, fits[True, False].cv_mse)]
+            if (False, False) in kept:
+                fits[False, False] = fitted(library(False, False, hinge, False), point, knee,
+                                            stages - 1, "classic, ", ridge)
+                # The two families overlap (the stern-flow terms hold drift-angle rudder
+                # terms): an equation that can do without either but not without both keeps
+                # the smaller, the large-drift terms, unless the propeller race alone fits
+                # better by as much.
+                for j, error in enumerate(fit.cv_mse):
+                    if kept[j] == (False, False) and error < PARSIMONY * fits[
+                            False, False].cv_mse[j]:
+                        kept[j] = ((False, True) if fits[False, True].cv_mse[j]
+                                   < PARSIMONY * fits[True, False].cv_mse[j] else (True, False))
+            return (self._per_equation(fit, [fits[k] for k in kept]),
+                    tuple(k[0] for k in kept), tuple(k[1] for k in kept))
+
+        # The ridge (module docstring, RIDGES): on measured data with validation runs, the whole
+        # selection at each of RIDGE_CANDIDATES and the one whose free run over the validation
+        # runs errs least kept (a diverged one scores inf); without validation runs, or where
+        # every candidate diverges, the ridge searched with the threshold by cross-validation.
+        trials, scores = [], []
+        if self.ridge == "auto" and monitor is not None and not exact:
+            for ridge in RIDGE_CANDIDATES:
+                trials.append(selected(knee, ridge))
+                scores.append(float(monitor(
+                    lambda scaled, fit=trials[-1][0]: self._evaluate(NUMPY, scaled, fit))))
+        if trials and min(scores) < math.inf:
+            fit, self.large_drift_, self.propeller_race_ = trials[int(np.argmin(scores))]
+        else:
+            fit, self.large_drift_, self.propeller_race_ = selected(knee)
         report(1.0, "families chosen")
-        fit = self._with_standard_errors(
-            self._per_equation(fit, [fits[k] for k in kept]), inputs, targets, rows,
-            1.0 if weak_form is None else weak_form.correlated_rows)
+        fit = self._with_standard_errors(fit, inputs, targets, rows,
+                                         1.0 if weak_form is None else weak_form.correlated_rows)
         self.fit_ = fit
         residual = y - self._evaluate(NUMPY, x, fit)
         self.summary_ = {
@@ -987,6 +1071,10 @@ class Abkowitz(Identifier):
             "aliased_terms": fit.aliased,
             "selected_terms": {e: int(fit.support[:, j].sum()) for j, e in enumerate(EQUATIONS)},
             "thresholds": dict(zip(EQUATIONS, fit.thresholds)),
+            "ridges": dict(zip(EQUATIONS, fit.ridges)),
+            "ridge_free_run_nrmse": ({f"{r:g}": (None if math.isinf(e) else e)
+                                      for r, e in zip(RIDGE_CANDIDATES, scores)}
+                                     if scores else None),
             "cv_mse_normalised": dict(zip(EQUATIONS, fit.cv_mse)),
             "train_mse": float(np.mean(residual ** 2)),
             "large_drift_terms": dict(zip(EQUATIONS, self.large_drift_)),

@@ -51,8 +51,8 @@ class Hybrid(Identifier):
         self.n_features_in_ = x.shape[1]
         self.network_kept_ = True  # until the validation free runs say otherwise
         report = progress or (lambda fraction, message: None)
-        self.structured_ = Abkowitz().fit(
-            x, y, input_names=input_names,
+        self.structured_ = Abkowitz().fit(  # the validation free runs choose its ridge too
+            x, y, monitor=monitor, input_names=input_names,
             progress=lambda f, m: report(0.1 * f, f"abkowitz {m}"))
         residual = y - self.structured_.predict(x)
         self.input_scaler_ = Scaler("standard").fit(x)

@@ -141,9 +141,10 @@ KNEE_CANDIDATES, KNEE_REFINEMENTS = 12, 2
 # against rounding on near-collinear columns) up: the library's near-collinear families fit
 # the noise of a recording along their nearly aliased combinations unless damped, and a
 # ridge chosen by the cross-validation that chooses the threshold damps them just enough to
-# keep what the data resolve. On exact data the floor only.
+# keep what the data resolve. On exact data the floor only. Every second decade: each ridge is
+# a whole selection more to cross-validate.
 RIDGE_FLOOR = 1e-9
-RIDGES = (RIDGE_FLOOR, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+RIDGES = (RIDGE_FLOOR, 1e-6, 1e-4, 1e-2)
 # Where validation runs are given, the ridges tried by the free run instead: the threshold's
 # cross-validation on one-step rows ranks libraries of one conditioning, not how their errors
 # accumulate in a free run.

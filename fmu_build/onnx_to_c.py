@@ -3,9 +3,9 @@
 The graph is specialised to a batch of one (every shape static, from ONNX shape inference) and
 each node becomes a loop nest over its output (a Tanh: one call over the layer); each distinct
 initializer becomes one ``static const`` array. A model-local function (a model's state rate,
-which the four RK4 stages call) becomes one C function out of line, called by each stage: the
-step's code is then about a quarter of the size, which is what a host reloads into the
-instruction cache when it has done other work between steps.
+which the four RK4 stages call) becomes one C function out of line, called by each stage: about
+a quarter of the code to compile, for the same arithmetic (the same bits as the graph with the
+function inlined).
 Supported: the operators our exporters emit (element-wise Add, Sub, Mul, Div, Max, Min with
 numpy broadcasting; Neg, Sqrt, Exp, Sin, Cos, Sigmoid, Tanh, Relu, Identity; MatMul of 2-D
 tensors; Slice, Concat, Unsqueeze and ReduceSum with constant parameters; Constant; calls of
@@ -243,9 +243,8 @@ class _Translator:
         self.statics: list[str] = parent.statics if parent else []
         self.function_sources: list[str] = parent.function_sources if parent else []
         self.translated: dict[tuple, tuple] = parent.translated if parent else {}
-        self.functions = {(f.domain, f.name): f for f in model.functions}
-        if parent:
-            self.functions = {**parent.functions, **self.functions}
+        self.functions = (parent.functions if parent  # a function body defines none
+                          else {(f.domain, f.name): f for f in model.functions})
         self.real = "float" if self.single else "double"  # the weights' C type
         self.lines: list[str] = []
         # Layer-sized node outputs share one arena: its size so far, each live tensor's (size,

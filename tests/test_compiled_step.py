@@ -100,9 +100,10 @@ def test_the_compiled_sub_steps_and_envelope_test_equal_onnxruntime(model_file, 
         np.testing.assert_allclose(got, features, rtol=1e-12, atol=1e-12)
         assert inside is True
     for k in range(len(features)):
-        for moved_low, moved_high in ((low.copy(), high), (low, high.copy())):
-            bound = moved_low if moved_high is high else moved_high
-            bound[k] = features[k] + (2 if bound is moved_low else -2) * margin[k]
+        raised, lowered = low.copy(), high.copy()
+        raised[k] = features[k] + 2 * margin[k]  # the lower bound above the value
+        lowered[k] = features[k] - 2 * margin[k]  # the upper bound below it
+        for moved_low, moved_high in ((raised, high), (low, lowered)):
             answers = []
             for evaluator in (compiled, reference):
                 evaluator.watch(moved_low, moved_high)

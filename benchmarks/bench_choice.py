@@ -21,11 +21,10 @@ Also the training time; closed loop (each FMU steered by its own controller) the
 the advance and tactical diameter [%] and of the first and second overshoots [deg] (issue goals
 0.5 % and 0.3 deg); the same replay and closed-loop figures on an off-design campaign the score
 does not see (``OFF_DESIGN``: other approach speeds, rudder angles, zig-zag angles and depths
-inside the training envelope); and each surrogate's equivalent coefficient error: the change
-of the plant's linear yaw-sway coefficient (the tanker's N_uv, which with d33 sets its course
-instability; KVLCC2's N_v') that gives the surrogate's y error on each zig-zag, from the plant
-replaying the run with that coefficient changed by 0.1 % (benchmarks/bench_zigzag_sensitivity.py;
-y error linear in the change there: 1 % gives ten times 0.1 %'s). Issue goal: <= 0.1 %.
+inside the training envelope); and each surrogate's equivalent coefficient error
+(vesselfmu.validation.sensitivity: the change of the plant's linear yaw-sway coefficient at the
+run's depth, the tanker's N_uv + N_uvz z, KVLCC2's N_v', that gives the surrogate's y error on each
+zig-zag). Issue goal: <= 0.1 %.
 """
 
 from __future__ import annotations
@@ -41,13 +40,13 @@ from pathlib import Path
 from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
 from vesselfmu.pipelines.main_job import job_campaign
 from vesselfmu.plants import get_plant
-from vesselfmu.plants.base import replace_parameters
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import UnfitModelError, save, train_surrogate
 from vesselfmu.validation.campaign import standard_scenarios
 from vesselfmu.validation.comparison import channels_of, compare
+from vesselfmu.validation.sensitivity import (coefficient_sensitivities, equivalent_errors,
+                                              run_label)
 
-from benchmarks.bench_zigzag_sensitivity import replay_errors
 from benchmarks.results_file import record_output, write_results
 
 SAMPLES = 30000
@@ -76,35 +75,12 @@ OFF_DESIGN = {
 }
 
 
-def run_label(comparison) -> str:
-    """A compared run's label, its scenario and depth: "zigzag10_10_starboard h/T=2"."""
-    return f"{comparison['scenario']} {comparison['depth_label']}"
-
-
 def off_design_campaign(plant) -> list:
     """(depth ratio, scenario) pairs of ``plant``'s off-design runs (empty if it has none)."""
     params = plant.default_parameters
     approach = plant.input_start("shaft_speed_command")
     return [pair for fraction, ratios, manoeuvres in OFF_DESIGN.get(plant.name, ())
             for pair in standard_scenarios(params, fraction * approach, ratios, manoeuvres)]
-
-
-# Per plant, the linear yaw-moment coefficient in sway speed of its equations.
-SENSITIVITY_COEFFICIENTS, SENSITIVITY_CHANGE = {"tanker": "Nuv", "kvlcc2": "N_v"}, 0.001
-
-
-def sensitivities(plant, comparisons) -> dict:
-    """The plant's own y error [%] on each zig-zag of ``comparisons`` with its
-    :data:`SENSITIVITY_COEFFICIENTS` entry changed by 0.1 % (scenario label -> percent); empty
-    for a plant without one."""
-    params = plant.default_parameters
-    coefficient = SENSITIVITY_COEFFICIENTS.get(plant.name)
-    if coefficient is None:
-        return {}
-    changed = replace_parameters(params, {coefficient: getattr(params, coefficient)
-                                          * (1.0 + SENSITIVITY_CHANGE)})
-    return {run_label(c): replay_errors(plant, changed, c["reference"])["y"]
-            for c in comparisons if c["scenario"].startswith("zigzag")}
 
 
 def measure(plant, identifier: str, data, plant_fmu, folder: Path, cache: dict) -> dict:
@@ -125,11 +101,9 @@ def measure(plant, identifier: str, data, plant_fmu, folder: Path, cache: dict) 
 
     comparisons = flown(job_campaign(plant))
     if "sensitivity" not in cache:
-        cache["sensitivity"] = sensitivities(plant, comparisons)
-    equivalent = {label: 100.0 * SENSITIVITY_CHANGE * c["series_errors"]["y"][
-        "max_relative_error"] / cache["sensitivity"][label]
-        for c in comparisons if (label := run_label(c)) in cache["sensitivity"]
-        and not c["failures"]["replay"]}
+        cache["sensitivity"] = coefficient_sensitivities(plant, plant.default_parameters,
+                                                         comparisons)
+    equivalent = equivalent_errors(comparisons, cache["sensitivity"])
     row = {"identifier": identifier, "training_s": training_seconds,
            **summarise(comparisons, channels),
            "equivalent_coefficient_error_percent": equivalent}
@@ -257,14 +231,16 @@ def main(argv=None) -> int:
         equivalents = [row for row in entries if row.get("equivalent_coefficient_error_percent")]
         if equivalents:
             labels = list(equivalents[0]["equivalent_coefficient_error_percent"])
-            coefficient = SENSITIVITY_COEFFICIENTS[name]
+            coefficient = " + ".join(get_plant(name).yaw_sway_coefficients)
             print(f"\n{name}: equivalent {coefficient} error [%] per zig-zag (the change of the "
-                  f"plant's {coefficient} giving the surrogate's y error; goal <= 0.1)\n")
+                  f"plant's {coefficient}, its linear yaw-sway coefficient at the run's depth, "
+                  "giving the surrogate's y error; goal <= 0.1)\n")
             print("| identifier | " + " | ".join(labels) + " |\n|---|" + "---|" * len(labels))
             for row in equivalents:
                 values = row["equivalent_coefficient_error_percent"]
                 print(f"| {row['identifier']} | " + " | ".join(
-                    f"{values[k]:.3f}" if k in values else "diverged" for k in labels) + " |")
+                    f"{values[k]:.3f}" if math.isfinite(values.get(k, math.inf)) else "diverged"
+                    for k in labels) + " |")
         best = choice(entries)
         if meets_bounds(best):
             print(f"\nchoice for {name}: {best['identifier']} (the fastest training of those "

@@ -134,7 +134,11 @@ class Plant:
     initial_conditions) -> state``; ``derived_outputs(state, params) -> dict`` for outputs that
     are functions of the state; ``hydrodynamic_forces(kinematics, rudder_angle, shaft_speed,
     water_depth, params)`` -> (X, Y, N) in N, N, N m; ``check_inputs(inputs, params)`` raises
-    :class:`PlantDomainError` for inputs the model cannot take.
+    :class:`PlantDomainError` for inputs the model cannot take. ``yaw_sway_coefficients``: the
+    parameters that make up the linear yaw-moment coefficient in sway speed at any depth (all
+    changed by one fraction, it changes by that fraction): the yardstick of a surrogate's
+    equivalent coefficient error (:mod:`vesselfmu.validation.sensitivity`); empty for a craft
+    steered by thrust.
     """
 
     name: str
@@ -152,6 +156,7 @@ class Plant:
     derived_outputs: Callable[[np.ndarray, object], dict]
     check_inputs: Callable[[np.ndarray, object], None]
     hydrodynamic_forces: Callable[..., tuple[float, float, float]] | None = None
+    yaw_sway_coefficients: tuple[str, ...] = ()
 
     def __post_init__(self):
         if self.kind not in KINDS:

@@ -327,4 +327,5 @@ KVLCC2 = Plant(
     derived_outputs=speed_output,
     check_inputs=check_inputs,
     hydrodynamic_forces=hydrodynamic_forces,
+    yaw_sway_coefficients=("N_v",),
 )

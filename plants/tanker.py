@@ -255,4 +255,5 @@ TANKER = Plant(
     derived_outputs=speed_output,
     check_inputs=check_inputs,
     hydrodynamic_forces=hydrodynamic_forces,
+    yaw_sway_coefficients=("Nuv", "Nuvz"),
 )

@@ -85,6 +85,12 @@ def test_quick_job_writes_fmus_report_json_and_plots(main_job):
     assert len(comparisons) == 8
     assert all(set(c["series_errors"]) == {"u", "v", "r", "x", "y", "psi", "speed"}
                for c in comparisons)
+    # Each zig-zag (not the turns) rated by the tanker's linear yaw-sway coefficient.
+    assert "Equivalent coefficient error: the change of the plant's Nuv + Nuvz" in report
+    rated = [c for c in comparisons if c["equivalent_coefficient_error"]]
+    assert sorted(c["scenario"] for c in rated) == sorted(
+        c["scenario"] for c in comparisons if c["scenario"].startswith("zigzag"))
+    assert all(c["equivalent_coefficient_error"]["percent"] > 0 for c in rated)
     assert document["pmm"]["pooled"]["test"]["X"]["correlation"] > 0.99
 
 

@@ -11,6 +11,9 @@ import numpy as np
 from ..uncertainty import spread_error_correlation
 from .common import fmt, fmt_percent, plt, save, track_axes
 
+# Issue 19's goal for the equivalent coefficient error [%].
+EQUIVALENT_GOAL_PERCENT = 0.1
+
 
 def document(comparisons) -> list[dict]:
     """The JSON-able part of :func:`validation.comparison.compare` results."""
@@ -26,7 +29,9 @@ def document(comparisons) -> list[dict]:
                           "surrogate_passed": None if s is None else s.passed}
                          for p, s in c["criteria"]],
             "fraction_in_envelope": c["fraction_in_envelope"], "spread": c.get("spread", {}),
-            "one_step_ahead": c.get("one_step_ahead"), "failures": c["failures"]})
+            "one_step_ahead": c.get("one_step_ahead"),
+            "equivalent_coefficient_error": c.get("equivalent_coefficient_error"),
+            "failures": c["failures"]})
     return document
 
 
@@ -58,6 +63,7 @@ def markdown(name: str, comparisons, title: str | None = None, intro: str = "") 
                      f"{'n/a' if fraction is None else f'{100 * fraction:.0f} %'} | "
                      + " | ".join(cells) + " |")
     lines += one_step_markdown(comparisons, compared)
+    lines += equivalent_markdown(comparisons)
     lines += ["", "Closed loop (each FMU with its own controller): manoeuvre indices"
               + (" and IMO criteria." if any(c["criteria"] for c in comparisons) else "."), "",
               "| water | run | index | plant | surrogate | error | relative error [%] |",
@@ -105,6 +111,23 @@ def one_step_markdown(comparisons, compared) -> list[str]:
                  f"{percent(c['one_step_ahead']['errors'][ch]['max_relative_error'])}"
                  for ch in compared]
         lines.append(f"| {c['depth_label']} | {c['scenario']} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def equivalent_markdown(comparisons) -> list[str]:
+    """Each zig-zag's equivalent coefficient error (:mod:`validation.sensitivity`)."""
+    rated = [c for c in comparisons if c.get("equivalent_coefficient_error")]
+    if not rated:
+        return []
+    names = " + ".join(rated[0]["equivalent_coefficient_error"]["coefficients"])
+    lines = ["", f"Equivalent coefficient error: the change of the plant's {names} (its linear "
+             "yaw-sway coefficient at the run's depth) that gives the plant the surrogate's y "
+             f"error, percent (goal <= {EQUIVALENT_GOAL_PERCENT:g}).", "",
+             "| water | run | equivalent error [%] |", "|---|---|---|"]
+    for c in rated:
+        percent = c["equivalent_coefficient_error"]["percent"]
+        lines.append(f"| {c['depth_label']} | {c['scenario']} | "
+                     f"{fmt_percent(percent, 3) if math.isfinite(percent) else 'diverged'} |")
     return lines
 
 

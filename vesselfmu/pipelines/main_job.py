@@ -28,7 +28,7 @@ from vesselfmu.plants import SHIP, TWIN_THRUSTER, VECTORED_THRUST, Plant
 from vesselfmu.plants.atomic import OutputKind, atomic_directory
 from vesselfmu.surrogates.datasets import make_dataset
 from vesselfmu.surrogates.training import save, train_surrogate
-from vesselfmu.validation import campaign, comparison, engine
+from vesselfmu.validation import campaign, comparison, engine, sensitivity
 from vesselfmu.validation.campaign_matrix import (compare_to_file, file_sha256, fly_to_file,
                                                   load_pickled)
 from vesselfmu.validation.pmm import seed001_matrix
@@ -214,6 +214,7 @@ def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, s
     sections, JSON documents by surrogate name)."""
     sections, documents = [], {}
     channels = comparison.channels_of(plant)
+    sensitivities = None  # the plant's own, the same for every surrogate
     for job in surrogates:
         identifier, recipe = job.identifier, job.recipe
         name = f"{plant.name}_{identifier.replace('-', '_')}"
@@ -238,8 +239,11 @@ def train_and_compare(plant: Plant, folder: Path, fmu_path, pairs, surrogates, s
         length = plant.default_parameters.length
         comparisons = compare_on_engine(fmu_path, surrogate_fmu, pairs, length, step, channels,
                                         progress, scratch)
+        if sensitivities is None:
+            sensitivities = sensitivity.coefficient_sensitivities(
+                plant, plant.default_parameters, comparisons)
         section = surrogate_section(name, comparisons, folder, length, channels, title, intro,
-                                    one_step)
+                                    one_step, (plant, sensitivities))
         sections.append(section)
         documents[name] = {"identifier": identifier, "recipe": trained.dataset.recipe["name"],
                            "role": job.role, "why": job.why,

@@ -21,7 +21,7 @@ from vesselfmu.fmu_build.archive import read_model_card
 from vesselfmu.plants import ConfigurationError
 from vesselfmu.plants.atomic import OutputKind, atomic_directory
 from vesselfmu.surrogates.fmu_runner import read_description
-from vesselfmu.validation import campaign, comparison, thresholds
+from vesselfmu.validation import campaign, comparison, sensitivity, thresholds
 from vesselfmu.validation.accuracy import ahead_errors
 from vesselfmu.validation.report import common, surrogate
 from vesselfmu.validation.uncertainty import spread_error_correlation
@@ -107,12 +107,23 @@ def check_pair(plant_fmu, surrogate_fmu) -> ValidationPair:
 
 
 def surrogate_section(name: str, comparisons, folder: Path, length: float, channels,
-                      title: str | None = None, intro: str = "", one_step=None) -> str:
+                      title: str | None = None, intro: str = "", one_step=None,
+                      yardstick=None) -> str:
     """What `vesselfmu validate` reports of one surrogate's comparisons with the plant: its
     plots written into ``folder`` and its Markdown section titled ``title``, opening with
     ``intro``, linking the plots. ``one_step`` = (the Python surrogate, horizon [s]) adds to each
     comparison its one-step-ahead errors over the plant's run
-    (:func:`validation.accuracy.ahead_errors`)."""
+    (:func:`validation.accuracy.ahead_errors`); ``yardstick`` = (plant, its sensitivities from
+    :func:`validation.sensitivity.coefficient_sensitivities`) adds each zig-zag's equivalent
+    coefficient error."""
+    if yardstick is not None:
+        plant, sensitivities = yardstick
+        equivalent = sensitivity.equivalent_errors(comparisons, sensitivities)
+        for c in comparisons:
+            if (label := sensitivity.run_label(c)) in equivalent:
+                c["equivalent_coefficient_error"] = {
+                    "coefficients": list(plant.yaw_sway_coefficients),
+                    "percent": equivalent[label]}
     if one_step is not None:
         model, horizon = one_step
         for c in comparisons:
@@ -127,12 +138,18 @@ def surrogate_section(name: str, comparisons, folder: Path, length: float, chann
 def validate_surrogate(plant_fmu, surrogate_fmu, name: str, pairs, length: float, folder: Path,
                        step: float = 0.1, progress=None, channels=comparison.CHANNELS,
                        title: str | None = None, intro: str = "",
-                       one_step=None) -> tuple[list, str]:
-    """Compare one surrogate FMU with the plant FMU; (comparisons, :func:`surrogate_section`)."""
+                       one_step=None, plant_model=None) -> tuple[list, str]:
+    """Compare one surrogate FMU with the plant FMU; (comparisons, :func:`surrogate_section`).
+    ``plant_model`` = (the plant, the plant FMU's parameters) adds the equivalent coefficient
+    errors."""
     comparisons = comparison.compare(plant_fmu, surrogate_fmu, pairs, length, step=step,
                                      progress=progress, channels=channels)
+    yardstick = None
+    if plant_model is not None:
+        plant, params = plant_model
+        yardstick = (plant, sensitivity.coefficient_sensitivities(plant, params, comparisons))
     return comparisons, surrogate_section(name, comparisons, folder, length, channels, title,
-                                          intro, one_step)
+                                          intro, one_step, yardstick)
 
 
 def run_validation(pair: ValidationPair, output, limits: dict, manoeuvres=None,
@@ -146,7 +163,8 @@ def run_validation(pair: ValidationPair, output, limits: dict, manoeuvres=None,
     with atomic_directory(Path(output), VALIDATION_OUTPUT, force) as folder:
         comparisons, section = validate_surrogate(pair.plant_fmu, pair.surrogate_fmu, name,
                                                   pairs, pair.params.length, folder, step,
-                                                  progress, pair.channels)
+                                                  progress, pair.channels,
+                                                  plant_model=(pair.plant, pair.params))
         gates = thresholds.evaluate(comparisons, limits)
         lines = ["| channel | worst max|e|/max|y| [%] | limit [%] | result |", "|---|---|---|---|"]
         lines += [f"| {g['channel']} | {g['worst_percent']:.3f} | {g['limit_percent']:g} | "

@@ -73,11 +73,11 @@ aliased combinations unless damped, and undamped the cross-validation judges a f
 noise and leaves out the physics it holds (KVLCC2's rudder and stern flow), and what the
 smaller library misses is taken up by the terms always kept (a wind moment that correlates
 with it in the training runs). So the ridge is chosen too: with validation runs (the
-``monitor``: free-run error over whole held-out runs), the whole selection (thresholds and
-families) is made at each of ``RIDGE_CANDIDATES`` and the candidate whose free run errs least
-is kept, since the one-step rows rank fits of one conditioning but not how their errors
-accumulate over a run; without them (or where every candidate diverges), per equation
-together with the threshold by the same cross-validation over ``RIDGES``. The normal
+``monitor``: free-run error over whole held-out runs), the whole fit (searches, thresholds,
+families) is made at each of ``RIDGE_CANDIDATES`` as at a fixed ridge and the candidate whose
+free run errs least is kept, since the one-step rows rank fits of one conditioning but not how
+their errors accumulate over a run; without them (or where every candidate diverges), per
+equation together with the threshold by the same cross-validation over ``RIDGES``. The normal
 equations are formed once per block and library (each equation's added-mass column borders
 them), and each fold's solutions are kept by support, which STLSQ revisits across thresholds, so
 the whole search takes seconds; a general package (pysindy) re-forms them at every iteration and
@@ -145,9 +145,9 @@ KNEE_CANDIDATES, KNEE_REFINEMENTS = 12, 2
 # a whole selection more to cross-validate.
 RIDGE_FLOOR = 1e-9
 RIDGES = (RIDGE_FLOOR, 1e-6, 1e-4, 1e-2)
-# Where validation runs are given, the ridges tried by the free run instead: the threshold's
-# cross-validation on one-step rows ranks libraries of one conditioning, not how their errors
-# accumulate in a free run.
+# Where validation runs are given, the ridges of the whole fits tried by the free run instead:
+# the threshold's cross-validation on one-step rows ranks libraries of one conditioning, not how
+# their errors accumulate in a free run.
 RIDGE_CANDIDATES = (RIDGE_FLOOR, 1e-5, 1e-4, 1e-3)
 # A family of terms (the breakpoint's hinge, over the three equations; large drift and the
 # propeller race, per equation) is kept only where it lowers the cross-validated error to this
@@ -625,13 +625,10 @@ class Abkowitz(Identifier):
         :data:`RIDGE_FLOOR` for "auto"."""
         return RIDGE_FLOOR if self.ridge == "auto" else float(self.ridge)
 
-    def _ridges(self, exact: bool, ridge: float | None = None) -> tuple:
-        """The ridges the selection searches: ``ridge`` where given (a candidate of
-        :meth:`fit`), else :data:`RIDGES` for "auto" on measured data (the floor alone on a
-        simulated plant's exact accelerations, where the small differences between
-        near-collinear terms are the signal), else the fixed ``ridge``."""
-        if ridge is not None:
-            return (ridge,)
+    def _ridges(self, exact: bool) -> tuple:
+        """The ridges the selection searches: :data:`RIDGES` for "auto" on measured data (the
+        floor alone on a simulated plant's exact accelerations, where the small differences
+        between near-collinear terms are the signal), else the fixed ``ridge``."""
         return RIDGES if self.ridge == "auto" and not exact else (self._floor,)
 
     def _ridged(self, block: np.ndarray, ridge: float | None = None) -> np.ndarray:
@@ -720,11 +717,11 @@ class Abkowitz(Identifier):
                                exact)
 
     def _fit_library(self, x, y, terms, breakpoint, knee, added_mass,
-                     equations: NormalEquations, progress=None, ridge=None) -> LibraryFit:
+                     equations: NormalEquations, progress=None) -> LibraryFit:
         """Select and fit ``terms`` (with the hinge at ``breakpoint``, the slipstream knee
         ``knee``; their normal equations ``equations``; with each equation's added-mass growth
-        where ``added_mass``; at ``ridge``, or the ridges of :meth:`_ridges`) on inputs ``x``
-        and accelerations ``y``."""
+        where ``added_mass``; at the ridges of :meth:`_ridges`) on inputs ``x`` and
+        accelerations ``y``."""
         normal, rms, grams, active = (equations.normal, equations.rms, equations.grams,
                                       equations.active)
         targets, target_rms = equations.design.targets, equations.design.target_rms
@@ -749,7 +746,7 @@ class Abkowitz(Identifier):
                               for s, (columns, target, gram, moment) in zip(stretches, blocks)]
                     kept = np.append(wind, True)
                 fitted, threshold, chosen_ridge, score = self._select(
-                    blocks, kept, self._ridges(equations.exact, ridge))
+                    blocks, kept, self._ridges(equations.exact))
                 if not with_mass:
                     break
                 mu = fitted[-1] * target_rms[j] / extra_rms
@@ -969,10 +966,9 @@ class Abkowitz(Identifier):
         def library(drift, race, hinge, loaded_inflow):
             return term_library(self.depth_terms, wind, hinge, drift, race, loaded_inflow)
 
-        def fitted(terms, point, knee, index, label, ridge=None):
+        def fitted(terms, point, knee, index, label):
             return self._fit_library(inputs, targets, terms, point, knee, added_mass,
-                                     self._normal_equations(design, terms), stage(index, label),
-                                     ridge)
+                                     self._normal_equations(design, terms), stage(index, label))
 
         # The hinge's depth and the slipstream's knee are searched on the normal equations of the
         # library without them; the hinge is kept only where it lowers the summed
@@ -988,6 +984,8 @@ class Abkowitz(Identifier):
                            first, targets, self.folds)
         equations = self._normal_equations(design, first)
         exact = equations.exact
+        if self.ridge == "auto" and monitor is not None and not exact:
+            return self._fit_at_each_ridge(x, y, monitor, report, names, weak_form)
         candidate, unknee = None, False  # the searched breakpoint; whether to try no knee
         if searched or knee_searched:
             scorer = self._added_columns(inputs, equations, added_mass)
@@ -1004,20 +1002,19 @@ class Abkowitz(Identifier):
             unknee = knee_searched and knee is not None and not exact
         del equations
 
-        def selected(knee, ridge=None):
-            """The fit of the libraries, families and terms chosen at ``ridge`` (None: the
-            ridges of :meth:`_ridges`), and which equations keep the large-drift and the
-            propeller-race terms."""
+        def selected(knee):
+            """The fit of the libraries, families and terms chosen, and which equations keep
+            the large-drift and the propeller-race terms."""
             without = (self._fit_library(inputs, targets, first, fixed, None, added_mass,
-                                         self._normal_equations(design, first), None, ridge)
+                                         self._normal_equations(design, first), None)
                        if unknee else None)  # the fit without the knee
             fit = fitted(library(True, True, fixed is not None, knee is not None), fixed, knee,
-                         knee_searched, "", ridge)
+                         knee_searched, "")
             if without is not None and not sum(fit.cv_mse) < PARSIMONY * sum(without.cv_mse):
                 fit, knee = without, None
             if candidate is not None:
                 hinged = fitted(library(True, True, True, knee is not None), candidate, knee,
-                                knee_searched + 1, "breakpoint, ", ridge)
+                                knee_searched + 1, "breakpoint, ")
                 if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
                     fit = hinged
             # Each equation keeps the large-drift and the propeller-race terms only where
@@ -1029,13 +1026,12 @@ class Abkowitz(Identifier):
             for index, (drift, race) in enumerate(((False, True), (True, False))):
                 fits[drift, race] = fitted(
                     library(drift, race, hinge, knee is not None), point, knee,
-                    stages - 3 + index, "small drift, " if race else "no propeller race, ",
-                    ridge)
+                    stages - 3 + index, "small drift, " if race else "no propeller race, ")
             kept = [(a < PARSIMONY * b, a < PARSIMONY * c) for a, b, c in
                     zip(fit.cv_mse, fits[False, True].cv_mse, fits[True, False].cv_mse)]
             if (False, False) in kept:
                 fits[False, False] = fitted(library(False, False, hinge, False), point, knee,
-                                            stages - 1, "classic, ", ridge)
+                                            stages - 1, "classic, ")
                 # The two families overlap (the stern-flow terms hold drift-angle rudder
                 # terms): an equation that can do without either but not without both keeps
                 # the smaller, the large-drift terms, unless the propeller race alone fits
@@ -1048,20 +1044,7 @@ class Abkowitz(Identifier):
             return (self._per_equation(fit, [fits[k] for k in kept]),
                     tuple(k[0] for k in kept), tuple(k[1] for k in kept))
 
-        # The ridge (module docstring, RIDGES): on measured data with validation runs, the whole
-        # selection at each of RIDGE_CANDIDATES and the one whose free run over the validation
-        # runs errs least kept (a diverged one scores inf); without validation runs, or where
-        # every candidate diverges, the ridge searched with the threshold by cross-validation.
-        trials, scores = [], []
-        if self.ridge == "auto" and monitor is not None and not exact:
-            for ridge in RIDGE_CANDIDATES:
-                trials.append(selected(knee, ridge))
-                scores.append(float(monitor(
-                    lambda scaled, fit=trials[-1][0]: self._evaluate(NUMPY, scaled, fit))))
-        if trials and min(scores) < math.inf:
-            fit, self.large_drift_, self.propeller_race_ = trials[int(np.argmin(scores))]
-        else:
-            fit, self.large_drift_, self.propeller_race_ = selected(knee)
+        fit, self.large_drift_, self.propeller_race_ = selected(knee)
         report(1.0, "families chosen")
         fit = self._with_standard_errors(fit, inputs, targets, rows,
                                          1.0 if weak_form is None else weak_form.correlated_rows)
@@ -1073,9 +1056,7 @@ class Abkowitz(Identifier):
             "selected_terms": {e: int(fit.support[:, j].sum()) for j, e in enumerate(EQUATIONS)},
             "thresholds": dict(zip(EQUATIONS, fit.thresholds)),
             "ridges": dict(zip(EQUATIONS, fit.ridges)),
-            "ridge_free_run_nrmse": ({f"{r:g}": (None if math.isinf(e) else e)
-                                      for r, e in zip(RIDGE_CANDIDATES, scores)}
-                                     if scores else None),
+            "ridge_free_run_nrmse": None,
             "cv_mse_normalised": dict(zip(EQUATIONS, fit.cv_mse)),
             "train_mse": float(np.mean(residual ** 2)),
             "large_drift_terms": dict(zip(EQUATIONS, self.large_drift_)),
@@ -1085,6 +1066,28 @@ class Abkowitz(Identifier):
             "slipstream_knee": fit.knee,
             "weak_form": None if weak_form is None else weak_form.summary,
             "coefficients": self.coefficients()}
+        return self
+
+    def _fit_at_each_ridge(self, x, y, monitor, report, input_names, weak_form):
+        """``ridge="auto"`` on measured data with validation runs (module docstring): the whole
+        fit at each of :data:`RIDGE_CANDIDATES`, as at that fixed ridge, and the one whose free
+        run over the validation runs errs least kept (a diverged one scores inf); where every
+        candidate diverges, the fit without the monitor (the ridge cross-validated)."""
+        candidates, scores = [], []
+        for index, ridge in enumerate(RIDGE_CANDIDATES):
+            def stage(fraction, message, index=index, ridge=ridge):
+                report((index + fraction) / len(RIDGE_CANDIDATES), f"ridge {ridge:g}: {message}")
+            candidate = type(self)(**{**self.get_params(), "ridge": ridge})
+            candidates.append(candidate.fit(x, y, progress=stage, input_names=input_names,
+                                            weak_form=weak_form))
+            scores.append(float(monitor(candidate.predict)))
+        if not min(scores) < math.inf:
+            return self.fit(x, y, progress=report, input_names=input_names, weak_form=weak_form)
+        for name, value in vars(candidates[int(np.argmin(scores))]).items():
+            if name.endswith("_"):
+                setattr(self, name, value)
+        self.summary_ = {**self.summary_, "ridge_free_run_nrmse": {
+            f"{r:g}": (None if math.isinf(e) else e) for r, e in zip(RIDGE_CANDIDATES, scores)}}
         return self
 
     def coefficients(self) -> dict:

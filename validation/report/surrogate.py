@@ -11,7 +11,8 @@ import numpy as np
 from ..uncertainty import spread_error_correlation
 from .common import fmt, fmt_percent, plt, save, track_axes
 
-# Issue 19's goal for the equivalent coefficient error [%].
+# The goal of the equivalent coefficient error [%] (docs/surrogates.md): a surrogate as close as
+# a model whose yaw-sway coefficient is a thousandth off.
 EQUIVALENT_GOAL_PERCENT = 0.1
 
 

@@ -986,7 +986,7 @@ class Abkowitz(Identifier):
         exact = equations.exact
         if self.ridge == "auto" and monitor is not None and not exact:
             return self._fit_at_each_ridge(x, y, monitor, report, names, weak_form)
-        candidate, unknee = None, False  # the searched breakpoint; whether to try no knee
+        candidate, without = None, None  # the searched breakpoint; the fit without the knee
         if searched or knee_searched:
             scorer = self._added_columns(inputs, equations, added_mass)
             if searched:
@@ -999,55 +999,46 @@ class Abkowitz(Identifier):
             if new:
                 design = design.extended(
                     rows(library_matrix(NUMPY, inputs, self.columns_, new, candidate, knee)), new)
-            unknee = knee_searched and knee is not None and not exact
+            if knee_searched and knee is not None and not exact:
+                without = self._fit_library(inputs, targets, first, fixed, None, added_mass,
+                                            equations)
         del equations
-
-        def selected(knee):
-            """The fit of the libraries, families and terms chosen, and which equations keep
-            the large-drift and the propeller-race terms."""
-            without = (self._fit_library(inputs, targets, first, fixed, None, added_mass,
-                                         self._normal_equations(design, first), None)
-                       if unknee else None)  # the fit without the knee
-            fit = fitted(library(True, True, fixed is not None, knee is not None), fixed, knee,
-                         knee_searched, "")
-            if without is not None and not sum(fit.cv_mse) < PARSIMONY * sum(without.cv_mse):
-                fit, knee = without, None
-            if candidate is not None:
-                hinged = fitted(library(True, True, True, knee is not None), candidate, knee,
-                                knee_searched + 1, "breakpoint, ")
-                if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
-                    fit = hinged
-            # Each equation keeps the large-drift and the propeller-race terms only where
-            # leaving the family out raises its cross-validated error beyond 1/PARSIMONY of the
-            # full library's: on noisy data (recorded trials), beyond what the ridge lets them
-            # resolve, they only add variance to a free run.
-            hinge, point = fit.breakpoint is not None, fit.breakpoint
-            fits = {(True, True): fit}
-            for index, (drift, race) in enumerate(((False, True), (True, False))):
-                fits[drift, race] = fitted(
-                    library(drift, race, hinge, knee is not None), point, knee,
-                    stages - 3 + index, "small drift, " if race else "no propeller race, ")
-            kept = [(a < PARSIMONY * b, a < PARSIMONY * c) for a, b, c in
-                    zip(fit.cv_mse, fits[False, True].cv_mse, fits[True, False].cv_mse)]
-            if (False, False) in kept:
-                fits[False, False] = fitted(library(False, False, hinge, False), point, knee,
-                                            stages - 1, "classic, ")
-                # The two families overlap (the stern-flow terms hold drift-angle rudder
-                # terms): an equation that can do without either but not without both keeps
-                # the smaller, the large-drift terms, unless the propeller race alone fits
-                # better by as much.
-                for j, error in enumerate(fit.cv_mse):
-                    if kept[j] == (False, False) and error < PARSIMONY * fits[
-                            False, False].cv_mse[j]:
-                        kept[j] = ((False, True) if fits[False, True].cv_mse[j]
-                                   < PARSIMONY * fits[True, False].cv_mse[j] else (True, False))
-            return (self._per_equation(fit, [fits[k] for k in kept]),
-                    tuple(k[0] for k in kept), tuple(k[1] for k in kept))
-
-        fit, self.large_drift_, self.propeller_race_ = selected(knee)
+        fit = fitted(library(True, True, fixed is not None, knee is not None), fixed, knee,
+                     knee_searched, "")
+        if without is not None and not sum(fit.cv_mse) < PARSIMONY * sum(without.cv_mse):
+            fit, knee = without, None
+        if candidate is not None:
+            hinged = fitted(library(True, True, True, knee is not None), candidate, knee,
+                            knee_searched + 1, "breakpoint, ")
+            if sum(hinged.cv_mse) < PARSIMONY * sum(fit.cv_mse):
+                fit = hinged
+        # Each equation keeps the large-drift and the propeller-race terms only where leaving
+        # the family out raises its cross-validated error beyond 1/PARSIMONY of the full
+        # library's: on noisy data (recorded trials), beyond what the ridge lets them resolve,
+        # they only add variance to a free run.
+        hinge, point = fit.breakpoint is not None, fit.breakpoint
+        fits = {(True, True): fit}
+        for index, (drift, race) in enumerate(((False, True), (True, False))):
+            fits[drift, race] = fitted(
+                library(drift, race, hinge, knee is not None), point, knee, stages - 3 + index,
+                "small drift, " if race else "no propeller race, ")
+        kept = [(a < PARSIMONY * b, a < PARSIMONY * c) for a, b, c in
+                zip(fit.cv_mse, fits[False, True].cv_mse, fits[True, False].cv_mse)]
+        if (False, False) in kept:
+            fits[False, False] = fitted(library(False, False, hinge, False), point, knee,
+                                        stages - 1, "classic, ")
+            # The two families overlap (the stern-flow terms hold drift-angle rudder terms):
+            # an equation that can do without either but not without both keeps the smaller,
+            # the large-drift terms, unless the propeller race alone fits better by as much.
+            for j, error in enumerate(fit.cv_mse):
+                if kept[j] == (False, False) and error < PARSIMONY * fits[False, False].cv_mse[j]:
+                    kept[j] = ((False, True) if fits[False, True].cv_mse[j]
+                               < PARSIMONY * fits[True, False].cv_mse[j] else (True, False))
+        self.large_drift_, self.propeller_race_ = (tuple(k[i] for k in kept) for i in (0, 1))
         report(1.0, "families chosen")
-        fit = self._with_standard_errors(fit, inputs, targets, rows,
-                                         1.0 if weak_form is None else weak_form.correlated_rows)
+        fit = self._with_standard_errors(
+            self._per_equation(fit, [fits[k] for k in kept]), inputs, targets, rows,
+            1.0 if weak_form is None else weak_form.correlated_rows)
         self.fit_ = fit
         residual = y - self._evaluate(NUMPY, x, fit)
         self.summary_ = {

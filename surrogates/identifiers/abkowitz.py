@@ -63,8 +63,13 @@ or a factor on every force that a free run integrates) per equation on columns s
 RMS, with a small ridge for near-collinear columns (u'n' and n'; a column is left out only as a
 combination of earlier ones to 1e-7 of its squared norm, 1e-9 on exact data, see
 ``COLLINEAR``); the threshold per equation is
-the one of a grid with the lowest mean squared error over contiguous blocks of the data held out
-in turn (cross-validation on segments: the rows are the training segments in order).
+the one of a grid with the lowest mean squared error over folds of the data held out in turn,
+each fold ``CV_CHUNKS`` contiguous chunks taken in turn along the rows (the training segments in
+order): a recipe or a trial campaign sweeps depth, speed and rudder along its record, so a fold
+of one contiguous block holds conditions no other fold has, and its error is the library's
+extrapolation, where the fitted model is flown inside the envelope; interleaved chunks spread
+each fold over the record, each chunk still longer than a manoeuvre's response (about 480 s of
+the main job's 24,000 training samples), so that neighbouring samples across a fold's edge are few.
 
 The ridge (``ridge``, default "auto"; a number fixes it): on a simulated plant's exact
 accelerations the small floor ``RIDGE_FLOOR``. On measured data the library's near-collinear
@@ -153,6 +158,9 @@ RIDGE_CANDIDATES = (RIDGE_FLOOR, 1e-5, 1e-4, 1e-3)
 # propeller race, per equation) is kept only where it lowers the cross-validated error to this
 # fraction of the library's without it.
 PARSIMONY = 0.9
+# Contiguous chunks per cross-validation fold (module docstring); fewer where a chunk would hold
+# fewer than CV_CHUNK_ROWS rows.
+CV_CHUNKS, CV_CHUNK_ROWS = 10, 20
 
 
 # The propeller race at drift and in a turn: n' times the hull's motion polynomial in v', r'
@@ -425,7 +433,7 @@ def _bordered(columns, extra, target, gram, moment):
 class NormalEquations:
     """A library's normal equations, drawn from ``design``: its columns at unit RMS (``rms``
     the scales of all its terms) on the columns ``active`` the data tell apart, the Gram matrix
-    of each of the design's contiguous blocks of rows on those, and whether the data are
+    of each of the design's folds of rows on those, and whether the data are
     exact."""
 
     design: "Design"
@@ -439,9 +447,9 @@ class NormalEquations:
 @dataclass
 class Design:
     """Every column the fit's libraries draw on, at unit RMS (``rms`` the scales), by term
-    (``index``: term -> column), the targets at unit RMS, the Gram matrix of each contiguous
-    block of rows ``stretches`` (the cross-validation's folds) and the columns' products with
-    the targets: each column and product is formed once per fit, and a library's normal
+    (``index``: term -> column), the targets at unit RMS, the Gram matrix of each fold of rows
+    ``stretches`` (the cross-validation's, of interleaved chunks) and the columns' products
+    with the targets: each column and product is formed once per fit, and a library's normal
     equations are a selection of them."""
 
     index: dict
@@ -458,8 +466,11 @@ class Design:
         """The design of ``terms`` (their columns ``columns``) and targets ``y``."""
         normal, rms = _unit_rms(columns)
         targets, target_rms = _unit_rms(y)
-        edges = np.linspace(0, len(y), folds + 1).astype(int)
-        stretches = [slice(a, b) for a, b in zip(edges[:-1], edges[1:])]
+        chunks = folds * max(1, min(CV_CHUNKS, len(y) // (folds * CV_CHUNK_ROWS)))
+        edges = np.linspace(0, len(y), chunks + 1).astype(int)
+        stretches = [np.concatenate([np.arange(edges[c], edges[c + 1])
+                                     for c in range(fold, chunks, folds)])
+                     for fold in range(folds)]
         return cls({term: i for i, term in enumerate(terms)}, normal, rms, targets, target_rms,
                    stretches, [normal[s].T @ normal[s] for s in stretches], normal.T @ targets)
 
@@ -673,7 +684,7 @@ class Abkowitz(Identifier):
     def _select(self, blocks, kept_always, ridges):
         """STLSQ of one equation with the threshold and the ridge (of ``ridges``) chosen
         together by cross-validation on ``blocks``, a list of (columns, target, Gram, moment)
-        of contiguous stretches of the data: (coefficients, threshold, ridge, CV MSE), all in
+        of the folds of the data: (coefficients, threshold, ridge, CV MSE), all in
         normalised units."""
         total_gram = sum(b[2] for b in blocks)
         total_moment = sum(b[3] for b in blocks)

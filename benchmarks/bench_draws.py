@@ -19,16 +19,13 @@ import math
 import platform
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-from vesselfmu.fmu_build.builder import build_plant_fmu, build_surrogate_fmu
-from vesselfmu.pipelines.main_job import job_campaign
+from vesselfmu.fmu_build.builder import build_plant_fmu
 from vesselfmu.plants import get_plant
 from vesselfmu.surrogates.datasets import make_dataset
-from vesselfmu.surrogates.training import save, train_surrogate
-from vesselfmu.validation.comparison import channels_of, compare
 
+from benchmarks.bench_ensemble import fly_trained
 from benchmarks.results_file import record_output, write_results
 
 SAMPLES = 30000
@@ -37,14 +34,8 @@ GOALS = {"worst replay error [%]": 1.0, "least fraction in envelope": 0.99}
 
 def measure(identifier: str, seed: int, plant, plant_fmu, folder: Path) -> dict:
     data = make_dataset("random", plant=plant, samples=SAMPLES, seed=seed)
-    started = time.perf_counter()
-    trained = train_surrogate(identifier, data, plant=plant)
-    training_seconds = time.perf_counter() - started
-    model = folder / f"{identifier}_{seed}.onnx"
-    save(trained, model)
-    fmu = build_surrogate_fmu(model, folder / f"{identifier}_{seed}.fmu", native=True)
-    comparisons = compare(plant_fmu, fmu, job_campaign(plant), plant.default_parameters.length,
-                          channels=channels_of(plant), progress=lambda text: None)
+    trained, training_seconds, comparisons = fly_trained(identifier, data, plant, plant_fmu,
+                                                         folder)
     worst, where, diverged = {}, {}, []
     for c in comparisons:
         run = f"{c['scenario']} {c['depth_label']}"

@@ -36,8 +36,10 @@ from benchmarks.results_file import record_output, write_results
 SAMPLES = 30000
 
 
-def measure(identifier: str, members: int, data, plant_fmu, folder: Path, seed: int) -> dict:
-    plant = get_plant("tanker")
+def fly_trained(identifier: str, data, plant, plant_fmu, folder: Path, members: int = 1):
+    """(training result, training time [s], comparisons): ``identifier`` (an ensemble of
+    ``members`` where > 1) trained on ``data``, built as a native FMU in ``folder`` and flown
+    against ``plant_fmu`` on the main job's campaign."""
     started = time.perf_counter()
     trained = train_surrogate(identifier, data, plant=plant, ensemble=members)
     training_seconds = time.perf_counter() - started
@@ -46,6 +48,12 @@ def measure(identifier: str, members: int, data, plant_fmu, folder: Path, seed: 
     fmu = build_surrogate_fmu(model, folder / f"{identifier}.fmu", native=True)
     comparisons = compare(plant_fmu, fmu, job_campaign(plant), plant.default_parameters.length,
                           channels=channels_of(plant), progress=lambda text: None)
+    return trained, training_seconds, comparisons
+
+
+def measure(identifier: str, members: int, data, plant_fmu, folder: Path, seed: int) -> dict:
+    trained, training_seconds, comparisons = fly_trained(identifier, data, get_plant("tanker"),
+                                                         plant_fmu, folder, members)
     runs = [{"scenario": f"{c['scenario']} {c['depth_label']}", "failures": c["failures"],
              "fraction_in_envelope": c["fraction_in_envelope"], "spread_percent": c["spread"],
              "replay_max_relative_error": {k: v["max_relative_error"]

@@ -24,9 +24,12 @@ tanker alone; "random" names each kind's own random excitation.
   120 s ramps linear in T / (h - T)): a straight run of 150-400 s, then in one episode of
   five a hard-over turn held 300-900 s (to the steady turn) and a hard-over reversal, then
   multi-level rudder alternately to port and starboard (0-35 deg, one level in five hard over,
-  holds 15-150 s). The first two episodes (deep, full speed) open with hard-over turns held past
-  540 deg to starboard and to port, each a run of its own from the approach equilibrium (the
-  dataset's ``run_starts``): the largest drift, yaw rate and speed loss the campaign reaches.
+  holds 15-150 s). The turns' speeds and depths are stratified: every third of the speed range
+  and deep, moderately and very shallow water in each three turns, and every pairing of the two
+  in nine (the slowest turn loses the most speed, the shallowest the least drift). The first
+  two episodes (deep, full speed) open with hard-over turns held past 540 deg to starboard and
+  to port, each a run of its own from the approach equilibrium (the dataset's
+  ``run_starts``): the largest drift and yaw rate the campaign reaches.
 * ``prbs`` (ships): a maximum-length pseudo-random binary rudder sequence (+-20 deg, 20 s clock,
   127 clocks), constant shaft speed and depth.
 * ``usv-random`` and ``auv-random`` (``random`` for twin-thruster and vectored-thrust craft):
@@ -36,6 +39,7 @@ tanker alone; "random" names each kind's own random excitation.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -251,31 +255,45 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
     a few seconds, where the mean acceleration between samples is no longer the acceleration at
     their mean state), runs straight for 150-400 s so the ship settles near its approach speed,
     then steers with rudder levels alternately to port and starboard (0-``rudder_max_deg``, a
-    fraction ``hard_over_fraction`` of them hard over, held 15-150 s). With probability
-    ``turn_fraction`` the steering starts, after 600-1000 s straight, with a hard-over turn held
-    300-900 s (900-1200 s in the first two episodes: past 540 deg of heading change), long
-    enough to reach the steady turn and its speed loss (sides alternating from turn to turn),
-    then a reversal to the other side held 30-150 s. With ``opening_turns`` the first two
-    episodes are at full shaft speed in deep water and start with such a turn, to starboard and
-    to port, each from the straight-line equilibrium at the approach speed (the second is a run
-    of its own: a row of NaN in the returned commands separates runs): where the ship reaches
-    its largest drift and yaw rate. Every duration is multiplied by ``time_scale`` (Froude
-    scaling of the tanker's seconds to another ship, see :func:`ship_time_scale`).
+    fraction ``hard_over_fraction`` of them hard over, held 15-150 s). A fraction
+    ``turn_fraction`` of the episodes (one in every 1/``turn_fraction``, at a random phase)
+    starts the steering, after 600-1000 s straight, with a hard-over turn held 300-900 s
+    (900-1200 s in the first two episodes: past 540 deg of heading change), long enough to reach
+    the steady turn and its speed loss (sides alternating from turn to turn), then a reversal to
+    the other side held 30-150 s. A turn's speed and depth come from strata, not independent
+    draws (which may leave out the slow end, where a turn loses the most speed, or the shallow
+    end): in each three turns, one in each third of the shaft speed range (the maximum in half
+    the top third's) and one in each of deep water, the deeper and the shallower half of the z
+    range, paired as a Latin square over three threes (:func:`_turn_strata`). With
+    ``opening_turns`` the first two episodes are at full shaft speed in deep water and start
+    with such a turn, to starboard and to port, each from the straight-line equilibrium at the
+    approach speed (the second is a run of its own: a row of NaN in the returned commands
+    separates runs): where the ship reaches its largest drift and yaw rate. Every duration is
+    multiplied by ``time_scale`` (Froude scaling of the tanker's seconds to another ship, see
+    :func:`ship_time_scale`).
     """
     rng = np.random.default_rng(seed)
     per_second = time_scale / sample_time  # samples per tanker second
     rudder, shaft, depth = (np.empty(samples) for _ in range(3))
     hard_over = rudder_max_deg * DEG
+    z_range = sorted(1.0 / (ratio - 1.0) for ratio in depth_ratio_range)
+    strata = _turn_strata(rng, shaft_speed_range, z_range, deep_fraction < 1.0)
+    phase = rng.random()  # of the turns among the episodes after the opening ones
     k, side, turn_side, episode, second_run = 0, 1.0, -1.0, 0, samples
     while k < samples:
         # Deep water, full speed, a hard-over turn: starboard, then port.
         first = opening_turns and episode < 2
+        later = episode - (2 if opening_turns else 0)  # the episode's index after the openings
         length = int(rng.uniform(400, 1000) * per_second)
         full = first or rng.random() < full_fraction
         deep = first or rng.random() < deep_fraction
         shaft_speed = shaft_speed_range[1] if full else rng.uniform(*shaft_speed_range)
-        z = rng.uniform(*sorted(1.0 / (ratio - 1.0) for ratio in depth_ratio_range))
-        turning = rng.random() < turn_fraction or first
+        z = rng.uniform(*z_range)
+        turning = first or math.floor((later + 1) * turn_fraction + phase) > math.floor(
+            later * turn_fraction + phase)
+        if turning and not first:
+            shaft_speed, z = next(strata)
+            deep = z is None
         # Before a turn the ship regains its approach speed: the turn's first drift and yaw rate
         # peak depend on it.
         straight = int(rng.uniform(*((600, 1000) if turning and not first else (150, 400)))
@@ -313,6 +331,28 @@ def random_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0
     # The second episode is a run of its own from the approach equilibrium (a row of NaN
     # separates runs): after the first turn the ship would need over an hour to regain speed.
     return np.insert(commands, second_run, np.nan, axis=0)
+
+
+def _turn_strata(rng, shaft_speed_range, z_range, shallow: bool):
+    """Endless (shaft speed, z or None for deep water) of the recipe's turns, a Latin square of
+    the thirds of ``shaft_speed_range`` (the top third's speed the maximum with probability 1/2)
+    and, where ``shallow``, deep water and the deeper and shallower halves of ``z_range``: in
+    each three turns every speed third and every depth once, in random order, speed third s with
+    depth (s - k) mod 3 in the k-th three, so that three threes hold every pairing and the first
+    holds the fast turn in the shallowest water (the opening turns are fast and deep)."""
+    low, high = shaft_speed_range
+    z_low, z_high = z_range
+    for cycle in itertools.count():
+        for speed in rng.permutation(3):
+            depth = (speed - cycle) % 3
+            if speed == 2 and rng.random() < 0.5:
+                shaft_speed = high
+            else:
+                shaft_speed = rng.uniform(low + (high - low) * speed / 3,
+                                          low + (high - low) * (speed + 1) / 3)
+            z = None if depth == 0 or not shallow else rng.uniform(
+                z_low + (z_high - z_low) * (depth - 1) / 2, z_low + (z_high - z_low) * depth / 2)
+            yield shaft_speed, z
 
 
 def prbs_commands(samples: int = 3000, sample_time: float = 1.0, seed: int = 0,

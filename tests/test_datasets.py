@@ -61,6 +61,37 @@ def test_random_recipe_spans_speeds_depths_and_both_rudder_sides():
         make_dataset("random", samples=300, seed=1).sha256()
 
 
+def _hard_over_turns(commands, seconds=250):
+    """(start, side, shaft speed, h/T) of each hard-over rudder command held >= ``seconds``."""
+    rudder = commands[:, 0]
+    hard = np.abs(rudder) > 34.9 * DEG
+    edges = np.flatnonzero(np.diff(np.r_[0, hard.astype(int) * np.sign(rudder), 0]))
+    return [(a, np.sign(rudder[a]), commands[a, 1], commands[a, 2] / 18.46)
+            for a, b in zip(edges[:-1], edges[1:]) if hard[a] and b - a >= seconds]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_recipe_turns_reach_the_slow_and_the_shallow_end_in_every_draw(seed):
+    """Issue 19's envelope: every draw of the main job's data (30,000 s) holds hard-over turns,
+    after the two opening ones, in each third of the 30-80 rpm range, in deep water and in the
+    deeper and the shallower half of the depth parameter z = T/(h - T) (h/T 4 to 1.15: halves
+    at h/T 1.29), to both sides, and a fast one in the shallower half: a draw left to
+    independent chances may have no slow turn, the one that loses the most speed, or no fast
+    turn in very shallow water (the campaign's h/T 1.2 turn at 80 rpm)."""
+    commands = datasets.recipe_commands("random", "tanker", samples=30000, seed=seed)
+    turns = _hard_over_turns(commands[~np.isnan(commands[:, 0])])[2:]
+    assert len(turns) >= 6
+    speeds = np.array([t[2] for t in turns])
+    depths = np.array([t[3] for t in turns])
+    third = 50.0 / 3
+    assert np.any(speeds < 30 + third) and np.any((speeds >= 30 + third) & (speeds < 80 - third))
+    assert np.any(speeds >= 80 - third)
+    z = 1.0 / (depths - 1.0)
+    assert np.any(depths > 50) and np.any(z > 3.5) and np.any((z <= 3.5) & (depths < 50))
+    assert np.any((speeds >= 80 - third) & (z > 3.5))
+    assert {t[1] for t in turns} == {-1.0, 1.0}
+
+
 def test_random_recipe_midpoint_targets_are_the_plants_accelerations():
     """The training targets (mean accelerations between 1 s samples at the mean state) agree
     with the tanker's own equations of motion at that state to within 1 % of each channel's

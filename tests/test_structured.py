@@ -29,11 +29,9 @@ def _prime_inputs(rng, n):
     return np.column_stack([v, r, delta, n_prime, z, froude])
 
 
-def test_abkowitz_recovers_a_known_sparse_model_with_its_standard_errors():
-    """Accelerations written by hand from named terms (not through the library's code) plus
-    white noise of known size: the selected terms are those used, each within four standard
-    errors of its true value, and the standard errors match the noise."""
-    rng = np.random.default_rng(11)
+def _known_sparse_model(rng):
+    """Prime inputs and the noise-free accelerations of named terms written by hand (not
+    through the library's code): (inputs, {term: value}, accelerations)."""
     x = _prime_inputs(rng, 20000)
     v, r, d, n, z = (x[:, i] for i in range(5))
     u = np.sqrt(1.0 - v ** 2)
@@ -51,8 +49,17 @@ def test_abkowitz_recovers_a_known_sparse_model_with_its_standard_errors():
     n_dot = (truth["N_v"] * v + truth["N_r"] * r + truth["N_delta"] * d
              + truth["N_rrr"] * r ** 3 + truth["N_vrr"] * v * r * r
              + truth["N_r_zz"] * r * z * z + truth["N_un_delta"] * u * n * d)
+    return x, truth, np.column_stack([x_dot, y_dot, n_dot])
+
+
+def test_abkowitz_recovers_a_known_sparse_model_with_its_standard_errors():
+    """The known model's accelerations plus white noise of known size: the selected terms are
+    those used, each within four standard errors of its true value, and the standard errors
+    match the noise."""
+    rng = np.random.default_rng(11)
+    x, truth, exact = _known_sparse_model(rng)
     noise = 1e-3
-    y = np.column_stack([x_dot, y_dot, n_dot]) + rng.normal(0.0, noise, (len(x), 3))
+    y = exact + rng.normal(0.0, noise, exact.shape)
     model = make_identifier("abkowitz").fit(x, y, input_names=NAMES)
     found = model.coefficients()
     for name, value in truth.items():
@@ -65,6 +72,22 @@ def test_abkowitz_recovers_a_known_sparse_model_with_its_standard_errors():
     assert all(abs(value) < 5.0 * error for value, error in spurious.values()), spurious
     residual = y - model.predict(x)
     assert np.std(residual) == pytest.approx(noise, rel=0.05)
+
+
+def test_abkowitz_keeps_every_term_on_exact_accelerations_and_recovers_the_model():
+    """The known model's accelerations without noise (as a simulated plant's): no threshold
+    (the grid's least, 0), every term the data tell apart kept; the fit reproduces the
+    accelerations to 1e-4 of their spread, and each used term comes back within 1 % (the
+    library's near-collinear families share a little of each other's force)."""
+    x, truth, exact = _known_sparse_model(np.random.default_rng(11))
+    model = make_identifier("abkowitz").fit(x, exact, input_names=NAMES)
+    assert set(model.summary_["thresholds"].values()) == {0.0}
+    assert min(model.summary_["selected_terms"].values()) > 10 * len(truth)
+    misfit = np.max(np.abs(model.predict(x) - exact), axis=0) / np.std(exact, axis=0)
+    assert np.all(misfit < 1e-4), misfit
+    found = model.coefficients()
+    for name, value in truth.items():
+        assert found[name][0] == pytest.approx(value, rel=0.01), name
 
 
 def test_abkowitz_finds_shallow_water_added_mass_and_a_depth_breakpoint():
@@ -165,7 +188,8 @@ def test_abkowitz_finds_the_slipstream_knee_of_a_propeller_loaded_rudder():
 def test_hybrid_keeps_its_network_only_where_the_validation_scores_it_better():
     """The structured model alone is a candidate: on accelerations the library spans exactly
     the network (fitted to what is left, noise) is left out and the hybrid is the regression;
-    with a force the library cannot write (a saturating sway force, tanh of 8 v') it is kept
+    with a force the library cannot write (a sway force saturating at |v'| of a few hundredths,
+    tanh of 20 v', which no cubic in v' follows) it is kept
     and the hybrid beats the regression. Scored as the surrogate layer would, on held-out data
     (here their one-step error; in training the validation free run)."""
     rng = np.random.default_rng(8)
@@ -173,7 +197,7 @@ def test_hybrid_keeps_its_network_only_where_the_validation_scores_it_better():
     v, r, d, n = (x[:, i] for i in range(4))
     inside = np.column_stack([-0.02 + 0.3 * v * v, -0.45 * v + 0.12 * r + 0.08 * d,
                               -0.15 * v - 0.07 * r - 0.04 * d])
-    outside = inside + np.column_stack([0 * v, 0.05 * np.tanh(8 * v), 0 * v])
+    outside = inside + np.column_stack([0 * v, 0.05 * np.tanh(20 * v), 0 * v])
     half = len(x) // 2
     for y, kept in ((inside + rng.normal(0.0, 1e-6, inside.shape), False), (outside, True)):
         held_x, held_y = x[half:], y[half:]
@@ -312,14 +336,14 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
 
 
 def test_a_model_whose_free_run_diverges_is_refused_and_nothing_is_written(tmp_path):
-    """Seed 000's growing RBF network (``mdrbfn``) on 3,000 samples of ``random`` (hard-over
-    turns, depths to h/T 1.15: far more than seed 000's sine at one depth) leaves the envelope in
-    the test free run: the CLI refuses the model with exit 1 and a message, and writes no
-    file."""
+    """Seed 000's growing RBF network (``mdrbfn``) on 3,000 samples of ``random``'s draw 1
+    (hard-over turns, depths to h/T 1.15: far more than seed 000's sine at one depth) leaves the
+    envelope in the test free run: the CLI refuses the model with exit 1 and a message, and
+    writes no file."""
     from tests.command import vesselfmu
     model = tmp_path / "small.onnx"
     done = vesselfmu("train", "--identifier", "mdrbfn", "--recipe", "random", "--samples",
-                     "3000", "-o", model, cwd=tmp_path)
+                     "3000", "--seed", "1", "-o", model, cwd=tmp_path)
     assert done.returncode == 1, done.stdout + done.stderr
     assert "refused" in done.stderr and "diverged" in done.stderr
     assert "Traceback" not in done.stderr

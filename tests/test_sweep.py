@@ -23,10 +23,11 @@ from .command import VESSELFMU, cli, vesselfmu
 
 CAMPAIGN = '[campaign]\nmanoeuvres = ["turn35"]\ndepth_ratios = ["deep"]\n'
 # Seed 000's growing RBF network (its default unit budget given, to be recorded) trains on 1000
-# samples; on 3000 its test free run diverges and the model is refused (as `vesselfmu train`
-# refuses it, tests/test_structured.py).
-SPEC = ('identifiers = ["linear", "mdrbfn"]\nnative = true\nstep_cost_steps = 500\n'
-        '[hyper_parameters.mdrbfn]\nmax_units = [100]\n' + CAMPAIGN)
+# samples of the recipe's draw 1; on 3000 its test free run diverges and the model is refused
+# (as `vesselfmu train` refuses it, tests/test_structured.py).
+SEED = 1
+SPEC = (f'identifiers = ["linear", "mdrbfn"]\nnative = true\nstep_cost_steps = 500\n'
+        f'seeds = [{SEED}]\n[hyper_parameters.mdrbfn]\nmax_units = [100]\n' + CAMPAIGN)
 GROWN = "mdrbfn_max_units-100_random"
 CHANNELS = ("u", "v", "r", "x", "y", "psi", "speed")
 
@@ -66,15 +67,16 @@ def swept(tmp_path_factory):
 def test_the_table_has_one_row_per_point_with_its_parameters(swept):
     out = swept.folder / "out"
     rows = {r["name"]: r for r in swept.rows}
-    assert sorted(rows) == sorted([f"{GROWN}_n1000_s0", f"{GROWN}_n3000_s0",
-                                   "linear_random_n1000_s0", "linear_random_n3000_s0"])
+    assert sorted(rows) == sorted([f"{GROWN}_n1000_s{SEED}", f"{GROWN}_n3000_s{SEED}",
+                                   f"linear_random_n1000_s{SEED}",
+                                   f"linear_random_n3000_s{SEED}"])
     assert len({r["key"] for r in swept.rows}) == 4
     for row in swept.rows:
         hyper = {"max_units": 100} if row["identifier"] == "mdrbfn" else {}
         assert json.loads(row["hyper_parameters"]) == hyper
         assert (row["recipe"], row["seed"], row["ensemble"], row["native"]) == \
-            ("random", 0, 1, True)
-        assert row["name"].endswith(f"_random_n{row['samples']}_s0")
+            ("random", SEED, 1, True)
+        assert row["name"].endswith(f"_random_n{row['samples']}_s{SEED}")
         assert row["step_cost_steps"] == 500 and row["training_seconds"] > 0
         if row["status"] == "refused":
             continue
@@ -123,7 +125,7 @@ def test_a_resumed_sweep_skips_finished_points(swept):
     assert {r["fmu"] for r in swept.rows if r["fmu"]} <= set(manifest["entries"])
 
 
-VALIDATED = (f"{GROWN}_n1000_s0", "linear_random_n3000_s0")
+VALIDATED = (f"{GROWN}_n1000_s{SEED}", f"linear_random_n3000_s{SEED}")
 
 
 @pytest.fixture(scope="module")

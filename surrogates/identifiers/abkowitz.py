@@ -70,6 +70,12 @@ of one contiguous block holds conditions no other fold has, and its error is the
 extrapolation, where the fitted model is flown inside the envelope; interleaved chunks spread
 each fold over the record, each chunk still longer than a manoeuvre's response (about 480 s of
 the main job's 24,000 training samples), so that neighbouring samples across a fold's edge are few.
+On a simulated plant's exact accelerations the threshold is the grid's least instead (default
+0: every term the data tell apart): there is no noise for a term to fit, and a dropped term's
+held-out error is its true part of the force extrapolated between folds, which does not rank
+how the missing force accumulates in a free run (a course-unstable ship's yaw integrates a
+small error in N_r into a large one in heading); the free runs over draws of the data are in
+``benchmarks/results/draws.json``.
 
 The ridge (``ridge``, default "auto"; a number fixes it): on a simulated plant's exact
 accelerations the small floor ``RIDGE_FLOOR``. On measured data the library's near-collinear
@@ -681,11 +687,16 @@ class Abkowitz(Identifier):
             coef = self._solve(gram, moment, support, memo, ridge)
         return coef
 
-    def _select(self, blocks, kept_always, ridges):
-        """STLSQ of one equation with the threshold and the ridge (of ``ridges``) chosen
-        together by cross-validation on ``blocks``, a list of (columns, target, Gram, moment)
-        of the folds of the data: (coefficients, threshold, ridge, CV MSE), all in
-        normalised units."""
+    def _thresholds(self, exact: bool) -> tuple:
+        """The thresholds the selection searches: the grid on measured data; its least alone
+        on a simulated plant's exact accelerations (module docstring)."""
+        return (min(self.thresholds),) if exact else tuple(self.thresholds)
+
+    def _select(self, blocks, kept_always, ridges, thresholds):
+        """STLSQ of one equation with the threshold (of ``thresholds``) and the ridge (of
+        ``ridges``) chosen together by cross-validation on ``blocks``, a list of (columns,
+        target, Gram, moment) of the folds of the data: (coefficients, threshold, ridge, CV
+        MSE), all in normalised units."""
         total_gram = sum(b[2] for b in blocks)
         total_moment = sum(b[3] for b in blocks)
         every = np.ones(len(total_moment), dtype=bool)
@@ -700,7 +711,7 @@ class Abkowitz(Identifier):
         for ridge in ridges:
             starts = [(gram, moment, self._solve(gram, moment, every, None, ridge), {})
                       for gram, moment in folds]
-            for threshold in self.thresholds:
+            for threshold in thresholds:
                 error = 0.0
                 for (_, _, held_gram, held_moment), square, (gram, moment, start, memo) in zip(
                         blocks, squares, starts):
@@ -757,7 +768,8 @@ class Abkowitz(Identifier):
                               for s, (columns, target, gram, moment) in zip(stretches, blocks)]
                     kept = np.append(wind, True)
                 fitted, threshold, chosen_ridge, score = self._select(
-                    blocks, kept, self._ridges(equations.exact))
+                    blocks, kept, self._ridges(equations.exact),
+                    self._thresholds(equations.exact))
                 if not with_mass:
                     break
                 mu = fitted[-1] * target_rms[j] / extra_rms

@@ -4,12 +4,16 @@ Members differ by their identifier's seed (``random_state``, where it has one) a
 bootstrap of the training data: the training segments are cut into blocks of equal length
 (``BOOTSTRAP_BLOCKS`` of them over all the training samples, at least ``MIN_BLOCK`` samples
 each, on recorded trials four test-function supports of the weak form) and every member
-trains on as many blocks drawn with replacement. Whole blocks keep the
-successive samples a target is built from together and leave out a different part of the
-envelope for each member, so the members disagree where the data tell the dynamics least
-(Efron and Tibshirani 1993, the moving-block bootstrap; Lakshminarayanan et al. 2017 for
-ensembles as a measure of a network's uncertainty). Validation segments are shared: each
-member's early stopping and model selection see the same held-out runs.
+trains on every block once plus as many drawn with replacement: block weights 1 + Poisson(1).
+Whole blocks keep the successive samples a target is built from together and weigh a
+different part of the envelope for each member, so the members disagree where the data tell
+the dynamics least (Efron and Tibshirani 1993, the moving-block bootstrap; Lakshminarayanan et
+al. 2017 for ensembles as a measure of a network's uncertainty). The plain bootstrap (weights
+Poisson(1)) leaves about a third of the blocks out of each member, and with them part of a
+condition the data hold once (a recipe's one fast turn in very shallow water): there each
+member extrapolates and the members' mean flies worse than one model on all the data; with
+every block kept it does not (``benchmarks/results/ensemble.json``). Validation segments are
+shared: each member's early stopping and model selection see the same held-out runs.
 
 The ensemble's state is the mean of the members' states (each integrated on its own, never
 averaged back into them) and its uncertainty the sample standard deviation of the learned
@@ -34,11 +38,12 @@ MIN_BLOCK = 20  # samples
 
 def bootstrap_blocks(segments: list[Dataset], rng: np.random.Generator, shortest: int = 2
                      ) -> list[Dataset]:
-    """A block-bootstrap resample of ``segments`` (module docstring): as many blocks as the
-    segments hold, drawn with replacement, each a contiguous piece of one segment of at least
-    ``shortest`` samples (the weak form's test-function support on recorded trials: a block of
-    B samples gives B - shortest + 1 rows, so blocks are four times that long, three quarters
-    of their samples tested; at twice, members fit on too little of the trials and diverged)."""
+    """A block-bootstrap resample of ``segments`` (module docstring): every block of the
+    segments once, then as many again drawn with replacement, each a contiguous piece of one
+    segment of at least ``shortest`` samples (the weak form's test-function support on
+    recorded trials: a block of B samples gives B - shortest + 1 rows, so blocks are four
+    times that long, three quarters of their samples tested; at twice, members fit on too
+    little of the trials and diverged)."""
     total = sum(len(s) for s in segments)
     length = max(MIN_BLOCK, total // BOOTSTRAP_BLOCKS, 4 * shortest)
     blocks = [segment.segment(start, min(start + length, len(segment)))
@@ -46,7 +51,7 @@ def bootstrap_blocks(segments: list[Dataset], rng: np.random.Generator, shortest
               if min(start + length, len(segment)) - start >= max(shortest, 2)]
     if not blocks:
         raise ConfigurationError("the training segments are too short to resample")
-    return [blocks[i] for i in rng.integers(0, len(blocks), len(blocks))]
+    return blocks + [blocks[i] for i in rng.integers(0, len(blocks), len(blocks))]
 
 
 class EnsembleSurrogate:

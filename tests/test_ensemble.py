@@ -4,6 +4,7 @@ state and outputs their mean with the spread of u, v and r beside ``in_envelope`
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import numpy as np
@@ -41,8 +42,9 @@ def ensemble(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def small_ensemble(tmp_path_factory):
-    """abkowitz members on the quick main job's 6,000 samples, whose depths stop short of
-    h/T = 1.2: there the members extrapolate, each its own way."""
+    """abkowitz members on the quick main job's 6,000 samples, whose depths stop at the
+    recipe's h/T = 1.15 and speeds at 66 rpm: beyond, the members extrapolate, each its own
+    way."""
     folder = tmp_path_factory.mktemp("small_ensemble")
     trained = train_surrogate("abkowitz", make_dataset("random", samples=6000),
                               ensemble=MEMBERS)
@@ -178,12 +180,14 @@ def test_validate_reports_the_spread_beside_the_error_and_their_rank_correlation
 
 
 def test_a_member_that_diverges_is_left_out_and_the_fmu_says_so(small_ensemble):
-    """The 35 deg turn to port at h/T = 1.18 from 7 m/s, shallower than the small ensemble's
-    data: a member leaves the others (its sway speed runs away). The FMU
+    """The 35 deg turn to port at h/T = 1.08 from 7 m/s, shallower than the small ensemble's
+    data: members leave the others (their sway speed runs away). The FMU
     (pythonfmu and native alike) flies on with the remaining members: every step succeeds, a
-    warning names the member, in_envelope is 0 from then on (outside the data's depths it is 0
-    from the start), and every output stays finite and within the range a ship can have."""
-    depth = 1.18 * 18.46
+    warning names each member that leaves, in_envelope is 0 from then on (outside the data's
+    depths it is 0 from the start), the state stays finite and within the range a ship can
+    have, and the spreads are finite while two members are left and +inf once fewer are (one
+    member cannot say how unsure it is)."""
+    depth = 1.08 * 18.46
     names = STATES + ("u_spread", "v_spread", "r_spread", "in_envelope")
     flown = {}
     for kind in ("python", "native"):
@@ -196,12 +200,20 @@ def test_a_member_that_diverges_is_left_out_and_the_fmu_says_so(small_ensemble):
                 rows.append(list(fmu.read(names).values()))
             warnings = [text for _, text in fmu.log if "ensemble member" in text]
         rows = np.array(rows)
-        assert len(warnings) >= 1 and "diverged" in warnings[0], kind
-        assert np.all(np.isfinite(rows)), kind
-        assert np.max(np.abs(rows[:, 1])) < 5.0 and np.max(rows[:, 0]) < 10.0, kind
-        # in_envelope 0 from the divergence on (rows[k] is at t = (k + 1) STEP)
-        diverged_at = float(re.search(r"at t = ([0-9.]+) s", warnings[0]).group(1))
-        assert 0 < diverged_at < 1300 * STEP, kind
-        assert np.all(rows[int(round(diverged_at / STEP)) - 1:, -1] == 0.0), kind
+        assert len(warnings) >= 1, kind  # a member left the others
+        assert len(warnings) <= MEMBERS - 1, kind  # and at least one flew on
+        assert all("diverged" in w for w in warnings), warnings
+        states, spreads = rows[:, :len(STATES)], rows[:, len(STATES):-1]
+        assert np.all(np.isfinite(states)), kind
+        assert np.max(np.abs(states[:, 1])) < 5.0 and np.max(states[:, 0]) < 10.0, kind
+        # rows[k] ends the step from t = k STEP: a member that diverges in it (warned at a t
+        # in [k STEP, (k + 1) STEP)) is left out of that row on
+        left = [math.floor(float(re.search(r"at t = ([0-9.]+) s", w).group(1)) / STEP + 1e-9)
+                for w in warnings]
+        assert 0 <= left[0] < 1300 and left == sorted(left), kind
+        assert np.all(rows[left[0]:, -1] == 0.0), kind  # in_envelope 0 from the first on
+        alone = left[MEMBERS - 2] if len(left) >= MEMBERS - 1 else len(rows)
+        assert np.all(np.isfinite(spreads[:alone])) and np.all(spreads[:alone] >= 0), kind
+        assert np.all(np.isposinf(spreads[alone:])), kind
         flown[kind] = rows
-    assert np.max(np.abs(flown["python"] - flown["native"])) < 1e-9
+    np.testing.assert_allclose(flown["python"], flown["native"], rtol=0, atol=1e-9)

@@ -9,7 +9,8 @@ job's 18-run campaign (turn35, zig-zag 10/10 and 20/20, both sides, deep, h/T 2.
 through validation.comparison. Printed per draw: the training time, the worst replay error
 max|e| / max|y| per channel over the runs and the run where y is worst (issue 19's goal: below
 1 % everywhere), the least fraction of a run inside the training envelope (goal >= 99 %), the
-thresholds the cross-validation chose per equation, and the draws that miss either goal.
+threshold of each equation (cross-validated on measured data, the grid's least on a simulated
+plant's exact accelerations), and the draws that miss either goal.
 """
 
 from __future__ import annotations

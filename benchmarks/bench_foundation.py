@@ -14,8 +14,9 @@ of the step graph by each evaluator: onnxruntime, the compiled C through ctypes 
 pythonfmu surrogate FMU runs), and numpy with one operation per node
 (:mod:`benchmarks.numpy_step_graph`), each checked against onnxruntime first. Models: the main
 job's default identifier (abkowitz), an mlp-lbfgs (64, 64) and an abkowitz ensemble of five,
-trained on small datasets (their accuracy is irrelevant here, their graphs are those of any
-model of their kind); the (64, 64) network also as a native FMU in single precision
+trained on the main job's dataset (30,000 samples of ``random``: the regression's terms, and
+so its graph, are the main job's; the network for ten epochs only, its graph that of any
+(64, 64) network); the (64, 64) network also as a native FMU in single precision
 (``--precision float32``), with how far its 10/10 zig-zag departs from the double one. The
 tanker plant three ways: pythonfmu stepping its compiled C equations (the default), pythonfmu
 on the Python plant, and native.
@@ -233,7 +234,7 @@ def summary(samples: list) -> dict:
 
 def train_models(folder: Path) -> dict:
     """The benchmark's surrogates as ONNX bytes."""
-    data = make_dataset("random", samples=5000)
+    data = make_dataset("random", samples=30000)
     models = {}
     for name, identifier, hyper, ensemble in (
             ("abkowitz", "abkowitz", {}, 1), (NETWORK, "mlp-lbfgs",

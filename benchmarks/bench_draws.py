@@ -10,7 +10,7 @@ through validation.comparison. Printed per draw: the training time, the worst re
 max|e| / max|y| per channel over the runs and the run where y is worst (issue 19's goal: below
 1 % everywhere), the least fraction of a run inside the training envelope (goal >= 99 %), the
 threshold of each equation (cross-validated on measured data, the grid's least on a simulated
-plant's exact accelerations), and the draws that miss either goal.
+plant's exact accelerations) and its cross-validated ridge, and the draws that miss either goal.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def measure(identifier: str, seed: int, plant, plant_fmu, folder: Path) -> dict:
     return {"data_seed": seed, "training_s": training_seconds, "worst_percent": worst,
             "worst_run": where, "diverged": diverged,
             "least_fraction_in_envelope": min(c["fraction_in_envelope"] for c in comparisons),
-            "thresholds": summary.get("thresholds"),
+            "thresholds": summary.get("thresholds"), "ridges": summary.get("ridges"),
             "selected_terms": summary.get("selected_terms")}
 
 
@@ -84,16 +84,17 @@ def main(argv=None) -> int:
     channels = list(rows[0]["worst_percent"]) if rows else []
     print(f"\n{args.identifier}: worst replay max|e|/max|y| [%] over the 18 runs per data seed"
           "\n\n| data seed | training [s] | " + " | ".join(channels)
-          + " | y worst in | least in envelope | thresholds X/Y/N |\n|"
-          + "---|" * (len(channels) + 5))
+          + " | y worst in | least in envelope | thresholds X/Y/N | ridges X/Y/N |\n|"
+          + "---|" * (len(channels) + 6))
     for row in rows:
-        thresholds = "/".join(f"{v:g}" for v in (row["thresholds"] or {}).values())
+        thresholds, ridges = ("/".join(f"{v:g}" for v in (row[key] or {}).values())
+                              for key in ("thresholds", "ridges"))
         cells = [("inf" if math.isinf(row["worst_percent"].get(c, math.inf)) else
                   f"{row['worst_percent'][c]:.3f}") if c in row["worst_percent"] else "n/a"
                  for c in channels]
         print(f"| {row['data_seed']} | {row['training_s']:.1f} | " + " | ".join(cells)
               + f" | {row['worst_run'].get('y', '')} | {row['least_fraction_in_envelope']:.3f}"
-              f" | {thresholds} |")
+              f" | {thresholds} | {ridges} |")
     missed = {row["data_seed"]: misses(row) for row in rows if misses(row)}
     print(f"\ndraws meeting every goal: {len(rows) - len(missed)} of {len(rows)}")
     for seed, found in missed.items():

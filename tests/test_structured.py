@@ -90,6 +90,22 @@ def test_abkowitz_keeps_every_term_on_exact_accelerations_and_recovers_the_model
         assert found[name][0] == pytest.approx(value, rel=0.01), name
 
 
+def test_abkowitz_ridge_on_exact_accelerations_is_least_where_the_library_spans_the_forces():
+    """On exact accelerations the ridge is cross-validated among small ones: the least where the
+    library writes the forces exactly (near-collinear terms then differ by the signal itself),
+    a larger one where a sway force and yaw moment lie outside it (tanh of 20 v'), which the
+    least would let near-collinear terms take up with large opposite coefficients."""
+    from vesselfmu.surrogates.identifiers.abkowitz import RIDGES_EXACT
+    x, _, exact = _known_sparse_model(np.random.default_rng(11))
+    spanned = make_identifier("abkowitz").fit(x, exact, input_names=NAMES).summary_["ridges"]
+    v = x[:, 0]
+    outside = exact + np.column_stack([0 * v, 0.05 * np.tanh(20 * v), 0.02 * np.tanh(20 * v)])
+    missing = make_identifier("abkowitz").fit(x, outside, input_names=NAMES).summary_["ridges"]
+    for equation in ("Y", "N"):
+        assert spanned[equation] <= RIDGES_EXACT[1], spanned  # the least, or a rounding tie
+        assert missing[equation] >= 100 * RIDGES_EXACT[0], missing
+
+
 def test_abkowitz_finds_shallow_water_added_mass_and_a_depth_breakpoint():
     """A shallow-water model written by hand: each equation's generalised mass grows as
     1 + mu z, and the hull's sway damping u'v' grows by the hinge max(z - 0.9, 0) below h/T =
@@ -278,7 +294,8 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
     """Through the installed CLI: the ONNX metadata hold every selected coefficient by name with
     its standard error, as strict JSON; the model's rudder acts as a rudder aft does (at the
     approach, 16 kn in deep water, more rudder gives more yaw acceleration to starboard and more
-    sway acceleration to port); the native FMU builds from the model."""
+    sway acceleration to port), its linear derivatives are the tanker's; the native FMU builds
+    from the model."""
     from tests.command import vesselfmu
     model = tmp_path / "abk.onnx"
     done = vesselfmu("train", "--identifier", "abkowitz", "--recipe", "random", "--samples",
@@ -312,23 +329,31 @@ def test_abkowitz_through_the_cli_names_its_coefficients_and_exports_natively(tm
         rates.append(rate[0, :3])
     slope = rates[0] - rates[1]  # (the propeller's side force acts at zero rudder too)
     assert slope[2] > 0 > slope[1]
-    # The linear manoeuvring derivatives at the approach (what a course-unstable ship's zig-zag
-    # hangs on): the model's acceleration slopes in rudder angle, sway speed and yaw rate
-    # against the tanker's own equations at the same states, within 0.5 %.
-    for name, step in (("rudder_angle", np.radians(1.0)), ("v", 0.05), ("r", 2e-4)):
-        index = plant.state_names.index(name)
-        model_slope, plant_slope = [], []
-        for sign in (1.0, -1.0):
-            state = straight.copy()
-            state[index] += sign * step
-            command = np.array([state[plant.state_names.index("rudder_angle")], 80.0, 1000.0])
-            _, rate, _ = session.run(None, {"state": state[None, :], "command": command[None, :],
-                                            "dt": np.zeros((1, 1)), "actuator": actuators})
-            model_slope.append(rate[0, 1:3])
-            plant_slope.append(plant.derivatives(state, command, plant.default_parameters)[1:3])
-        model_slope = model_slope[0] - model_slope[1]
-        plant_slope = plant_slope[0] - plant_slope[1]
-        np.testing.assert_allclose(model_slope, plant_slope, rtol=5e-3, err_msg=name)
+    # The linear manoeuvring derivatives at an approach (what a course-unstable ship's zig-zag
+    # hangs on: its deep 10/10 y within 1 % needs the yaw derivatives to about 0.25 %,
+    # benchmarks/bench_zigzag_sensitivity.py): the model's acceleration slopes in rudder angle,
+    # sway speed and yaw rate against the tanker's own equations at the same states, within
+    # 0.1 %, at full speed deep and at h/T 1.2, and at 50 rpm at h/T 2.
+    for shaft, depth in ((80.0, 1000.0), (80.0, 1.2 * 18.46), (50.0, 2.0 * 18.46)):
+        approach = plant.initial_state(np.array([0.0, shaft, depth]), plant.default_parameters,
+                                       {})
+        for name, step in (("rudder_angle", np.radians(1.0)), ("v", 0.05), ("r", 2e-4)):
+            index = plant.state_names.index(name)
+            model_slope, plant_slope = [], []
+            for sign in (1.0, -1.0):
+                state = approach.copy()
+                state[index] += sign * step
+                command = np.array([state[plant.state_names.index("rudder_angle")], shaft,
+                                    depth])
+                _, rate, _ = session.run(None, {"state": state[None, :],
+                                                "command": command[None, :],
+                                                "dt": np.zeros((1, 1)), "actuator": actuators})
+                model_slope.append(rate[0, 1:3])
+                plant_slope.append(plant.derivatives(state, command,
+                                                     plant.default_parameters)[1:3])
+            np.testing.assert_allclose(model_slope[0] - model_slope[1],
+                                       plant_slope[0] - plant_slope[1], rtol=1e-3,
+                                       err_msg=f"{name} at {shaft} rpm, h = {depth} m")
 
     native = vesselfmu("build-surrogate", model, "-o", tmp_path / "abk.fmu", "--native",
                        cwd=tmp_path)

@@ -78,7 +78,12 @@ small error in N_r into a large one in heading); the free runs over draws of the
 ``benchmarks/results/draws.json``.
 
 The ridge (``ridge``, default "auto"; a number fixes it): on a simulated plant's exact
-accelerations the small floor ``RIDGE_FLOOR``. On measured data the library's near-collinear
+accelerations chosen per equation by the same cross-validation among ``RIDGES_EXACT``, small
+ridges against rounding on near-collinear columns: where the library spans the plant's forces
+(the tanker's polynomial model) the least resolves the small differences between near-collinear
+terms that are the signal; where it does not (KVLCC2's MMG rudder and propeller), the least
+lets near-collinear terms take up the missing force with large opposite coefficients that
+extrapolate badly, and the held-out error says so. On measured data the library's near-collinear
 families (n', u'n' and the stern-flow terms) fit the recording's noise along their nearly
 aliased combinations unless damped, and undamped the cross-validation judges a family by that
 noise and leaves out the physics it holds (KVLCC2's rudder and stern flow), and what the
@@ -156,6 +161,9 @@ KNEE_CANDIDATES, KNEE_REFINEMENTS = 12, 2
 # a whole selection more to cross-validate.
 RIDGE_FLOOR = 1e-9
 RIDGES = (RIDGE_FLOOR, 1e-6, 1e-4, 1e-2)
+# On exact data (module docstring): every decade from about 1e3 times the rounding of the
+# unit-RMS normal equations (the Cholesky factor keeps six digits at 1e-13) to the floor.
+RIDGES_EXACT = (1e-13, 1e-12, 1e-11, 1e-10, RIDGE_FLOOR)
 # Where validation runs are given, the ridges of the whole fits tried by the free run instead:
 # the threshold's cross-validation on one-step rows ranks libraries of one conditioning, not how
 # their errors accumulate in a free run.
@@ -643,10 +651,12 @@ class Abkowitz(Identifier):
         return RIDGE_FLOOR if self.ridge == "auto" else float(self.ridge)
 
     def _ridges(self, exact: bool) -> tuple:
-        """The ridges the selection searches: :data:`RIDGES` for "auto" on measured data (the
-        floor alone on a simulated plant's exact accelerations, where the small differences
-        between near-collinear terms are the signal), else the fixed ``ridge``."""
-        return RIDGES if self.ridge == "auto" and not exact else (self._floor,)
+        """The ridges the selection searches: for "auto" :data:`RIDGES` on measured data and
+        :data:`RIDGES_EXACT` on a simulated plant's exact accelerations (module docstring),
+        else the fixed ``ridge``."""
+        if self.ridge != "auto":
+            return (self._floor,)
+        return RIDGES_EXACT if exact else RIDGES
 
     def _ridged(self, block: np.ndarray, ridge: float | None = None) -> np.ndarray:
         """``block`` (a Gram matrix of unit-RMS columns) with the ridge (``ridge``, default the

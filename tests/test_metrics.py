@@ -133,8 +133,11 @@ def test_depth_metrics_give_the_final_and_the_largest_change_with_their_sign():
     assert metrics == {"depth_change": -1.0, "largest_depth_change": -2.5}
 
 
-def test_reports_print_absurd_relative_errors_as_beyond_1000_percent():
+def test_reports_print_absurd_relative_errors_as_beyond_1000_percent_and_small_ones_nonzero():
     from vesselfmu.validation.report.common import fmt_percent
     assert fmt_percent(1.4e94) == "> 1000" and fmt_percent(-2.5e3) == "< -1000"
     assert fmt_percent(999.994) == "999.99" and fmt_percent(-12.345) == "-12.35"
     assert fmt_percent(None) == "n/a" and fmt_percent(math.inf) == "n/a"
+    # and never a non-zero error as zero
+    assert fmt_percent(0.0027) == "2.7e-03" and fmt_percent(0.0) == "0.00"
+    assert fmt_percent(0.005) == "0.01" and fmt_percent(-4e-7, 3) == "-4.0e-07"

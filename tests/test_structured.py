@@ -5,6 +5,7 @@ what the library cannot say."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import onnx
@@ -104,6 +105,27 @@ def test_abkowitz_ridge_on_exact_accelerations_is_least_where_the_library_spans_
     for equation in ("Y", "N"):
         assert spanned[equation] <= RIDGES_EXACT[1], spanned  # the least, or a rounding tie
         assert missing[equation] >= 100 * RIDGES_EXACT[0], missing
+
+
+def test_abkowitz_refits_at_the_floor_where_the_validation_free_run_diverges():
+    """Exact accelerations with validation runs: a fit whose free run over them diverges (the
+    monitor scores it infinite) is made again at the floor ridge, and the summary says so; a
+    finite score keeps the cross-validated ridges."""
+    from vesselfmu.surrogates.identifiers.abkowitz import RIDGE_FLOOR
+    x, _, exact = _known_sparse_model(np.random.default_rng(11))
+    scores = []
+
+    def diverging(predict):
+        scores.append(predict(x[:10]))
+        return math.inf
+
+    refitted = make_identifier("abkowitz").fit(x, exact, input_names=NAMES, monitor=diverging)
+    assert set(refitted.summary_["ridges"].values()) == {RIDGE_FLOOR}
+    assert "diverged" in refitted.summary_["ridge_fallback"] and len(scores) == 1
+    kept = make_identifier("abkowitz").fit(x, exact, input_names=NAMES,
+                                           monitor=lambda predict: 1e-3)
+    assert kept.summary_["ridge_fallback"] is None
+    assert min(kept.summary_["ridges"].values()) < RIDGE_FLOOR
 
 
 def test_abkowitz_finds_shallow_water_added_mass_and_a_depth_breakpoint():

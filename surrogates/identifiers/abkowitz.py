@@ -81,23 +81,24 @@ The ridge (``ridge``, default "auto"; a number fixes it): on a simulated plant's
 accelerations chosen per equation by the same cross-validation among ``RIDGES_EXACT``, small
 ridges against rounding on near-collinear columns: where the library spans the plant's forces
 (the tanker's polynomial model) the least resolves the small differences between near-collinear
-terms that are the signal; where it does not (KVLCC2's MMG rudder and propeller), the least
-lets near-collinear terms take up the missing force with large opposite coefficients that
-extrapolate badly, and the held-out error says so. On measured data the library's near-collinear
+terms that are the signal; where it does not (KVLCC2's MMG rudder and propeller), the least lets
+near-collinear terms take up the missing force with large opposite coefficients that extrapolate
+badly, and the held-out error says so. Given validation runs, a fit whose free run over them
+diverges is made again at the floor ``RIDGE_FLOOR``, the largest of ``RIDGES_EXACT`` (a member
+of an ensemble on a few thousand samples may need it). On measured data the library's near-collinear
 families (n', u'n' and the stern-flow terms) fit the recording's noise along their nearly
 aliased combinations unless damped, and undamped the cross-validation judges a family by that
-noise and leaves out the physics it holds (KVLCC2's rudder and stern flow), and what the
-smaller library misses is taken up by the terms always kept (a wind moment that correlates
-with it in the training runs). So the ridge is chosen too: with validation runs (the
-``monitor``: free-run error over whole held-out runs), the whole fit (searches, thresholds,
-families) is made at each of ``RIDGE_CANDIDATES`` as at a fixed ridge and the candidate whose
-free run errs least is kept, since the one-step rows rank fits of one conditioning but not how
-their errors accumulate over a run; without them (or where every candidate diverges), per
-equation together with the threshold by the same cross-validation over ``RIDGES``. The normal
-equations are formed once per block and library (each equation's added-mass column borders
-them), and each fold's solutions are kept by support, which STLSQ revisits across thresholds, so
-the whole search takes seconds; a general package (pysindy) re-forms them at every iteration and
-reports no standard errors.
+noise and leaves out the physics it holds (KVLCC2's rudder and stern flow), and what the smaller
+library misses is taken up by the terms always kept (a wind moment that correlates with it in
+the training runs). So the ridge is chosen too: with validation runs (the ``monitor``: free-run
+error over whole held-out runs), the whole fit (searches, thresholds, families) is made at each
+of ``RIDGE_CANDIDATES`` as at a fixed ridge and the candidate whose free run errs least is kept,
+since the one-step rows rank fits of one conditioning but not how their errors accumulate over a
+run; without them (or where every candidate diverges), per equation together with the threshold
+by the same cross-validation over ``RIDGES``. The normal equations are formed once per block and
+library (each equation's added-mass column borders them), and each fold's solutions are kept by
+support, which STLSQ revisits across thresholds, so the whole search takes seconds; a general
+package (pysindy) re-forms them at every iteration and reports no standard errors.
 
 The coefficients are accelerations per unit term (force coefficients divided by the generalised
 mass, coupled through it), named as in naval architecture: equation X, Y or N, then the term's
@@ -1081,6 +1082,7 @@ class Abkowitz(Identifier):
             "thresholds": dict(zip(EQUATIONS, fit.thresholds)),
             "ridges": dict(zip(EQUATIONS, fit.ridges)),
             "ridge_free_run_nrmse": None,
+            "ridge_fallback": None,
             "cv_mse_normalised": dict(zip(EQUATIONS, fit.cv_mse)),
             "train_mse": float(np.mean(residual ** 2)),
             "large_drift_terms": dict(zip(EQUATIONS, self.large_drift_)),
@@ -1090,7 +1092,25 @@ class Abkowitz(Identifier):
             "slipstream_knee": fit.knee,
             "weak_form": None if weak_form is None else weak_form.summary,
             "coefficients": self.coefficients()}
+        if exact and self.ridge == "auto" and monitor is not None \
+                and not math.isfinite(float(monitor(self.predict))):
+            self._refit_at_the_floor(x, y, report, names, weak_form)
         return self
+
+    def _refit_at_the_floor(self, x, y, report, input_names, weak_form):
+        """The fit at :data:`RIDGE_FLOOR` in place of this one, whose ridges cross-validated on
+        exact accelerations flew the validation runs to divergence: on data that leave much
+        of the envelope out (a few thousand samples) the least ridges fit what the data hold
+        exactly and extrapolate the rest without bound; the floor, the largest of
+        :data:`RIDGES_EXACT`, damps the near-collinear terms most."""
+        floor = type(self)(**{**self.get_params(), "ridge": RIDGE_FLOOR})
+        floor.fit(x, y, progress=report, input_names=input_names, weak_form=weak_form)
+        for name, value in vars(floor).items():
+            if name.endswith("_"):
+                setattr(self, name, value)
+        self.summary_ = {**self.summary_, "ridge_fallback": (
+            f"the cross-validated ridges' validation free run diverged: refitted at the floor "
+            f"{RIDGE_FLOOR:g}")}
 
     def _fit_at_each_ridge(self, x, y, monitor, report, input_names, weak_form):
         """``ridge="auto"`` on measured data with validation runs (module docstring): the whole

@@ -27,10 +27,14 @@ def side_of(result) -> str:
 
 
 def fmt(value, digits: int = 2) -> str:
+    """``value`` with ``digits`` decimals; a non-zero value that these would round to zero
+    with two significant digits instead (a surrogate's error of 3e-05 % is not no error)."""
     if value is None:
         return "n/a"
     if isinstance(value, bool):
         return "pass" if value else "FAIL"
+    if value != 0 and abs(value) < 0.5 * 10.0 ** -digits:
+        return f"{value:.1e}"
     return f"{value:.{digits}f}"
 
 

@@ -366,8 +366,10 @@ def _local_cluster(workers: int | None):
     """A LocalCluster of ``workers`` single-threaded process workers (None: one per core).
 
     No dashboard, and the scheduler's own HTTP endpoint on a free port: several campaigns (and
-    test processes) may run side by side. Dask's warnings while workers are stopped mid-task
-    (an interruption) are not ours to show. SIGINT and SIGTERM wait until the cluster has
+    test processes) may run side by side. Dask's own log records are not ours to show, errors
+    included (a worker stopped mid-task by an interruption; a heartbeat that an overloaded
+    machine delays past its timeout, logged with a traceback): a task's failure reaches the
+    campaign through its future. SIGINT and SIGTERM wait until the cluster has
     started and until it has stopped (a few seconds): interrupted half way, its worker processes
     would be left to die with their resources unreleased."""
     import dask
@@ -383,7 +385,7 @@ def _local_cluster(workers: int | None):
                                        threads_per_worker=1, processes=True,
                                        dashboard_address=None,
                                        scheduler_kwargs={"dashboard_address": ":0"},
-                                       silence_logs=logging.ERROR, preload=[__name__])
+                                       silence_logs=logging.CRITICAL, preload=[__name__])
             yield cluster
         finally:
             if cluster is not None:

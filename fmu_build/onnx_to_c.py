@@ -42,23 +42,33 @@ BINARY = {"Add": "{a} + {b}", "Sub": "{a} - {b}", "Mul": "{a} * {b}", "Div": "{a
           "Max": "fmax({a}, {b})", "Min": "fmin({a}, {b})"}
 
 
-# The step compiled twice where GCC can dispatch at load time (ifunc: Linux, x86-64): for AVX2
-# and for any x86-64; without fused multiply-add (ISO C, no contraction) both give the same bits.
-# The helpers it calls are inlined into it, so that each clone has them for its instruction set;
-# the model-local functions are cloned alike and kept out of line.
+# The step compiled three times where GCC can dispatch at load time (ifunc: Linux, x86-64): for
+# AVX-512, for AVX2 and for any x86-64; without fused multiply-add (ISO C, no contraction) all
+# give the same bits. The helpers it calls are inlined into it, so that each clone has them for
+# its instruction set; the model-local functions are cloned alike and kept out of line. One
+# source serves every clone, so a product by a weight matrix is written twice, on 64-byte
+# vectors (WIDE: AVX-512's registers) and on 32-byte ones, and the clone takes the one of its
+# instruction set (``__builtin_cpu_supports`` is true in the AVX-512 clone alone, which the
+# loader picks wherever the processor has AVX-512): a 64-byte vector compiled for AVX2 is split
+# into pieces many times slower, a 32-byte one leaves half of AVX-512's width unused.
 CLONES = """#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) \\
     && defined(__linux__)
-#define CLONED __attribute__((target_clones("avx2", "default")))
+#define CLONED __attribute__((target_clones("avx512f", "avx2", "default")))
+#define WIDE 1
+#define WIDE_HERE() __builtin_cpu_supports("avx512f")
 #else
 #define CLONED
+#define WIDE 0
 #endif
 #if defined(__GNUC__)
 #define INLINED inline __attribute__((always_inline))
 #define OUTLINED __attribute__((noinline))
-#define ALIGNED __attribute__((aligned(32)))
+#define ALIGNED __attribute__((aligned(64)))
 #define VECTORS 1
 typedef double vesselfmu_doubles __attribute__((vector_size(32)));
 typedef float vesselfmu_floats __attribute__((vector_size(32)));
+typedef double vesselfmu_wide_doubles __attribute__((vector_size(64)));
+typedef float vesselfmu_wide_floats __attribute__((vector_size(64)));
 #else
 #define INLINED inline
 #define OUTLINED
@@ -73,10 +83,11 @@ typedef float vesselfmu_floats __attribute__((vector_size(32)));
 BLOCK = 16
 # A product by a constant matrix (the network's weights) is written on 32-byte vectors (GCC's
 # vector extension: 4 doubles or 8 floats; plain loops over the same lanes elsewhere, the same
-# sums): its columns padded with zeros to whole vectors, VECTOR_BLOCK vectors of sums held in
-# registers across the k loop (eight of sixteen AVX2 registers: enough sums in flight to hide
-# the adder's latency, and none spilled, as GCC's own vectorisation of wider blocks does).
-VECTOR_BYTES = 32
+# sums), and on 64-byte ones for AVX-512 (CLONES): its columns padded with zeros to whole wide
+# vectors, VECTOR_BLOCK vectors of sums held in registers across the k loop (eight of sixteen
+# AVX2 registers, eight of AVX-512's 32: enough sums in flight to hide the adder's latency, and
+# none spilled, as GCC's own vectorisation of wider blocks does; four wide ones wait on it).
+VECTOR_BYTES, WIDE_VECTOR_BYTES = 32, 64
 VECTOR_BLOCK = 8
 # Node outputs of this many values or more (a network's layers) are placed in one arena by
 # their lifetimes, so that the step's stack frame holds the layers alive at once rather than
@@ -278,7 +289,8 @@ class _Translator:
         padded with zeros to whole vectors and aligned for vector loads; and its padded width
         (one array per distinct constant, apart from the plain arrays of :meth:`symbol`)."""
         matrix = self.constants[name].astype(np.float32 if self.single else np.float64)
-        lanes = VECTOR_BYTES // matrix.itemsize
+        lanes = (WIDE_VECTOR_BYTES if self.wide(matrix.shape[1]) else VECTOR_BYTES) \
+            // matrix.itemsize
         padded = -(-matrix.shape[1] // lanes) * lanes
         key = ("weights", matrix.shape, matrix.tobytes())
         if key not in self.shared:
@@ -442,24 +454,56 @@ class _Translator:
         self.function_sources.append(_Translator(model, self.precision, parent=self).body(name))
         return name
 
+    def wide(self, columns: int) -> bool:
+        """Whether a product by a weight matrix of ``columns`` columns is written on 64-byte
+        vectors too: where its rows fill more than one 32-byte vector (a regression's few
+        equations would only double the coefficients' memory)."""
+        return columns * (4 if self.single else 8) > VECTOR_BYTES
+
     def weights_matmul(self, a: str, matrix: str, target: str, rows: int, inner: int,
                        columns: int) -> None:
         """A @ B with B the constant ``matrix``: each output summed over k in order from 0, on
-        vectors of lanes, in blocks of VECTOR_BLOCK vectors; in single precision A's row is
-        rounded to float first and the sums widened back to double."""
+        vectors of lanes (64-byte ones in the AVX-512 clone, 32-byte ones elsewhere: CLONES),
+        in blocks of VECTOR_BLOCK vectors; in single precision A's row is rounded to float
+        first and the sums widened back to double."""
         b, padded = self.weights(matrix)
-        real, vector = self.real, f"vesselfmu_{self.real}s"
-        lanes = VECTOR_BYTES // (4 if self.single else 8)
+        real = self.real
+        size = 4 if self.single else 8
         zero = "0.0f" if self.single else "0.0"
         self.lines += [f"  for (int i0 = 0; i0 < {rows}; ++i0) {{",
                        f"    {real} ALIGNED row_{target}[{inner}], sums[{padded}];",
                        f"    for (int k = 0; k < {inner}; ++k) "
                        f"row_{target}[k] = ({real}){a}[i0 * {inner} + k];"]
-        for first in range(0, padded, VECTOR_BLOCK * lanes):
-            count = min(VECTOR_BLOCK, (padded - first) // lanes)
+        if self.wide(columns):
+            self.lines += ["#if WIDE", "    if (WIDE_HERE()) {"]
+            self._vector_blocks(b, padded, inner, target, f"vesselfmu_wide_{real}s",
+                                WIDE_VECTOR_BYTES // size, padded, zero)
+            self.lines += ["    } else", "#endif"]
+        self.lines += ["    {"]
+        lanes = VECTOR_BYTES // size
+        used = -(-columns // lanes) * lanes  # the narrow vectors that hold the columns
+        self.lines += ["#if VECTORS"]
+        self._vector_blocks(b, padded, inner, target, f"vesselfmu_{real}s", lanes, used, zero)
+        self.lines += [
+            "#else",
+            f"    for (int j = 0; j < {columns}; ++j) sums[j] = {zero};",
+            f"    for (int k = 0; k < {inner}; ++k)",
+            f"      for (int j = 0; j < {columns}; ++j)",
+            f"        sums[j] += row_{target}[k] * {b}[k * {padded} + j];",
+            "#endif",
+            "    }"]
+        self.lines += [f"    for (int j = 0; j < {columns}; ++j) "
+                       f"{target}[i0 * {columns} + j] = (double)sums[j];",
+                       "  }"]
+
+    def _vector_blocks(self, b, padded, inner, target, vector, lanes, used, zero) -> None:
+        """The sums of :meth:`weights_matmul` over the first ``used`` columns on vectors of type
+        ``vector`` (``lanes`` wide), VECTOR_BLOCK of them at a time."""
+        real = self.real
+        for first in range(0, used, VECTOR_BLOCK * lanes):
+            count = min(VECTOR_BLOCK, (used - first) // lanes)
             names = [f"sum{v}" for v in range(count)]
             self.lines += [
-                "#if VECTORS",
                 "    {",
                 f"      {vector} {', '.join(f'{name} = {{{zero}}}' for name in names)};",
                 f"      for (int k = 0; k < {inner}; ++k) {{",
@@ -470,17 +514,7 @@ class _Translator:
             self.lines += ["      }"]
             self.lines += [f"      memcpy(sums + {first + v * lanes}, &{name}, sizeof {name});"
                            for v, name in enumerate(names)]
-            self.lines += [
-                "    }",
-                "#else",
-                f"    for (int j = {first}; j < {first + count * lanes}; ++j) sums[j] = {zero};",
-                f"    for (int k = 0; k < {inner}; ++k)",
-                f"      for (int j = {first}; j < {first + count * lanes}; ++j)",
-                f"        sums[j] += row_{target}[k] * {b}[k * {padded} + j];",
-                "#endif"]
-        self.lines += [f"    for (int j = 0; j < {columns}; ++j) "
-                       f"{target}[i0 * {columns} + j] = (double)sums[j];",
-                       "  }"]
+            self.lines += ["    }"]
 
     def slice(self, inputs, out) -> None:
         """A constant slice: its extent is the inferred output shape, its origin ``starts``."""

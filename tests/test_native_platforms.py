@@ -109,7 +109,7 @@ def test_the_other_platforms_library_runs_in_their_c_master_with_the_linux_outpu
 def test_a_native_surrogates_other_platform_libraries_give_its_linux_outputs(platform,
                                                                              model_file,
                                                                              tmp_path):
-    """The translated step graph built without the Linux-only AVX2 clones."""
+    """The translated step graph built without the Linux-only AVX-512 and AVX2 clones."""
     surrogate = build_surrogate_fmu(model_file, tmp_path / "surrogate.fmu", native=True,
                                     platforms=("linux64", platform))
     start = {"shaft_speed_command": 70.0, "water_depth": 1000.0}

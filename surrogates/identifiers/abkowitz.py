@@ -1097,6 +1097,13 @@ class Abkowitz(Identifier):
             self._refit_at_the_floor(x, y, report, names, weak_form)
         return self
 
+    def _adopt(self, fitted: "Abkowitz") -> None:
+        """Take the fitted attributes (those ending in ``_``) of ``fitted``, a fit of the same
+        data at other settings, as this model's own."""
+        for name, value in vars(fitted).items():
+            if name.endswith("_"):
+                setattr(self, name, value)
+
     def _refit_at_the_floor(self, x, y, report, input_names, weak_form):
         """The fit at :data:`RIDGE_FLOOR` in place of this one, whose ridges cross-validated on
         exact accelerations flew the validation runs to divergence: on data that leave much
@@ -1104,10 +1111,8 @@ class Abkowitz(Identifier):
         exactly and extrapolate the rest without bound; the floor, the largest of
         :data:`RIDGES_EXACT`, damps the near-collinear terms most."""
         floor = type(self)(**{**self.get_params(), "ridge": RIDGE_FLOOR})
-        floor.fit(x, y, progress=report, input_names=input_names, weak_form=weak_form)
-        for name, value in vars(floor).items():
-            if name.endswith("_"):
-                setattr(self, name, value)
+        self._adopt(floor.fit(x, y, progress=report, input_names=input_names,
+                              weak_form=weak_form))
         self.summary_ = {**self.summary_, "ridge_fallback": (
             f"the cross-validated ridges' validation free run diverged: refitted at the floor "
             f"{RIDGE_FLOOR:g}")}
@@ -1127,9 +1132,7 @@ class Abkowitz(Identifier):
             scores.append(float(monitor(candidate.predict)))
         if not min(scores) < math.inf:
             return self.fit(x, y, progress=report, input_names=input_names, weak_form=weak_form)
-        for name, value in vars(candidates[int(np.argmin(scores))]).items():
-            if name.endswith("_"):
-                setattr(self, name, value)
+        self._adopt(candidates[int(np.argmin(scores))])
         self.summary_ = {**self.summary_, "ridge_free_run_nrmse": {
             f"{r:g}": (None if math.isinf(e) else e) for r, e in zip(RIDGE_CANDIDATES, scores)}}
         return self
